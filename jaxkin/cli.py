@@ -1,0 +1,52 @@
+"""The ``jaxkin`` command: ``jaxkin {paint,place,singularities,bench} [options]``.
+
+Each sub-command is a study in :mod:`jaxkin.studies`, imported only when asked for, and the
+same program the matching script in ``experiments/`` runs.
+"""
+
+from __future__ import annotations
+
+import importlib
+import sys
+
+COMMANDS = {
+    "paint": ("jaxkin.studies.paint", "plan, verify and export the UR5e painting the moving door"),
+    "place": ("jaxkin.studies.place", "optimise the robot base placement and the door offset"),
+    "singularities": ("jaxkin.studies.singularities", "singularity maps over workspace grids"),
+    "bench": ("jaxkin.studies.bench", "benchmarks against the peer libraries"),
+}
+
+
+def _usage() -> str:
+    lines = ["usage: jaxkin <command> [options]", "", "commands:"]
+    lines += [f"  {name:<14} {help_}" for name, (_, help_) in COMMANDS.items()]
+    lines += ["", "run 'jaxkin <command> --help' for a command's options"]
+    return "\n".join(lines)
+
+
+def main(argv: list[str] | None = None) -> int:
+    """Entry point; returns the process exit code."""
+    argv = sys.argv[1:] if argv is None else list(argv)
+    if not argv or argv[0] in ("-h", "--help"):
+        print(_usage())
+        return 0 if argv else 2
+    name, rest = argv[0], argv[1:]
+    if name not in COMMANDS:
+        print(f"jaxkin: unknown command {name!r}\n\n{_usage()}", file=sys.stderr)
+        return 2
+    module_name = COMMANDS[name][0]
+    try:
+        module = importlib.import_module(module_name)
+    except ModuleNotFoundError as exc:
+        if exc.name != module_name:
+            raise
+        print(
+            f"jaxkin {name}: this study is not built yet ({module_name} is missing)",
+            file=sys.stderr,
+        )
+        return 1
+    return int(module.main(rest) or 0)
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
