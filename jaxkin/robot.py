@@ -61,7 +61,8 @@ class Robot:
         tau_max: ``(6,)`` joint torque limits [N·m].
         link_mass: ``(6,)`` link masses [kg].
         link_com: ``(6, 3)`` centre of mass of link i in DH frame i [m].
-        link_inertia: ``(6, 3, 3)`` inertia of link i about its centre of mass, frame-i axes [kg·m²].
+        link_inertia: ``(6, 3, 3)`` inertia of link i about its centre of mass,
+            frame-i axes [kg·m²].
         T_flange_tool: ``(4, 4)`` tool frame in the flange frame.
         payload_mass: ``()`` payload mass [kg], rigidly attached to the tool.
         payload_com: ``(3,)`` payload centre of mass in the tool frame [m].
@@ -409,7 +410,7 @@ def _preset_doc(name: str) -> Callable[..., Robot]:
 
     preset.__name__ = name
     preset.__qualname__ = name
-    preset.__doc__ = f"""Universal Robots {name.upper()} with its published DH table, limits and inertias.
+    preset.__doc__ = f"""Universal Robots {name.upper()}: published DH table, limits and inertias.
 
     Args:
         T_flange_tool: ``(4, 4)`` tool frame in the flange frame (default identity).
