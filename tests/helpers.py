@@ -1,0 +1,85 @@
+"""Independent reference implementations and sampling helpers shared by the tests."""
+
+from __future__ import annotations
+
+import numpy as np
+
+BATCH_SHAPES = [(), (1,), (3, 2)]
+
+
+def random_q(rng: np.random.Generator, shape=(), limit: float = np.pi) -> np.ndarray:
+    """Joint angles uniform in [-limit, limit], shape ``shape + (6,)``."""
+    return rng.uniform(-limit, limit, size=tuple(shape) + (6,))
+
+
+def random_pose(rng: np.random.Generator, shape=()) -> np.ndarray:
+    """Random rigid transforms (uniform rotations via QR, translations in [-1, 1] m)."""
+    A = rng.normal(size=tuple(shape) + (3, 3))
+    Q, R = np.linalg.qr(A)
+    Q = Q * np.sign(np.diagonal(R, axis1=-2, axis2=-1))[..., None, :]
+    Q = np.where(np.linalg.det(Q)[..., None, None] < 0, -Q, Q)
+    T = np.zeros(tuple(shape) + (4, 4))
+    T[..., :3, :3] = Q
+    T[..., :3, 3] = rng.uniform(-1, 1, size=tuple(shape) + (3,))
+    T[..., 3, 3] = 1.0
+    return T
+
+
+def dh_matrix(theta, d, a, alpha) -> np.ndarray:
+    """Rz(θ)·Tz(d)·Tx(a)·Rx(α) as a plain 4×4 NumPy matrix (textbook form)."""
+    ct, st, ca, sa = np.cos(theta), np.sin(theta), np.cos(alpha), np.sin(alpha)
+    return np.array(
+        [
+            [ct, -st * ca, st * sa, a * ct],
+            [st, ct * ca, -ct * sa, a * st],
+            [0.0, sa, ca, d],
+            [0.0, 0.0, 0.0, 1.0],
+        ]
+    )
+
+
+def fk_numpy(robot, q, T_world_base=None) -> tuple[np.ndarray, list[np.ndarray]]:
+    """Reference FK for one configuration by 4×4 products: (tool pose, [frame 0..6])."""
+    T = np.eye(4) if T_world_base is None else np.asarray(T_world_base, float)
+    frames = [T]
+    d, a, alpha, off = (
+        np.asarray(x, float) for x in (robot.d, robot.a, robot.alpha, robot.theta_offset)
+    )
+    for i in range(6):
+        T = T @ dh_matrix(q[i] + off[i], d[i], a[i], alpha[i])
+        frames.append(T)
+    return T @ np.asarray(robot.T_flange_tool, float), frames
+
+
+def pinocchio_model(robot):
+    """A Pinocchio model of the same DH chain, plus the ids of the flange and tool frames.
+
+    Frame convention: Pinocchio's joint i frame is DH frame i-1 rotated by θ_i about its z
+    axis (the joint axis), so each joint's placement in its parent is the previous link's
+    ``Tz(d)·Tx(a)·Rx(α)``; the flange and tool are operational frames on joint 6.
+    """
+    import pinocchio as pin
+
+    model = pin.Model()
+    d, a, alpha = (np.asarray(x, float) for x in (robot.d, robot.a, robot.alpha))
+
+    def link(i):
+        return dh_matrix(0.0, d[i], a[i], alpha[i])
+
+    parent = 0
+    placement = np.eye(4)
+    for i in range(6):
+        M = pin.SE3(placement[:3, :3], placement[:3, 3])
+        parent = model.addJoint(parent, pin.JointModelRZ(), M, f"joint{i + 1}")
+        placement = link(i)
+    flange = placement
+    tool = flange @ np.asarray(robot.T_flange_tool, float)
+    fl = model.addFrame(
+        pin.Frame(
+            "flange", parent, 0, pin.SE3(flange[:3, :3], flange[:3, 3]), pin.FrameType.OP_FRAME
+        )
+    )
+    tl = model.addFrame(
+        pin.Frame("tool", parent, 0, pin.SE3(tool[:3, :3], tool[:3, 3]), pin.FrameType.OP_FRAME)
+    )
+    return model, fl, tl
