@@ -1,0 +1,364 @@
+"""The painting scene: one validated configuration for robot, tool, conveyor, door and checks.
+
+The defaults live in ``scene_default.toml`` (shipped with the package, values from DESIGN.md);
+a user file overrides any subset of its keys. :func:`load_scene` parses TOML text,
+:func:`scene_from_dict` validates a nested mapping: an unknown key, a wrong type or a value out
+of range raises :class:`SceneError` (a ``ValueError``) naming the key and the allowed range.
+
+:class:`Scene` is a frozen pytree. Quantities that fix array shapes or choose code paths
+(robot preset, ``T``, ``dt``, timing law, lead time, verification rate, conveyor direction)
+are static; every other number is a leaf, so the task geometry and the plan can be jitted
+and differentiated with respect to, e.g., the door offset ``x0`` or the base pose.
+Units: SI (m, s, kg, rad); the TOML file uses degrees for the base yaw and the nozzle angle.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+import tomllib
+from importlib import resources
+from typing import Any
+
+import jax
+import numpy as np
+
+_PRESETS = ("ur3e", "ur5e", "ur10e", "ur16e")
+
+
+class SceneError(ValueError):
+    """A scene configuration value is missing, unknown, of the wrong type or out of range."""
+
+
+@dataclasses.dataclass(frozen=True)
+class _Spec:
+    kind: str  # "float", "str", "vec"
+    lo: float | None = None
+    hi: float | None = None
+    unit: str = ""
+    length: int = 0  # for "vec"
+    choices: tuple[str, ...] = ()
+    open_lo: bool = False  # lo excluded
+
+
+def _f(lo, hi, unit="", open_lo=False):
+    return _Spec("float", lo, hi, unit, open_lo=open_lo)
+
+
+def _v(n, lo, hi, unit=""):
+    return _Spec("vec", lo, hi, unit, length=n)
+
+
+#: the schema: "section.key" -> type and allowed range (bounds inclusive unless open_lo)
+SCHEMA: dict[str, _Spec] = {
+    "robot.preset": _Spec("str", choices=_PRESETS),
+    "robot.payload_kg": _f(0.0, 50.0, "kg"),
+    "robot.payload_com_m": _v(3, -0.5, 0.5, "m"),
+    "robot.rated_payload_kg": _f(0.0, 50.0, "kg"),
+    "tool.nozzle_offset_m": _v(3, -0.5, 0.5, "m"),
+    "conveyor.speed_mps": _f(0.0, 2.0, "m/s"),
+    "conveyor.direction": _Spec("str", choices=("+x", "-x")),
+    "conveyor.x0_m": _f(-5.0, 5.0, "m"),
+    "door.plane_y_m": _f(0.0, 5.0, "m", open_lo=True),
+    "door.height_m": _f(0.0, 5.0, "m", open_lo=True),
+    "door.width_m": _f(0.0, 5.0, "m", open_lo=True),
+    "triangle.side_m": _f(0.0, 2.0, "m", open_lo=True),
+    "triangle.bottom_centre_m": _v(2, -3.0, 3.0, "m"),
+    "timing.T_s": _f(0.0, 60.0, "s", open_lo=True),
+    "timing.dt_s": _f(0.0, 1.0, "s", open_lo=True),
+    "timing.law": _Spec("str", choices=("corner", "constant")),
+    "timing.corner_blend_s": _f(0.0, 10.0, "s", open_lo=True),
+    "timing.lead_s": _f(0.0, 10.0, "s", open_lo=True),
+    "timing.verify_hz": _f(1000.0, 20000.0, "Hz"),
+    "standoff.min_m": _f(0.0, 0.5, "m"),
+    "standoff.max_m": _f(0.0, 0.5, "m"),
+    "standoff.nominal_m": _f(0.0, 0.5, "m"),
+    "environment.floor_z_m": _f(-5.0, 0.0, "m"),
+    "environment.margin_m": _f(0.0, 0.5, "m"),
+    "environment.link_radii_m": _v(7, 0.0, 0.5, "m"),
+    "base.xyz_m": _v(3, -5.0, 5.0, "m"),
+    "base.yaw_deg": _f(-360.0, 360.0, "deg"),
+    "checks.tracking_mm": _f(0.0, 100.0, "mm", open_lo=True),
+    "checks.nozzle_angle_deg": _f(0.0, 90.0, "deg", open_lo=True),
+    "checks.speed_band": _f(0.0, 1.0, "", open_lo=True),
+    "checks.min_speed_share": _f(0.0, 1.0),
+    "checks.wrist_min": _f(0.0, 1.0),
+    "checks.elbow_min": _f(0.0, 1.0),
+    "checks.shoulder_min_m": _f(0.0, 1.0, "m"),
+    "checks.q_margin_rad": _f(0.0, 1.0, "rad"),
+}
+
+
+@jax.tree_util.register_dataclass
+@dataclasses.dataclass(frozen=True)
+class Scene:
+    """A validated painting scene (build with :func:`default_scene` / :func:`load_scene`).
+
+    Leaves (floats [SI] or ``np.ndarray``):
+        payload_kg, payload_com_m ``(3,)``, rated_payload_kg, nozzle_offset_m ``(3,)``,
+        conveyor_speed [m/s], x0 [m], door_y [m], door_height, door_width [m],
+        side [m], bottom_centre ``(2,)`` door-local (x, z) [m], corner_blend [s],
+        standoff_min, standoff_max, standoff_nominal [m], floor_z [m], margin [m],
+        link_radii ``(7,)`` [m], base_xyz ``(3,)`` [m], base_yaw [rad],
+        tracking_tol [m], nozzle_angle_tol [rad], speed_band, min_speed_share,
+        wrist_min, elbow_min, shoulder_min [m], q_margin [rad].
+    Static:
+        robot (preset name), direction (+1 / −1 along world x), T [s], dt [s],
+        n_intervals (``T / dt``), law ("corner" | "constant"), lead [s], verify_hz [Hz].
+    """
+
+    payload_kg: Any
+    payload_com_m: Any
+    rated_payload_kg: Any
+    nozzle_offset_m: Any
+    conveyor_speed: Any
+    x0: Any
+    door_y: Any
+    door_height: Any
+    door_width: Any
+    side: Any
+    bottom_centre: Any
+    corner_blend: Any
+    standoff_min: Any
+    standoff_max: Any
+    standoff_nominal: Any
+    floor_z: Any
+    margin: Any
+    link_radii: Any
+    base_xyz: Any
+    base_yaw: Any
+    tracking_tol: Any
+    nozzle_angle_tol: Any
+    speed_band: Any
+    min_speed_share: Any
+    wrist_min: Any
+    elbow_min: Any
+    shoulder_min: Any
+    q_margin: Any
+    robot: str = dataclasses.field(default="ur5e", metadata=dict(static=True))
+    direction: int = dataclasses.field(default=1, metadata=dict(static=True))
+    T: float = dataclasses.field(default=3.0, metadata=dict(static=True))
+    dt: float = dataclasses.field(default=0.01, metadata=dict(static=True))
+    n_intervals: int = dataclasses.field(default=300, metadata=dict(static=True))
+    law: str = dataclasses.field(default="corner", metadata=dict(static=True))
+    lead: float = dataclasses.field(default=1.0, metadata=dict(static=True))
+    verify_hz: float = dataclasses.field(default=1000.0, metadata=dict(static=True))
+
+    @property
+    def n_samples(self) -> int:
+        """Number of via-points, ``T / dt + 1`` (the last returns to the first vertex)."""
+        return self.n_intervals + 1
+
+    def replace(self, **changes) -> Scene:
+        """A copy with some fields replaced (not re-validated: use for traced values)."""
+        return dataclasses.replace(self, **changes)
+
+
+# ---------------------------------------------------------------------------------------
+# loading and validation
+# ---------------------------------------------------------------------------------------
+
+
+def _range_text(spec: _Spec) -> str:
+    lo = "(" if spec.open_lo else "["
+    unit = f" {spec.unit}" if spec.unit else ""
+    return f"{lo}{spec.lo:g}, {spec.hi:g}]{unit}"
+
+
+def _number(key: str, value, spec: _Spec) -> float:
+    if isinstance(value, bool) or not isinstance(value, int | float):
+        raise SceneError(
+            f"scene key '{key}' must be a number in {_range_text(spec)}, "
+            f"got {type(value).__name__} {value!r}"
+        )
+    x = float(value)
+    bad = not math.isfinite(x) or x > spec.hi or x < spec.lo or (spec.open_lo and x == spec.lo)
+    if bad:
+        raise SceneError(f"scene key '{key}' must be in {_range_text(spec)}, got {value!r}")
+    return x
+
+
+def _check_value(key: str, value, spec: _Spec):
+    if spec.kind == "str":
+        if not isinstance(value, str) or value not in spec.choices:
+            allowed = list(spec.choices)
+            raise SceneError(f"scene key '{key}' must be one of {allowed}, got {value!r}")
+        return value
+    if spec.kind == "float":
+        return _number(key, value, spec)
+    if not isinstance(value, list | tuple) or len(value) != spec.length:
+        raise SceneError(
+            f"scene key '{key}' must be a list of {spec.length} numbers, each in "
+            f"{_range_text(spec)}, got {value!r}"
+        )
+    return np.array([_number(f"{key}[{i}]", v, spec) for i, v in enumerate(value)])
+
+
+def default_config() -> dict[str, dict[str, Any]]:
+    """The shipped defaults as a nested dict (a fresh copy)."""
+    text = resources.files("jaxkin").joinpath("scene_default.toml").read_text(encoding="utf-8")
+    return tomllib.loads(text)
+
+
+def _flatten(cfg: dict, where: str) -> dict[str, Any]:
+    if not isinstance(cfg, dict):
+        raise SceneError(f"scene {where} must be a table of sections, got {type(cfg).__name__}")
+    sections = sorted({k.split(".")[0] for k in SCHEMA})
+    flat = {}
+    for section, table in cfg.items():
+        if section not in sections:
+            raise SceneError(f"unknown scene section '{section}' ({where}); allowed: {sections}")
+        if not isinstance(table, dict):
+            raise SceneError(f"scene section '{section}' must be a table, got {table!r}")
+        for key, value in table.items():
+            name = f"{section}.{key}"
+            if name not in SCHEMA:
+                allowed = sorted(k.split(".", 1)[1] for k in SCHEMA if k.startswith(section + "."))
+                raise SceneError(
+                    f"unknown scene key '{name}' ({where}); allowed in [{section}]: {allowed}"
+                )
+            flat[name] = value
+    return flat
+
+
+def scene_from_dict(overrides: dict | None = None) -> Scene:
+    """Validate ``overrides`` (nested ``{section: {key: value}}``) on top of the defaults.
+
+    Raises:
+        SceneError: naming the offending key and its allowed range or choices, for an
+            unknown key, a wrong type, a value out of range, ``dt`` not dividing ``T``, or an
+            inconsistent stand-off band (``min ≤ nominal ≤ max``).
+    """
+    values = _flatten(default_config(), "defaults")
+    values.update(_flatten(overrides or {}, "config"))
+    missing = sorted(set(SCHEMA) - set(values))
+    if missing:
+        raise SceneError(f"scene keys missing from the defaults: {missing}")
+    v = {key: _check_value(key, values[key], spec) for key, spec in SCHEMA.items()}
+
+    T, dt = v["timing.T_s"], v["timing.dt_s"]
+    n = round(T / dt)
+    if n < 3 or abs(n * dt - T) > 1e-9 * max(T, 1.0):
+        raise SceneError(
+            f"scene key 'timing.dt_s' must divide timing.T_s = {T:g} s into at least 3 "
+            f"intervals (T/dt an integer), got dt = {dt:g} s (T/dt = {T / dt:g})"
+        )
+    if n % 3 != 0:
+        raise SceneError(
+            f"scene key 'timing.dt_s' must make T/dt a multiple of 3 (one third per triangle "
+            f"edge), got T/dt = {n}"
+        )
+    lo, nom, hi = v["standoff.min_m"], v["standoff.nominal_m"], v["standoff.max_m"]
+    if not lo <= nom <= hi:
+        raise SceneError(
+            f"scene key 'standoff.nominal_m' must lie in [standoff.min_m, standoff.max_m] = "
+            f"[{lo:g}, {hi:g}] m, got {nom:g}"
+        )
+    blend = v["timing.corner_blend_s"]
+    if blend > T / 6:
+        raise SceneError(
+            f"scene key 'timing.corner_blend_s' must be in (0, T/6] = (0, {T / 6:g}] s "
+            f"(it slows into both ends of each edge), got {blend:g}"
+        )
+    lead_steps = v["timing.lead_s"] / dt
+    if abs(lead_steps - round(lead_steps)) > 1e-6:
+        raise SceneError(
+            f"scene key 'timing.lead_s' must be a multiple of timing.dt_s = {dt:g} s, "
+            f"got {v['timing.lead_s']:g}"
+        )
+    return Scene(
+        payload_kg=v["robot.payload_kg"],
+        payload_com_m=v["robot.payload_com_m"],
+        rated_payload_kg=v["robot.rated_payload_kg"],
+        nozzle_offset_m=v["tool.nozzle_offset_m"],
+        conveyor_speed=v["conveyor.speed_mps"],
+        x0=v["conveyor.x0_m"],
+        door_y=v["door.plane_y_m"],
+        door_height=v["door.height_m"],
+        door_width=v["door.width_m"],
+        side=v["triangle.side_m"],
+        bottom_centre=v["triangle.bottom_centre_m"],
+        corner_blend=blend,
+        standoff_min=lo,
+        standoff_max=hi,
+        standoff_nominal=nom,
+        floor_z=v["environment.floor_z_m"],
+        margin=v["environment.margin_m"],
+        link_radii=v["environment.link_radii_m"],
+        base_xyz=v["base.xyz_m"],
+        base_yaw=math.radians(v["base.yaw_deg"]),
+        tracking_tol=v["checks.tracking_mm"] * 1e-3,
+        nozzle_angle_tol=math.radians(v["checks.nozzle_angle_deg"]),
+        speed_band=v["checks.speed_band"],
+        min_speed_share=v["checks.min_speed_share"],
+        wrist_min=v["checks.wrist_min"],
+        elbow_min=v["checks.elbow_min"],
+        shoulder_min=v["checks.shoulder_min_m"],
+        q_margin=v["checks.q_margin_rad"],
+        robot=v["robot.preset"],
+        direction=1 if v["conveyor.direction"] == "+x" else -1,
+        T=T,
+        dt=dt,
+        n_intervals=n,
+        law=v["timing.law"],
+        lead=v["timing.lead_s"],
+        verify_hz=v["timing.verify_hz"],
+    )
+
+
+def load_scene(text: str | None = None) -> Scene:
+    """Parse TOML ``text`` (``None``: the defaults) and validate it (see :func:`scene_from_dict`).
+
+    Raises:
+        SceneError: for malformed TOML (with the parser's message) or any invalid value.
+    """
+    if text is None:
+        return scene_from_dict({})
+    try:
+        cfg = tomllib.loads(text)
+    except tomllib.TOMLDecodeError as exc:
+        raise SceneError(f"scene config is not valid TOML: {exc}") from None
+    return scene_from_dict(cfg)
+
+
+def load_scene_file(path) -> Scene:
+    """Read a TOML file and validate it. Raises :class:`SceneError` (also for a missing file)."""
+    try:
+        with open(path, encoding="utf-8") as fh:
+            text = fh.read()
+    except OSError as exc:
+        raise SceneError(f"cannot read scene config {str(path)!r}: {exc.strerror}") from None
+    return load_scene(text)
+
+
+def default_scene() -> Scene:
+    """The DESIGN.md defaults."""
+    return scene_from_dict({})
+
+
+def scene_to_dict(scene: Scene) -> dict[str, Any]:
+    """The scene as a flat JSON-friendly dict (SI units, angles in rad), for reports."""
+    out = {}
+    for field in dataclasses.fields(scene):
+        value = getattr(scene, field.name)
+        out[field.name] = np.asarray(value).tolist() if hasattr(value, "shape") else value
+    return out
+
+
+def robot_for(scene: Scene, payload_kg=None, dtype=None):
+    """The scene's robot preset with its sprayer tool and a payload (default the scene's).
+
+    The tool frame is the flange frame translated by ``nozzle_offset_m`` (no rotation): the
+    nozzle axis is the flange z-axis. Returns a :class:`jaxkin.robot.Robot`.
+    """
+    from jaxkin.robot import PRESETS
+
+    T_flange_tool = np.eye(4)
+    T_flange_tool[:3, 3] = np.asarray(scene.nozzle_offset_m, float)
+    payload = scene.payload_kg if payload_kg is None else payload_kg
+    return PRESETS[scene.robot](
+        T_flange_tool=T_flange_tool,
+        payload_mass=payload,
+        payload_com=np.asarray(scene.payload_com_m, float),
+        dtype=dtype,
+    )
