@@ -16,6 +16,7 @@ from __future__ import annotations
 
 import jax
 import jax.numpy as jnp
+import numpy as np
 
 from jaxkin.robot import N_JOINTS, Robot, validate_robot
 
@@ -38,7 +39,7 @@ def check_q(q, name: str = "q") -> jax.Array:
         raise ValueError(f"{name} must be a floating-point array, got dtype {q.dtype}")
     if q.ndim < 1 or q.shape[-1] != N_JOINTS:
         raise ValueError(f"{name} must have shape (..., {N_JOINTS}), got {tuple(q.shape)}")
-    if _concrete(q) and not bool(jnp.all(jnp.isfinite(q))):
+    if _concrete(q) and not np.all(np.isfinite(np.asarray(q))):
         raise ValueError(f"{name} must be finite, got NaN or infinite values")
     return jnp.asarray(q)
 
@@ -50,7 +51,7 @@ def check_pose(T, name: str = "T_world_base") -> jax.Array:
         raise ValueError(f"{name} must be a floating-point array, got dtype {T.dtype}")
     if T.ndim < 2 or T.shape[-2:] != (4, 4):
         raise ValueError(f"{name} must have shape (..., 4, 4), got {tuple(T.shape)}")
-    if _concrete(T) and not bool(jnp.all(jnp.isfinite(T))):
+    if _concrete(T) and not np.all(np.isfinite(np.asarray(T))):
         raise ValueError(f"{name} must be finite, got NaN or infinite values")
     return T
 
