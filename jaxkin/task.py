@@ -172,7 +172,7 @@ def triangle_point_local(scene: Scene, t, law: str | None = None) -> jax.Array:
 
 
 def triangle_velocity_local(scene: Scene, t, law: str | None = None) -> jax.Array:
-    """Door-local ``(x, z)`` velocity of the paint point relative to the door, ``(..., 2)`` [m/s]."""
+    """Door-local ``(x, z)`` velocity of the paint point relative to the door, ``(..., 2)``."""
     edge, _, speed = edge_progress(scene, t, law)
     V = triangle_vertices(scene, speed.dtype)
     direction = (V[(edge + 1) % 3] - V[edge]) / scene.side
