@@ -1,0 +1,197 @@
+"""Running a batched sweep across every local device, in chunks of bounded size.
+
+One mechanism for every sweep in jaxkin (the singularity grids, the placement candidates):
+:func:`sharded_map` takes a *batched* function and arrays that share a leading "candidate"
+axis, and
+
+1. pads the candidate axis to a multiple of ``n_devices × chunk_size`` (repeating the last
+   candidate, so padding never feeds a function zeros or NaN),
+2. walks over it one *step* of ``n_devices × chunk_size`` candidates at a time (a Python loop
+   over chunks, never over candidates),
+3. places each step on a 1-D :class:`jax.sharding.Mesh` over the devices with a
+   :class:`jax.sharding.NamedSharding` that splits the candidate axis, so the jitted function
+   runs SPMD-partitioned — each device evaluates its ``chunk_size`` candidates,
+4. streams each step's result back to host memory (NumPy) while the next step runs, trims
+   the padding and either concatenates the results or hands each chunk to a ``consumer``.
+
+Device memory is bounded by one step (two in flight); host memory by the outputs, or by one
+chunk when a ``consumer`` writes them away — so a grid larger than memory is a long
+candidate axis of *indices* (``np.arange(n)``) whose function builds its own cells from the
+index and reduces them (counts, minima, histograms) before returning.
+
+Multi-device host
+-----------------
+Every device of ``jax.local_devices()`` is used by default. On a CPU-only machine XLA can
+present the cores as several devices (set before ``jax`` is first imported)::
+
+    XLA_FLAGS=--xla_force_host_platform_device_count=4 python my_sweep.py
+
+On a GPU/TPU host nothing needs setting: all local accelerators are used.
+
+Several hosts (``jax.distributed``)
+-----------------------------------
+Start the same program on every host and call ``jax.distributed.initialize()`` first (on
+clusters with SLURM / TPU pods it finds its peers itself; otherwise pass
+``coordinator_address``, ``num_processes`` and ``process_id``). Each process then sweeps its
+own share of the candidates on its own devices and the shares are combined afterwards::
+
+    jax.distributed.initialize()
+    mine = process_slice(n_candidates)                 # this process's contiguous range
+    out = sharded_map(fn, candidates[mine])            # its local devices, in chunks
+    # combine: write `out` per process, or jax.experimental.multihost_utils.process_allgather
+
+:func:`sharded_map` deliberately uses only ``jax.local_devices()`` (a cross-host mesh would
+make every step a collective); sweeps are embarrassingly parallel, so the split by process
+is all the communication they need.
+"""
+
+from __future__ import annotations
+
+import functools
+import math
+from collections.abc import Callable, Sequence
+from typing import Any
+
+import jax
+import numpy as np
+from jax.sharding import Mesh, NamedSharding, PartitionSpec
+
+AXIS = "candidates"
+
+# jax.jit caches compilations per function object; keep the vmapped wrappers of recent
+# per-candidate functions so that repeated sweeps of one function compile once
+_vmapped = functools.lru_cache(maxsize=32)(jax.vmap)
+
+
+def device_mesh(devices: Sequence[jax.Device] | None = None) -> Mesh:
+    """A 1-D mesh named ``"candidates"`` over ``devices`` (default ``jax.local_devices()``)."""
+    devices = list(jax.local_devices() if devices is None else devices)
+    if not devices:
+        raise ValueError("devices must be a non-empty sequence of jax devices, got none")
+    return Mesh(np.asarray(devices, dtype=object), (AXIS,))
+
+
+def shard_rows(x, mesh: Mesh) -> jax.Array:
+    """Place ``x`` (leading size a multiple of the mesh size) split by rows over ``mesh``."""
+    n_dev = mesh.devices.size
+    if np.ndim(x) == 0 or np.shape(x)[0] % n_dev:
+        raise ValueError(
+            f"x must have a leading axis divisible by the {n_dev} devices, got {np.shape(x)}"
+        )
+    return jax.device_put(x, NamedSharding(mesh, PartitionSpec(AXIS)))
+
+
+def process_slice(n: int, process_index: int | None = None, process_count: int | None = None):
+    """This process's contiguous share ``slice(start, stop)`` of ``n`` candidates.
+
+    With ``jax.distributed`` each process sweeps ``candidates[process_slice(n)]``; the shares
+    are as equal as possible (sizes differ by at most one) and cover ``range(n)`` exactly.
+    """
+    if n < 0:
+        raise ValueError(f"n must be a non-negative number of candidates, got {n}")
+    k = jax.process_index() if process_index is None else int(process_index)
+    m = jax.process_count() if process_count is None else int(process_count)
+    if not 0 <= k < m:
+        raise ValueError(f"process_index must be in [0, {m}), got {k}")
+    return slice(k * n // m, (k + 1) * n // m)
+
+
+def _leading_size(leaves) -> int:
+    sizes = {np.shape(x)[0] if np.ndim(x) > 0 else None for x in leaves}
+    if None in sizes:
+        raise ValueError("every batched argument must have a leading candidate axis, got a scalar")
+    if len(sizes) != 1:
+        shapes = [tuple(np.shape(x)) for x in leaves]
+        raise ValueError(f"batched arguments must share their leading axis, got shapes {shapes}")
+    return sizes.pop()
+
+
+def _pad_rows(x: np.ndarray, start: int, stop: int) -> np.ndarray:
+    """Rows ``start:stop`` of ``x``, padded past the end by repeating the last row."""
+    n = x.shape[0]
+    if stop <= n:
+        return x[start:stop]
+    idx = np.minimum(np.arange(start, stop), n - 1)
+    return x[idx]
+
+
+def sharded_map(
+    fn: Callable[..., Any],
+    *batched_args,
+    chunk_size: int | None = None,
+    devices: Sequence[jax.Device] | None = None,
+    consumer: Callable[[int, Any], None] | None = None,
+    vectorized: bool = True,
+):
+    """Evaluate ``fn`` over the leading axis of ``batched_args`` on all devices, in chunks.
+
+    Args:
+        fn: a function of the batched arguments. With ``vectorized=True`` (default) it takes
+            leaves of shape ``(B, ...)`` and returns a pytree of arrays of shape ``(B, ...)``
+            (jaxkin's functions are batched already); with ``vectorized=False`` it takes one
+            candidate and is ``jax.vmap``-ped. Constants (the robot, a target) are closed
+            over. It is jitted here once per call.
+        *batched_args: pytrees of arrays (NumPy or JAX) sharing the leading size ``N``.
+        chunk_size: candidates per device per step (default: all of them in one step).
+            Device memory is about ``2 × n_devices × chunk_size`` candidates' worth.
+        devices: devices to shard over (default ``jax.local_devices()``).
+        consumer: if given, called as ``consumer(start, out)`` with each step's trimmed host
+            outputs (``out`` leaves are NumPy arrays of rows ``start:start+len``), in order,
+            and nothing is kept: ``sharded_map`` then returns ``None``.
+        vectorized: whether ``fn`` is already batched (see ``fn``).
+    Returns:
+        The pytree ``fn`` returns, leaves NumPy arrays of shape ``(N, ...)`` — equal to
+        ``fn(*batched_args)`` up to floating-point reassociation — or ``None`` with a
+        ``consumer``.
+    Raises:
+        ValueError: on a non-positive ``chunk_size``, arguments without a shared leading axis,
+            or no arguments.
+    """
+    if not batched_args:
+        raise ValueError("sharded_map needs at least one batched argument")
+    leaves, treedef = jax.tree_util.tree_flatten(batched_args)
+    if not leaves:
+        raise ValueError("batched arguments contain no arrays")
+    n = _leading_size(leaves)
+    mesh = device_mesh(devices)
+    n_dev = mesh.devices.size
+    if chunk_size is None:
+        chunk_size = max(1, math.ceil(n / n_dev))
+    chunk_size = int(chunk_size)
+    if chunk_size <= 0:
+        raise ValueError(f"chunk_size must be a positive integer, got {chunk_size}")
+    step = n_dev * chunk_size
+    host = [x if isinstance(x, np.ndarray) else np.asarray(x) for x in leaves]
+
+    batched_fn = fn if vectorized else _vmapped(fn)
+    jitted = jax.jit(batched_fn)  # compiled once per function and chunk shape
+
+    def call(flat):
+        return jitted(*jax.tree_util.tree_unflatten(treedef, flat))
+
+    collected = []
+
+    def finish(start, out):
+        stop = min(start + step, n)
+        rows = jax.tree_util.tree_map(lambda y: np.asarray(y)[: stop - start], out)
+        if consumer is not None:
+            consumer(start, rows)
+        else:
+            collected.append(rows)
+
+    pending = None
+    for start in range(0, n, step):
+        chunk = [shard_rows(_pad_rows(x, start, start + step), mesh) for x in host]
+        out = call(chunk)  # dispatched asynchronously
+        if pending is not None:
+            finish(*pending)  # fetch the previous step while this one runs
+        pending = (start, out)
+    if pending is not None:
+        finish(*pending)
+    if consumer is not None:
+        return None
+    if not collected:  # n == 0: shapes of the output from an empty batch
+        empty = [np.zeros((0,) + x.shape[1:], x.dtype) for x in host]
+        shapes = jax.eval_shape(lambda flat: call(flat), empty)
+        return jax.tree_util.tree_map(lambda s: np.zeros(s.shape, s.dtype), shapes)
+    return jax.tree_util.tree_map(lambda *ys: np.concatenate(ys, axis=0), *collected)
