@@ -1,0 +1,482 @@
+"""jaxkin.singularity: factorised det J, ranks by SVD, distances, sweeps (vs NumPy references)."""
+
+from __future__ import annotations
+
+import os
+import subprocess
+import sys
+import textwrap
+from pathlib import Path
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+import pytest
+from helpers import BATCH_SHAPES, fk_numpy
+from jax.test_util import check_grads
+
+import jaxkin as jk
+from jaxkin import singularity as sg
+
+ROOT = Path(__file__).resolve().parents[1]
+ROBOTS = ["ur3e", "ur5e", "ur10e", "ur16e"]
+
+
+# ---------------------------------------------------------------------------------------
+# independent NumPy references
+# ---------------------------------------------------------------------------------------
+
+
+def jacobian_np(robot, q) -> np.ndarray:
+    """Geometric Jacobian [v; ω] at the tool point from 4×4 products (one configuration)."""
+    T, frames = fk_numpy(robot, np.asarray(q, float))
+    p = T[:3, 3]
+    cols = []
+    for i in range(6):
+        z, o = frames[i][:3, 2], frames[i][:3, 3]
+        cols.append(np.concatenate([np.cross(z, p - o), z]))
+    return np.stack(cols, axis=1)
+
+
+def shoulder_np(robot, th) -> np.ndarray:
+    """The shoulder factor from DH angles θ (..., 6), plain NumPy."""
+    a2, a3, d5 = float(robot.a[1]), float(robot.a[2]), float(robot.d[4])
+    t2, t3, t4 = th[..., 1], th[..., 2], th[..., 3]
+    return a2 * np.cos(t2) + a3 * np.cos(t2 + t3) + d5 * np.sin(t2 + t3 + t4)
+
+
+def shoulder_normal_np(robot, th, h=1e-6) -> np.ndarray:
+    """Gradient ``(..., 3)`` of the shoulder factor in (θ2, θ3, θ4) by central differences."""
+    g = []
+    for k in range(3):
+        e = np.zeros(6)
+        e[k + 1] = h
+        g.append((shoulder_np(robot, th + e) - shoulder_np(robot, th - e)) / (2 * h))
+    return np.stack(g, -1)
+
+
+def dist_to_pi_multiple_np(t) -> np.ndarray:
+    ks = np.arange(-8, 9) * np.pi
+    return np.min(np.abs(np.asarray(t)[..., None] - ks), axis=-1)
+
+
+def theta_of(robot, q):
+    return np.asarray(q, float) + np.asarray(robot.theta_offset, float)
+
+
+def q_of(robot, th):
+    return np.asarray(th, float) - np.asarray(robot.theta_offset, float)
+
+
+def generic_theta(robot, rng, n):
+    """DH angles with every factor bounded away from zero (|sin θ5|, |sin θ3| > 0.3, |s| > 0.05)."""
+    out = []
+    while len(out) < n:
+        th = rng.uniform(-np.pi, np.pi, 6)
+        if (
+            abs(np.sin(th[4])) > 0.3
+            and abs(np.sin(th[2])) > 0.3
+            and abs(shoulder_np(robot, th)) > 0.05
+        ):
+            out.append(th)
+    return np.array(out)
+
+
+def shoulder_singular_theta(robot, rng, n):
+    """DH angles exactly on the shoulder family, the other two factors away from zero."""
+    a2, a3, d5 = float(robot.a[1]), float(robot.a[2]), float(robot.d[4])
+    out = []
+    while len(out) < n:
+        th = rng.uniform(-np.pi, np.pi, 6)
+        phi = rng.uniform(-np.pi, np.pi)  # θ2 + θ3 + θ4
+        c23 = (-d5 * np.sin(phi) - a2 * np.cos(th[1])) / a3
+        if abs(c23) > 0.98:
+            continue
+        t23 = rng.choice([-1, 1]) * np.arccos(c23)
+        th[2] = t23 - th[1]
+        th[3] = phi - t23
+        if abs(np.sin(th[2])) > 0.3 and abs(np.sin(th[4])) > 0.3:
+            out.append(th)
+    return np.array(out)
+
+
+def family_points(robot, rng, family, n=8):
+    th = generic_theta(robot, rng, n) if family != "shoulder" else None
+    if family == "wrist":
+        th[:, 4] = rng.choice([0.0, np.pi, -np.pi], size=n)
+    elif family == "elbow":
+        th[:, 2] = rng.choice([0.0, np.pi, -np.pi], size=n)
+    elif family == "shoulder":
+        th = shoulder_singular_theta(robot, rng, n)
+    return q_of(robot, th)
+
+
+# ---------------------------------------------------------------------------------------
+# the factorisation
+# ---------------------------------------------------------------------------------------
+
+
+@pytest.mark.parametrize("name", ROBOTS)
+def test_factor_product_equals_det_J(name):
+    robot = jk.PRESETS[name]()
+    rng = np.random.default_rng(0)
+    q = rng.uniform(-2 * np.pi, 2 * np.pi, (200, 6))
+    q = np.concatenate([q] + [family_points(robot, rng, f) for f in sg.FAMILIES])
+    w, e, s = sg.singularity_factors(robot, q)
+    det_lu = np.array([np.linalg.det(jacobian_np(robot, qi)) for qi in q])
+    prod = float(robot.a[1]) * float(robot.a[2]) * np.asarray(w * e * s)
+    err = np.max(np.abs(prod - det_lu))
+    assert err <= 1e-12, f"{name}: |a2·a3·w·e·s − det J| = {err}"
+    info = sg.classify(robot, q, sigma_min=False)
+    assert np.max(np.abs(np.asarray(info.det) - det_lu)) <= 1e-12
+    assert np.max(np.abs(np.asarray(info.det) - np.asarray(jk.jacobian_det(robot, q)))) <= 1e-12
+    th = theta_of(robot, q)
+    np.testing.assert_allclose(w, np.sin(th[:, 4]), atol=1e-15)
+    np.testing.assert_allclose(e, np.sin(th[:, 2]), atol=1e-15)
+    np.testing.assert_allclose(s, shoulder_np(robot, th), atol=1e-15)
+
+
+def test_factorisation_holds_with_theta_offsets_and_a_tool():
+    T_tool = np.eye(4)
+    T_tool[:3, 3] = (0.03, -0.02, 0.15)
+    robot = jk.ur5e(T_flange_tool=T_tool).replace(theta_offset=(0.1, -0.2, 0.3, 0.4, -0.5, 0.6))
+    q = np.random.default_rng(3).uniform(-np.pi, np.pi, (50, 6))
+    info = sg.classify(robot, q, sigma_min=False)
+    det_lu = np.array([np.linalg.det(jacobian_np(robot, qi)) for qi in q])
+    assert np.max(np.abs(np.asarray(info.det) - det_lu)) <= 1e-12
+
+
+@pytest.mark.parametrize("family", sg.FAMILIES)
+@pytest.mark.parametrize("name", ["ur5e", "ur10e"])
+def test_rank_drops_by_exactly_one_on_each_family(name, family):
+    robot = jk.PRESETS[name]()
+    rng = np.random.default_rng(hash(family) % 2**32)
+    q = family_points(robot, rng, family, n=30)
+    info = sg.classify(robot, q)
+    k = sg.FAMILIES.index(family)
+    assert np.all(np.asarray(info.nearest) == k), np.asarray(info.nearest)
+    assert np.max(np.asarray(info.distance)[:, k]) <= 1e-12
+    for i, qi in enumerate(q):
+        sv = np.linalg.svd(jacobian_np(robot, qi), compute_uv=False)
+        assert sv[-1] <= 1e-12 * sv[0], f"{family}: σ6 = {sv[-1]} at {qi}"
+        assert sv[-2] >= 1e-3, f"{family}: rank dropped by more than one, σ5 = {sv[-2]}"
+        assert abs(float(info.sigma_min[i]) - sv[-1]) <= 1e-12
+
+
+def test_generic_configurations_have_full_rank_and_sigma_min_matches_svd():
+    robot = jk.ur5e()
+    q = q_of(robot, generic_theta(robot, np.random.default_rng(4), 30))
+    info = sg.classify(robot, q)
+    sv = np.array([np.linalg.svd(jacobian_np(robot, qi), compute_uv=False) for qi in q])
+    assert np.all(sv[:, -1] > 1e-4)
+    np.testing.assert_allclose(info.sigma_min, sv[:, -1], rtol=1e-10, atol=1e-13)
+    assert sg.classify(robot, q, sigma_min=False).sigma_min is None
+
+
+def test_sigma_min_vanishes_linearly_approaching_each_family():
+    # σ_min → 0 as the factor → 0, at the same rate (a simple zero, not a higher-order one)
+    robot = jk.ur5e()
+    rng = np.random.default_rng(5)
+    for family in sg.FAMILIES:
+        q0 = family_points(robot, rng, family, n=1)[0]
+        dq = rng.normal(size=6)
+        ratios = []
+        for eps in (1e-3, 1e-4):
+            sv = np.linalg.svd(jacobian_np(robot, q0 + eps * dq), compute_uv=False)
+            ratios.append(sv[-1] / eps)
+        assert abs(ratios[0] / ratios[1] - 1) < 0.02, (family, ratios)
+
+
+# ---------------------------------------------------------------------------------------
+# distances, batching, dtypes, gradients, errors
+# ---------------------------------------------------------------------------------------
+
+
+def test_wrist_and_elbow_distances_are_exact_angle_distances():
+    robot = jk.ur5e()
+    q = np.random.default_rng(6).uniform(-2 * np.pi, 2 * np.pi, (500, 6))
+    d = np.asarray(sg.family_distances(robot, q))
+    th = theta_of(robot, q)
+    np.testing.assert_allclose(d[:, 0], dist_to_pi_multiple_np(th[:, 4]), atol=1e-14)
+    np.testing.assert_allclose(d[:, 1], dist_to_pi_multiple_np(th[:, 2]), atol=1e-14)
+
+
+def test_shoulder_distance_is_first_order_exact_along_the_normal():
+    robot = jk.ur5e()
+    th0 = shoulder_singular_theta(robot, np.random.default_rng(7), 10)
+    for eps in (1e-3, 1e-4):
+        for t in th0:
+            n = shoulder_normal_np(robot, t)
+            t1 = t.copy()
+            t1[1:4] += eps * n / np.linalg.norm(n)
+            d = float(sg.family_distances(robot, q_of(robot, t1))[2])
+            assert abs(d - eps) <= 20 * eps**2, f"distance {d} for a step of {eps}"
+
+
+def test_shoulder_distance_is_a_lower_bound_for_random_points_nearby():
+    # no point of the shoulder surface is much closer than the estimate (sampled densely)
+    robot = jk.ur5e()
+    rng = np.random.default_rng(8)
+    surf = shoulder_singular_theta(robot, rng, 400)
+    for t in surf[:5]:
+        n = shoulder_normal_np(robot, t)
+        t1 = t.copy()
+        t1[1:4] += 0.02 * n / np.linalg.norm(n)
+        d = float(sg.family_distances(robot, q_of(robot, t1))[2])
+        # walk the surface near t: points on it are at least ~d away from t1
+        steps = rng.normal(size=(2000, 3)) * 0.02
+        pts = np.repeat(t[None], 2000, 0)
+        pts[:, 1:4] += steps
+        # project each back to the surface with Newton steps along its own normal
+        for _ in range(4):
+            g = shoulder_normal_np(robot, pts)
+            pts[:, 1:4] -= (shoulder_np(robot, pts) / np.sum(g * g, -1))[:, None] * g
+        assert np.max(np.abs(shoulder_np(robot, pts))) < 1e-12
+        closest = np.min(np.linalg.norm(pts[:, 1:4] - t1[1:4], axis=1))
+        assert closest >= d * (1 - 0.02), (closest, d)
+
+
+@pytest.mark.parametrize("shape", BATCH_SHAPES)
+def test_batch_shapes_jit_and_vmap(shape):
+    robot = jk.ur5e()
+    q = np.random.default_rng(9).uniform(-np.pi, np.pi, tuple(shape) + (6,))
+    info = sg.classify(robot, q)
+    assert info.wrist.shape == shape and info.distance.shape == tuple(shape) + (3,)
+    assert info.nearest.dtype == jnp.int32
+    jitted = jax.jit(lambda q: sg.classify(robot, q))(q)
+    flat = q.reshape(-1, 6)
+    looped = [sg.classify(robot, qi) for qi in flat]
+    for field in ("wrist", "elbow", "shoulder", "det", "nearest", "sigma_min"):
+        a = np.asarray(getattr(info, field))
+        np.testing.assert_allclose(np.asarray(getattr(jitted, field)), a, atol=1e-13)
+        b = np.array([np.asarray(getattr(x, field)) for x in looped]).reshape(a.shape)
+        np.testing.assert_allclose(b, a, atol=1e-13)
+    vm = jax.vmap(lambda q: sg.family_distances(robot, q))(flat)
+    np.testing.assert_allclose(vm, np.asarray(info.distance).reshape(-1, 3), atol=1e-14)
+
+
+def test_float32():
+    robot = jk.ur5e()
+    q = np.random.default_rng(10).uniform(-2 * np.pi, 2 * np.pi, (300, 6))
+    ref = sg.classify(robot, q, sigma_min=False)
+    got = sg.classify(robot.astype(jnp.float32), q.astype(np.float32), sigma_min=False)
+    assert got.det.dtype == jnp.float32 and got.distance.dtype == jnp.float32
+    for field, tol in (("wrist", 2e-6), ("elbow", 2e-6), ("shoulder", 2e-6), ("det", 1e-6)):
+        err = np.max(np.abs(np.asarray(getattr(got, field), float) - getattr(ref, field)))
+        assert err <= tol, f"float32 {field}: error {err}"
+    err = np.max(np.abs(np.asarray(got.distance, float) - ref.distance))
+    assert err <= 3e-5, err  # |s|/‖∇s‖ amplifies the float32 rounding of s where ‖∇s‖ is small
+
+
+@pytest.mark.parametrize("dtype", [np.float32, np.float64])
+def test_polynomial_sincos_matches_numpy(dtype):
+    x = np.concatenate([np.linspace(-60, 60, 200001), np.pi / 4 * np.arange(-80, 81)])
+    x = x.astype(dtype)
+    s, c = sg._sincos(jnp.asarray(x))
+    tol = 3e-7 if dtype == np.float32 else 4e-16
+    assert s.dtype == dtype
+    es = np.max(np.abs(np.asarray(s, float) - np.sin(x.astype(float))))
+    ec = np.max(np.abs(np.asarray(c, float) - np.cos(x.astype(float))))
+    assert es <= tol and ec <= tol, (es, ec)
+
+
+def singular_points(robot):
+    rng = np.random.default_rng(11)
+    q = [family_points(robot, rng, f, n=2) for f in sg.FAMILIES]
+    return np.concatenate(q + [np.zeros((1, 6)), np.array([[0.3, 0.0, np.pi, 0.2, 0.0, 1.0]])])
+
+
+def test_values_and_gradients_are_finite_at_singular_configurations():
+    robot = jk.ur5e()
+    q = singular_points(robot)
+
+    def scalar(q):
+        info = sg.classify(robot, q)
+        return (
+            jnp.sum(info.wrist + info.elbow + info.shoulder + info.det)
+            + jnp.sum(info.distance)
+            + jnp.sum(info.sigma_min)
+        )
+
+    info = sg.classify(robot, q)
+    for leaf in jax.tree_util.tree_leaves(info):
+        assert np.all(np.isfinite(np.asarray(leaf)))
+    grad = jax.jit(jax.grad(scalar))
+    g = grad(jnp.asarray(q))
+    assert np.all(np.isfinite(np.asarray(g))), g
+    g32 = grad(jnp.asarray(q, jnp.float32))
+    assert np.all(np.isfinite(np.asarray(g32)))
+
+
+def test_gradients_match_finite_differences():
+    robot = jk.ur5e()
+    q = q_of(robot, generic_theta(robot, np.random.default_rng(12), 4))
+    factors = jax.jit(lambda q: jnp.stack(sg.singularity_factors(robot, q)))
+    check_grads(factors, (q,), 1, atol=1e-6)
+    check_grads(jax.jit(lambda q: sg.family_distances(robot, q)), (q,), 1, atol=1e-6)
+    check_grads(jax.jit(lambda q: sg.classify(robot, q).det), (q,), 1, atol=1e-6)
+
+
+def test_bad_input_is_rejected():
+    robot = jk.ur5e()
+    generic = jk.make_robot(
+        d=robot.d,
+        a=robot.a,
+        alpha=robot.alpha,
+        q_min=robot.q_min,
+        q_max=robot.q_max,
+        qd_max=robot.qd_max,
+        tau_max=robot.tau_max,
+        link_mass=robot.link_mass,
+        link_com=robot.link_com,
+    )
+    with pytest.raises(ValueError, match="family='ur'"):
+        sg.classify(generic, np.zeros(6))
+    with pytest.raises(ValueError, match=r"\(\.\.\., 6\)"):
+        sg.classify(robot, np.zeros((3, 7)))
+    with pytest.raises(ValueError, match="finite"):
+        sg.family_distances(robot, np.full(6, np.nan))
+    with pytest.raises(ValueError, match="four positive"):
+        sg.joint_sweep(robot, (4, 4, 4))
+    with pytest.raises(ValueError, match="thresholds"):
+        sg.joint_sweep(robot, (2, 2, 2, 2), thresholds=())
+
+
+# ---------------------------------------------------------------------------------------
+# independence of θ1 and θ6
+# ---------------------------------------------------------------------------------------
+
+
+def _tool(p):
+    T = np.eye(4)
+    T[:3, 3] = p
+    return T
+
+
+def test_singular_values_do_not_depend_on_theta1_theta6_for_a_tool_on_the_joint6_axis():
+    robot = jk.ur5e(T_flange_tool=_tool((0.0, 0.0, 0.12)))
+    rng = np.random.default_rng(13)
+    q = rng.uniform(-np.pi, np.pi, (40, 6))
+    q2 = q.copy()
+    q2[:, 0] = rng.uniform(-2 * np.pi, 2 * np.pi, 40)
+    q2[:, 5] = rng.uniform(-2 * np.pi, 2 * np.pi, 40)
+    s1 = np.asarray(jk.singular_values(robot, q))
+    s2 = np.asarray(jk.singular_values(robot, q2))
+    assert np.max(np.abs(s1 - s2)) <= 1e-12, np.max(np.abs(s1 - s2))
+
+
+def test_off_axis_tool_changes_singular_values_with_theta6_but_never_the_rank():
+    robot = jk.ur5e(T_flange_tool=_tool((0.06, 0.02, 0.1)))
+    rng = np.random.default_rng(14)
+    q = rng.uniform(-np.pi, np.pi, (40, 6))
+    q2 = q.copy()
+    q2[:, 0] += rng.uniform(-np.pi, np.pi, 40)
+    q2[:, 5] += rng.uniform(0.5, 2.5, 40)
+    s1 = np.asarray(jk.singular_values(robot, q))
+    s2 = np.asarray(jk.singular_values(robot, q2))
+    assert np.max(np.abs(s1 - s2)) > 1e-3  # the off-axis tool point moves with θ6
+    d1 = [np.linalg.det(jacobian_np(robot, x)) for x in q]
+    d2 = [np.linalg.det(jacobian_np(robot, x)) for x in q2]
+    np.testing.assert_allclose(d1, d2, atol=1e-12)
+    # and on each family the rank stays 5 whatever θ1, θ6 are
+    for family in sg.FAMILIES:
+        qs = family_points(robot, rng, family, n=4)
+        qs[:, 0] = rng.uniform(-np.pi, np.pi, 4)
+        qs[:, 5] = rng.uniform(-np.pi, np.pi, 4)
+        for x in qs:
+            sv = np.linalg.svd(jacobian_np(robot, x), compute_uv=False)
+            assert sv[-1] <= 1e-12 * sv[0] and sv[-2] > 1e-3, (family, sv)
+
+
+# ---------------------------------------------------------------------------------------
+# joint-space sweep
+# ---------------------------------------------------------------------------------------
+
+
+def test_joint_sweep_matches_brute_force_numpy():
+    robot = jk.ur5e()
+    shape = (6, 10, 8, 12)
+    thr = (0.05, 0.2, 0.6)
+    out = sg.joint_sweep(robot, shape, thr, chunk_size=2)
+    axes = sg.joint_grid_axes(shape)
+    g = np.meshgrid(*axes, indexing="ij")
+    th = np.zeros(g[0].shape + (6,))
+    for k in range(4):
+        th[..., k + 1] = g[k]
+    th = th + np.asarray(robot.theta_offset)
+    th = th.reshape(-1, 6)
+    dw = dist_to_pi_multiple_np(th[:, 4])
+    de = dist_to_pi_multiple_np(th[:, 2])
+    grads = shoulder_normal_np(robot, th)
+    ds = np.abs(shoulder_np(robot, th)) / np.linalg.norm(grads, axis=1)
+    d = np.stack([dw, de, ds], 1)
+    frac = np.array([[np.mean(d[:, f] <= t) for t in thr] for f in range(3)])
+    np.testing.assert_allclose(out["fraction"], frac, atol=1e-12)
+    np.testing.assert_allclose(out["fraction_any"], [np.mean(d.min(1) <= t) for t in thr])
+    np.testing.assert_allclose(out["min_distance"], d.min(0), rtol=1e-6)
+    assert out["cells"] == np.prod(shape)
+
+
+def test_joint_sweep_wrist_and_elbow_fractions_equal_the_exact_measure():
+    # with n even and thresholds on cell boundaries the grid count is exactly 2δ/π
+    n = 40
+    h = 2 * np.pi / n
+    thr = (h, 2 * h, 5 * h)
+    out = sg.joint_sweep(jk.ur5e(), (4, n, 3, n), thr)
+    exact = 2 * np.asarray(thr) / np.pi
+    np.testing.assert_allclose(out["fraction"][0], exact, atol=1e-12)
+    np.testing.assert_allclose(out["fraction"][1], exact, atol=1e-12)
+
+
+_SWEEP_SCRIPT = textwrap.dedent(
+    """
+    import jax
+    jax.config.update("jax_enable_x64", True)
+    import numpy as np
+    import jaxkin as jk
+    from jaxkin import singularity as sg
+
+    devs = jax.local_devices()
+    assert len(devs) == 4, devs
+    robot = jk.ur5e()
+    a = sg.joint_sweep(robot, (9, 8, 6, 10), (0.1, 0.3), chunk_size=1)
+    b = sg.joint_sweep(robot, (9, 8, 6, 10), (0.1, 0.3), chunk_size=1, devices=devs[:1])
+    for k in ("fraction", "fraction_any", "min_distance"):
+        assert np.array_equal(a[k], b[k]), (k, a[k], b[k])
+    try:
+        from jaxkin import ik  # noqa: F401
+        has_ik = hasattr(ik, "ik_analytic")
+    except ImportError:
+        has_ik = False
+    if has_ik:
+        p = np.random.default_rng(0).uniform(-0.8, 0.8, (203, 3))
+        R = np.array([[1.0, 0, 0], [0, 0, 1], [0, -1, 0]])
+        m4 = sg.cartesian_sweep(robot, p, R, chunk_size=16)
+        m1 = sg.cartesian_sweep(robot, p, R, chunk_size=16, devices=devs[:1])
+        for f in ("n_branches", "yoshikawa", "distance", "family"):
+            x, y = getattr(m4, f), getattr(m1, f)
+            assert x.shape == y.shape and np.allclose(x, y, atol=1e-12, rtol=0), f
+        # q may be another branch of equal distance (ties broken by rounding): both must reach
+        ok = m4.n_branches > 0
+        for q in (m4.q, m1.q):
+            T = np.asarray(jk.fk(robot, q[ok]))
+            assert np.allclose(T[:, :3, 3], p[ok], atol=1e-9)
+            assert np.allclose(T[:, :3, :3], R, atol=1e-9)
+        print("cartesian checked")
+    print("OK four devices")
+    """
+)
+
+
+def test_sweeps_sharded_over_four_host_devices_equal_one_device():
+    env = dict(os.environ)
+    env["XLA_FLAGS"] = (
+        env.get("XLA_FLAGS", "") + " --xla_force_host_platform_device_count=4"
+    ).strip()
+    env["JAX_PLATFORMS"] = "cpu"
+    env["PYTHONPATH"] = str(ROOT) + os.pathsep + env.get("PYTHONPATH", "")
+    res = subprocess.run(
+        [sys.executable, "-c", _SWEEP_SCRIPT], env=env, capture_output=True, text=True, timeout=300
+    )
+    assert res.returncode == 0, res.stdout + res.stderr
+    assert "OK four devices" in res.stdout
