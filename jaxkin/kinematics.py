@@ -18,6 +18,7 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
+from jaxkin._fastmath import sincos
 from jaxkin.robot import N_JOINTS, Robot, validate_robot
 
 # ---------------------------------------------------------------------------------------
@@ -67,70 +68,178 @@ def _prepare(robot: Robot, q, T_world_base):
 
 # ---------------------------------------------------------------------------------------
 # the DH chain in struct-of-arrays form
-# a "vec" is a tuple of three arrays (x, y, z); a frame is (col0, col1, col2, origin)
+#
+# A "scalar" is either a Python float (a structural constant: exactly 0, ±1, ...) or an array
+# of the batch shape; a "vec" is a tuple of three scalars (x, y, z); a frame is the tuple
+# (x-axis, y-axis, z-axis, origin). The helpers below fold the structural constants at trace
+# time, so the identity base, the UR family's α ∈ {0, ±π/2} and its zero link lengths cost
+# no arithmetic at all, and nothing of size N is ever materialised for a zero or a one.
 # ---------------------------------------------------------------------------------------
+
+# the UR family's static DH structure (see Robot.family): (sin α, cos α) per joint and which
+# a_i, d_i can be non-zero
+_UR_SIN_COS_ALPHA = ((1.0, 0.0), (0.0, 1.0), (0.0, 1.0), (1.0, 0.0), (-1.0, 0.0), (0.0, 1.0))
+_UR_A_FREE = (False, True, True, False, False, False)
+_UR_D_FREE = (True, False, False, True, True, True)
+
+
+def _const(x) -> bool:
+    return isinstance(x, float | int)
+
+
+def _mul(a, b):
+    if _const(a) and _const(b):
+        return float(a * b)
+    if _const(b):
+        a, b = b, a
+    if _const(a):
+        if a == 0:
+            return 0.0
+        if a == 1:
+            return b
+        if a == -1:
+            return -b
+    return a * b
+
+
+def _add(a, b):
+    if _const(a) and _const(b):
+        return float(a + b)
+    if _const(a) and a == 0:
+        return b
+    if _const(b) and b == 0:
+        return a
+    return a + b
+
+
+def _neg(a):
+    return -a if not _const(a) else float(-a)
+
+
+def _sub(a, b):
+    return _add(a, _neg(b))
 
 
 def _lin(*terms):
     """Σ scalar_k · vec_k for (scalar, vec) pairs."""
-    return tuple(sum(s * v[i] for s, v in terms) for i in range(3))
+    out = []
+    for i in range(3):
+        acc = 0.0
+        for s, v in terms:
+            acc = _add(acc, _mul(s, v[i]))
+        out.append(acc)
+    return tuple(out)
 
 
 def _vadd(u, v):
-    return (u[0] + v[0], u[1] + v[1], u[2] + v[2])
+    return tuple(_add(a, b) for a, b in zip(u, v, strict=True))
+
+
+def _vsub(u, v):
+    return tuple(_sub(a, b) for a, b in zip(u, v, strict=True))
+
+
+def _cross(u, v):
+    return (
+        _sub(_mul(u[1], v[2]), _mul(u[2], v[1])),
+        _sub(_mul(u[2], v[0]), _mul(u[0], v[2])),
+        _sub(_mul(u[0], v[1]), _mul(u[1], v[0])),
+    )
+
+
+_IDENTITY = ((1.0, 0.0, 0.0), (0.0, 1.0, 0.0), (0.0, 0.0, 1.0), (0.0, 0.0, 0.0))
+
+
+def _dh_structure(robot: Robot):
+    """Per joint ``(sin α, cos α, a, d)``: Python constants where the family fixes them."""
+    if robot.family == "ur":
+        return [
+            (sa, ca, robot.a[i] if _UR_A_FREE[i] else 0.0, robot.d[i] if _UR_D_FREE[i] else 0.0)
+            for i, (sa, ca) in enumerate(_UR_SIN_COS_ALPHA)
+        ]
+    sa, ca = jnp.sin(robot.alpha), jnp.cos(robot.alpha)
+    return [(sa[i], ca[i], robot.a[i], robot.d[i]) for i in range(N_JOINTS)]
+
+
+def _base_frame(T_world_base):
+    if T_world_base is None:
+        return _IDENTITY
+    return tuple(tuple(T_world_base[..., r, k] for r in range(3)) for k in range(4))
 
 
 def _dh_frames(robot: Robot, q: jax.Array, T_world_base):
-    """World frames 0..6 (base, then after each joint) as struct-of-arrays tuples."""
-    theta = q + robot.theta_offset
-    c, s = jnp.cos(theta), jnp.sin(theta)
-    ca, sa = jnp.cos(robot.alpha), jnp.sin(robot.alpha)
-    zero = jnp.zeros_like(q[..., 0])
-    one = zero + 1.0
-    if T_world_base is None:
-        frame = ((one, zero, zero), (zero, one, zero), (zero, zero, one), (zero, zero, zero))
-    else:
-        Tb = jnp.broadcast_to(T_world_base, q.shape[:-1] + (4, 4))
-        frame = tuple(tuple(Tb[..., r, col] for r in range(3)) for col in range(4))
+    """World frames 0..6 (base, then after each joint) as struct-of-arrays tuples.
+
+    Each step is ``Rz(θ)·Tz(d)·Tx(a)·Rx(α)`` applied to the columns: the rotated x-axis
+    ``u = cθ·x + sθ·y`` and y-axis ``w = cθ·y − sθ·x``, then ``y' = cα·w + sα·z``,
+    ``z' = cα·z − sα·w``, ``o' = o + a·u + d·z``. ``sin θ``/``cos θ`` are computed once per
+    joint (:func:`jaxkin._fastmath.sincos`).
+    """
+    s, c = sincos(q + robot.theta_offset)
+    frame = _base_frame(T_world_base)
     frames = [frame]
-    for i in range(N_JOINTS):
-        r0, r1, r2, p = frame
+    for i, (sa, ca, a, d) in enumerate(_dh_structure(robot)):
+        x, y, z, o = frame
         ci, si = c[..., i], s[..., i]
-        u = _lin((ci, r0), (si, r1))  # Rz(θ) x-axis
-        w = _lin((-si, r0), (ci, r1))  # Rz(θ) y-axis
-        x_new = u
-        y_new = _lin((ca[i], w), (sa[i], r2))
-        z_new = _lin((-sa[i], w), (ca[i], r2))
-        p_new = _vadd(p, _lin((robot.a[i], u), (robot.d[i], r2)))
-        frame = (x_new, y_new, z_new, p_new)
+        u = _lin((ci, x), (si, y))
+        w = _lin((ci, y), (_neg(si), x))
+        frame = (
+            u,
+            _lin((ca, w), (sa, z)),
+            _lin((ca, z), (_neg(sa), w)),
+            _vadd(o, _lin((a, u), (d, z))),
+        )
         frames.append(frame)
     return frames
 
 
 def _apply_tool(robot: Robot, frame):
     """Flange frame (SoA) → tool frame (SoA)."""
-    r0, r1, r2, p = frame
+    x, y, z, o = frame
     T = robot.T_flange_tool
-    cols = tuple(_lin((T[0, k], r0), (T[1, k], r1), (T[2, k], r2)) for k in range(3))
-    origin = _vadd(p, _lin((T[0, 3], r0), (T[1, 3], r1), (T[2, 3], r2)))
+    cols = tuple(_lin((T[0, k], x), (T[1, k], y), (T[2, k], z)) for k in range(3))
+    origin = _vadd(o, _lin((T[0, 3], x), (T[1, 3], y), (T[2, 3], z)))
     return cols + (origin,)
 
 
-def _to_matrix(frame) -> jax.Array:
-    """SoA frame → ``(..., 4, 4)``."""
-    cols = frame
-    zero = jnp.zeros_like(cols[0][0])
-    rows = [jnp.stack([cols[0][r], cols[1][r], cols[2][r], cols[3][r]], -1) for r in range(3)]
-    rows.append(jnp.stack([zero, zero, zero, zero + 1.0], -1))
-    return jnp.stack(rows, -2)
+def _full(x, shape, dtype) -> jax.Array:
+    if _const(x):
+        return jnp.full(shape, x, dtype)
+    return jnp.broadcast_to(x, shape).astype(dtype)
 
 
-def _cross(u, v):
-    return (
-        u[1] * v[2] - u[2] * v[1],
-        u[2] * v[0] - u[0] * v[2],
-        u[0] * v[1] - u[1] * v[0],
+def _stack_rows(rows, shape, dtype) -> jax.Array:
+    """Nested list of scalars (rows × columns) → ``(*shape, n_rows, n_cols)``.
+
+    Rows are stacked outermost: XLA's CPU backend then writes each row in its own vectorised
+    loop, which is several times faster than one loop over a long minor-axis concatenation.
+    """
+    return jnp.stack(
+        [jnp.stack([_full(v, shape, dtype) for v in row], axis=-1) for row in rows], axis=-2
     )
+
+
+def _to_matrix(frame, shape, dtype) -> jax.Array:
+    """SoA frame → ``(*shape, 4, 4)``."""
+    rows = [[frame[k][r] for k in range(4)] for r in range(3)]
+    rows.append([0.0, 0.0, 0.0, 1.0])
+    return _stack_rows(rows, shape, dtype)
+
+
+def _batch_shape(q, T_world_base) -> tuple[int, ...]:
+    if T_world_base is None:
+        return tuple(q.shape[:-1])
+    return tuple(jnp.broadcast_shapes(q.shape[:-1], T_world_base.shape[:-2]))
+
+
+def _jacobian_rows(frames, tool):
+    """Rows ``[v; ω]`` of the geometric Jacobian as nested lists of SoA scalars."""
+    p = tool[3]
+    cols = []
+    for i in range(N_JOINTS):
+        z, o = frames[i][2], frames[i][3]
+        cols.append(_cross(z, _vsub(p, o)) + z)
+    return [[col[r] for col in cols] for r in range(6)]
 
 
 # ---------------------------------------------------------------------------------------
@@ -149,7 +258,8 @@ def fk(robot: Robot, q, T_world_base=None) -> jax.Array:
         ``(..., 4, 4)`` pose of the tool frame in the world, in ``q``'s dtype.
     """
     robot, q, T_world_base = _prepare(robot, q, T_world_base)
-    return _to_matrix(_apply_tool(robot, _dh_frames(robot, q, T_world_base)[-1]))
+    tool = _apply_tool(robot, _dh_frames(robot, q, T_world_base)[-1])
+    return _to_matrix(tool, _batch_shape(q, T_world_base), q.dtype)
 
 
 def fk_frames(robot: Robot, q, T_world_base=None) -> jax.Array:
@@ -162,7 +272,9 @@ def fk_frames(robot: Robot, q, T_world_base=None) -> jax.Array:
         (after joint ``i``); index 6 is the flange (the tool is :func:`fk`).
     """
     robot, q, T_world_base = _prepare(robot, q, T_world_base)
-    return jnp.stack([_to_matrix(f) for f in _dh_frames(robot, q, T_world_base)], axis=-3)
+    shape = _batch_shape(q, T_world_base)
+    frames = _dh_frames(robot, q, T_world_base)
+    return jnp.stack([_to_matrix(f, shape, q.dtype) for f in frames], axis=-3)
 
 
 def fk_and_jacobian(robot: Robot, q, T_world_base=None) -> tuple[jax.Array, jax.Array]:
@@ -174,13 +286,9 @@ def fk_and_jacobian(robot: Robot, q, T_world_base=None) -> tuple[jax.Array, jax.
     robot, q, T_world_base = _prepare(robot, q, T_world_base)
     frames = _dh_frames(robot, q, T_world_base)
     tool = _apply_tool(robot, frames[-1])
-    p = tool[3]
-    cols = []
-    for i in range(N_JOINTS):
-        z, o = frames[i][2], frames[i][3]
-        v = _cross(z, (p[0] - o[0], p[1] - o[1], p[2] - o[2]))
-        cols.append(jnp.stack(list(v) + list(z), axis=-1))
-    return _to_matrix(tool), jnp.stack(cols, axis=-1)
+    shape = _batch_shape(q, T_world_base)
+    J = _stack_rows(_jacobian_rows(frames, tool), shape, q.dtype)
+    return _to_matrix(tool, shape, q.dtype), J
 
 
 def jacobian(robot: Robot, q, T_world_base=None) -> jax.Array:
@@ -195,7 +303,10 @@ def jacobian(robot: Robot, q, T_world_base=None) -> jax.Array:
     Returns:
         ``(..., 6, 6)`` [m/rad for the top rows, dimensionless below].
     """
-    return fk_and_jacobian(robot, q, T_world_base)[1]
+    robot, q, T_world_base = _prepare(robot, q, T_world_base)
+    frames = _dh_frames(robot, q, T_world_base)
+    tool = _apply_tool(robot, frames[-1])
+    return _stack_rows(_jacobian_rows(frames, tool), _batch_shape(q, T_world_base), q.dtype)
 
 
 def jacobian_autodiff(robot: Robot, q, T_world_base=None) -> jax.Array:
@@ -238,11 +349,13 @@ def jacobian_det(robot: Robot, q) -> jax.Array:
     robot, q, _ = _prepare(robot, q, None)
     if robot.family != "ur":
         return jnp.linalg.det(jacobian(robot, q))
-    th = q + robot.theta_offset
+    s, c = sincos(q + robot.theta_offset)
+    s2, s3, s4, s5 = s[..., 1], s[..., 2], s[..., 3], s[..., 4]
+    c2, c3, c4 = c[..., 1], c[..., 2], c[..., 3]
+    s23, c23 = s2 * c3 + c2 * s3, c2 * c3 - s2 * s3
+    s234 = s23 * c4 + c23 * s4
     a2, a3, d5 = robot.a[1], robot.a[2], robot.d[4]
-    t2, t3, t4, t5 = th[..., 1], th[..., 2], th[..., 3], th[..., 4]
-    reach = a2 * jnp.cos(t2) + a3 * jnp.cos(t2 + t3) + d5 * jnp.sin(t2 + t3 + t4)
-    return a2 * a3 * jnp.sin(t3) * jnp.sin(t5) * reach
+    return (a2 * a3) * (s3 * s5) * (a2 * c2 + a3 * c23 + d5 * s234)
 
 
 _MEASURES = (
