@@ -120,6 +120,7 @@ def sharded_map(
     *batched_args,
     chunk_size: int | None = None,
     devices: Sequence[jax.Device] | None = None,
+    consts=(),
     consumer: Callable[[int, Any], None] | None = None,
     vectorized: bool = True,
 ):
@@ -129,12 +130,16 @@ def sharded_map(
         fn: a function of the batched arguments. With ``vectorized=True`` (default) it takes
             leaves of shape ``(B, ...)`` and returns a pytree of arrays of shape ``(B, ...)``
             (jaxkin's functions are batched already); with ``vectorized=False`` it takes one
-            candidate and is ``jax.vmap``-ped. Constants (the robot, a target) are closed
-            over. It is jitted here once per call.
+            candidate and is ``jax.vmap``-ped. It is called as ``fn(*consts, *batch)``.
+            Compilations are cached per ``fn`` object and shapes, so pass constants that
+            change between sweeps (the robot, a target) as ``consts`` to a module-level ``fn``
+            rather than closing over them in a fresh lambda, which recompiles every call.
         *batched_args: pytrees of arrays (NumPy or JAX) sharing the leading size ``N``.
         chunk_size: candidates per device per step (default: all of them in one step).
             Device memory is about ``2 × n_devices × chunk_size`` candidates' worth.
         devices: devices to shard over (default ``jax.local_devices()``).
+        consts: a tuple of pytrees (arrays, a ``Robot``) passed unbatched, replicated on
+            every device, before the batched arguments.
         consumer: if given, called as ``consumer(start, out)`` with each step's trimmed host
             outputs (``out`` leaves are NumPy arrays of rows ``start:start+len``), in order,
             and nothing is kept: ``sharded_map`` then returns ``None``.
@@ -163,11 +168,17 @@ def sharded_map(
     step = n_dev * chunk_size
     host = [x if isinstance(x, np.ndarray) else np.asarray(x) for x in leaves]
 
-    batched_fn = fn if vectorized else _vmapped(fn)
+    if not isinstance(consts, tuple):
+        raise ValueError(f"consts must be a tuple of pytrees, got {type(consts).__name__}")
+    n_consts = len(consts)
+    batched_fn = (
+        fn if vectorized else _vmapped(fn, in_axes=(None,) * n_consts + (0,) * len(batched_args))
+    )
     jitted = jax.jit(batched_fn)  # compiled once per function and chunk shape
+    replicated = jax.device_put(consts, NamedSharding(mesh, PartitionSpec()))
 
     def call(flat):
-        return jitted(*jax.tree_util.tree_unflatten(treedef, flat))
+        return jitted(*replicated, *jax.tree_util.tree_unflatten(treedef, flat))
 
     collected = []
 

@@ -69,6 +69,7 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
+from jaxkin import ik
 from jaxkin.kinematics import check_pose, check_q, singular_values
 from jaxkin.robot import Robot, validate_robot
 from jaxkin.sharding import sharded_map
@@ -387,21 +388,33 @@ class CartesianMap:
 def _best_branches(robot: Robot, q_branches, valid) -> CartesianMap:
     """Reduce ``q (N, 8, 6)``, ``valid (N, 8)`` to the per-cell :class:`CartesianMap`."""
     q_safe = jnp.where(valid[..., None], q_branches, 0.0)
-    info = _classify(robot, q_safe, sigma_min=False)
-    dmin = jnp.min(info.distance, axis=-1)
-    dmin = jnp.where(valid, dmin, -1.0)
-    yosh = jnp.where(valid, jnp.abs(info.det), 0.0)
+    t2, t3, t4, t5 = _theta(robot, q_safe)
+    w, e, s, grad = _factors_th(robot, t2, t3, t4, t5)
+    d = _distances_th(t3, t5, s, grad)
+    dw, de, ds = d[..., 0], d[..., 1], d[..., 2]
+    dmin = jnp.where(valid, jnp.minimum(jnp.minimum(dw, de), ds), -1.0)
+    family = _argmin3(dw, de, ds)
     best = jnp.argmax(dmin, axis=-1)
-    take = lambda x: jnp.take_along_axis(x, best[:, None], axis=1)[:, 0]  # noqa: E731
-    reachable = jnp.any(valid, axis=-1)
-    q_best = jnp.take_along_axis(q_safe, best[:, None, None], axis=1)[:, 0]
+    pick = (jnp.arange(valid.shape[-1]) == best[..., None]) & valid  # one-hot, none if unreachable
+    yosh = jnp.abs(robot.a[1] * robot.a[2] * w * e * s)
     return CartesianMap(
         n_branches=jnp.sum(valid, axis=-1, dtype=jnp.int32),
-        yoshikawa=jnp.max(yosh, axis=-1),
-        distance=jnp.maximum(take(dmin), 0.0),
-        family=jnp.where(reachable, take(info.nearest), -1).astype(jnp.int32),
-        q=jnp.where(reachable[:, None], q_best, 0.0),
+        yoshikawa=jnp.max(jnp.where(valid, yosh, 0.0), axis=-1),
+        distance=jnp.maximum(jnp.max(dmin, axis=-1), 0.0),
+        family=jnp.where(jnp.any(valid, -1), jnp.sum(jnp.where(pick, family, 0), -1), -1).astype(
+            jnp.int32
+        ),
+        q=jnp.sum(jnp.where(pick[..., None], q_safe, 0.0), axis=-2),
     )
+
+
+def _cartesian_cells(robot: Robot, R, T_world_base, p):
+    """One chunk of :func:`cartesian_sweep`: ``p (B, 3)`` → :class:`CartesianMap` of ``(B,)``."""
+    n = p.shape[0]
+    T = jnp.zeros((n, 4, 4), p.dtype)
+    T = T.at[:, :3, :3].set(R).at[:, :3, 3].set(p).at[:, 3, 3].set(1.0)
+    q, valid = ik.ik_analytic(robot, T, T_world_base)
+    return _best_branches(robot, q, valid)
 
 
 def cartesian_sweep(
@@ -427,8 +440,6 @@ def cartesian_sweep(
     Returns:
         A :class:`CartesianMap` of NumPy arrays with leading size ``N``.
     """
-    from jaxkin import ik  # the closed form lives one layer down; imported on use
-
     _check_ur(robot)
     p = np.asarray(p_world_tool)
     if p.ndim != 2 or p.shape[-1] != 3 or not np.issubdtype(p.dtype, np.floating):
@@ -438,15 +449,12 @@ def cartesian_sweep(
     R = np.asarray(R_world_tool, p.dtype)
     if R.shape != (3, 3) or not np.allclose(R.T @ R, np.eye(3), atol=1e-6):
         raise ValueError(f"R_world_tool must be a (3, 3) rotation matrix, got shape {R.shape}")
-    robot = robot.astype(p.dtype)
+    robot = dataclasses.replace(robot.astype(p.dtype), name="ur")
     Tb = None if T_world_base is None else check_pose(T_world_base).astype(p.dtype)
-    R = jnp.asarray(R)
-
-    def cells(p_chunk):
-        n = p_chunk.shape[0]
-        T = jnp.zeros((n, 4, 4), p_chunk.dtype)
-        T = T.at[:, :3, :3].set(R).at[:, :3, 3].set(p_chunk).at[:, 3, 3].set(1.0)
-        q, valid = ik.ik_analytic(robot, T, Tb)
-        return _best_branches(robot, q, valid)
-
-    return sharded_map(cells, p, chunk_size=chunk_size, devices=devices)
+    return sharded_map(
+        _cartesian_cells,
+        p,
+        consts=(robot, jnp.asarray(R), Tb),
+        chunk_size=chunk_size,
+        devices=devices,
+    )

@@ -480,3 +480,83 @@ def test_sweeps_sharded_over_four_host_devices_equal_one_device():
     )
     assert res.returncode == 0, res.stdout + res.stderr
     assert "OK four devices" in res.stdout
+
+
+# ---------------------------------------------------------------------------------------
+# Cartesian sweep (closed-form IK on a grid of tool positions)
+# ---------------------------------------------------------------------------------------
+
+# the painting orientation: tool z-axis = world +y (towards the door)
+R_DOOR = np.array([[1.0, 0.0, 0.0], [0.0, 0.0, 1.0], [0.0, -1.0, 0.0]])
+
+
+def _targets(p, R=R_DOOR):
+    T = np.zeros((len(p), 4, 4))
+    T[:, :3, :3] = R
+    T[:, :3, 3] = p
+    T[:, 3, 3] = 1.0
+    return T
+
+
+def test_cartesian_sweep_reduces_the_branches_as_documented():
+    from jaxkin import ik
+
+    robot = jk.ur5e()
+    p = np.random.default_rng(20).uniform(-0.9, 0.9, (64, 3))
+    m = sg.cartesian_sweep(robot, p, R_DOOR, chunk_size=16)
+    q, valid = (np.asarray(x) for x in ik.ik_analytic(robot, _targets(p)))
+    info = sg.classify(robot, q.reshape(-1, 6), sigma_min=False)
+    dmin = np.asarray(info.distance).min(-1).reshape(-1, 8)
+    det = np.abs(np.asarray(info.det)).reshape(-1, 8)
+    assert 5 < np.sum(valid.any(1)) < 60  # the sample has reachable and unreachable cells
+    np.testing.assert_array_equal(m.n_branches, valid.sum(1))
+    for i in range(len(p)):
+        if not valid[i].any():
+            assert m.yoshikawa[i] == 0 and m.distance[i] == 0 and m.family[i] == -1
+            assert np.all(m.q[i] == 0)
+            continue
+        assert abs(m.yoshikawa[i] - det[i][valid[i]].max()) <= 1e-14
+        assert abs(m.distance[i] - dmin[i][valid[i]].max()) <= 1e-14
+        T = np.asarray(jk.fk(robot, m.q[i]))
+        np.testing.assert_allclose(T[:3, 3], p[i], atol=1e-9)
+        np.testing.assert_allclose(T[:3, :3], R_DOOR, atol=1e-9)
+        j = np.flatnonzero(valid[i])[np.argmax(dmin[i][valid[i]])]
+        assert m.family[i] == np.asarray(info.nearest).reshape(-1, 8)[i, j]
+
+
+def test_cartesian_sweep_bad_input():
+    robot = jk.ur5e()
+    with pytest.raises(ValueError, match=r"\(N, 3\)"):
+        sg.cartesian_sweep(robot, np.zeros((4, 2)), R_DOOR)
+    with pytest.raises(ValueError, match="finite"):
+        sg.cartesian_sweep(robot, np.full((4, 3), np.nan), R_DOOR)
+    with pytest.raises(ValueError, match="rotation"):
+        sg.cartesian_sweep(robot, np.zeros((4, 3)), 2 * np.eye(3))
+
+
+def test_closed_form_reachability_agrees_with_lm_from_random_seeds():
+    from jaxkin import ik
+
+    if not hasattr(ik, "ik"):
+        pytest.skip("jaxkin.ik.ik (Levenberg–Marquardt) is not available yet")
+    robot = jk.ur5e()
+    rng = np.random.default_rng(21)
+    p = rng.uniform(-1.0, 1.0, (400, 3))
+    m = sg.cartesian_sweep(robot, p, R_DOOR)
+    # keep cells whose reachability is not a boundary case: all their 1 cm neighbours agree
+    offsets = 0.01 * np.concatenate([np.eye(3), -np.eye(3)])
+    nb = sg.cartesian_sweep(robot, (p[:, None] + offsets).reshape(-1, 3), R_DOOR)
+    reach = m.n_branches > 0
+    clear = np.all((nb.n_branches.reshape(-1, 6) > 0) == reach[:, None], axis=1)
+    idx_in = np.flatnonzero(reach & clear)[:12]
+    idx_out = np.flatnonzero(~reach & clear)[:12]
+    assert len(idx_in) == 12 and len(idx_out) == 12
+    idx = np.concatenate([idx_in, idx_out])
+    seeds = rng.uniform(-np.pi, np.pi, (len(idx), 16, 6))
+    res = ik.ik(robot, _targets(p[idx]), seeds, config=ik.IKConfig(max_iters=100), seeds=True)
+    conv = np.asarray(res.converged)
+    assert np.all(conv[:12]), f"LM failed on closed-form-reachable cells {p[idx_in][~conv[:12]]}"
+    assert not np.any(conv[12:]), (
+        f"LM reached closed-form-unreachable cells {p[idx_out][conv[12:]]}"
+    )
+    assert np.all(np.asarray(res.pos_err)[12:] > 1e-6)
