@@ -1,0 +1,425 @@
+"""Splines against SciPy and their own conditions; quintic ends; time scaling; limit checks."""
+
+import math
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+import pytest
+from jax.test_util import check_grads
+from scipy.interpolate import CubicSpline
+
+from jaxkin.dynamics import inverse_dynamics
+from jaxkin.robot import ur5e
+from jaxkin.trajectory import (
+    PPoly,
+    constant_speed,
+    corner_slowdown,
+    cubic_spline,
+    finite_difference,
+    finite_differences,
+    hermite_quintic,
+    limit_margins,
+    ppoly_concat,
+    ppoly_derivative,
+    ppoly_derivatives,
+    ppoly_eval,
+    time_scaling_eval,
+    unwrap_joints,
+)
+
+
+def _knots(n=9, d=6, seed=0):
+    rng = np.random.default_rng(seed)
+    t = np.cumsum(rng.uniform(0.1, 0.6, n)) - 0.3
+    y = rng.normal(size=(n, d))
+    return t, y
+
+
+def _piece_limits(pp, i, nu):
+    """Left limit (end of piece i-1) and right value (start of piece i) of the nu-th derivative."""
+    left = PPoly(pp.breaks[i - 1 : i + 1], pp.coef[i - 1 : i])
+    right = PPoly(pp.breaks[i : i + 2], pp.coef[i : i + 1])
+    return ppoly_eval(left, pp.breaks[i], nu), ppoly_eval(right, pp.breaks[i], nu)
+
+
+# ---------------------------------------------------------------------------------------
+# cubic splines
+# ---------------------------------------------------------------------------------------
+
+_V0 = np.linspace(-0.5, 0.7, 6)
+_V1 = np.linspace(0.4, -0.2, 6)
+_SCIPY_BC = {
+    "clamped": ((1, _V0), (1, _V1)),
+    "natural": "natural",
+    "not-a-knot": "not-a-knot",
+    "periodic": "periodic",
+}
+
+
+@pytest.mark.parametrize("bc", list(_SCIPY_BC))
+def test_cubic_spline_matches_scipy(bc):
+    t, y = _knots()
+    if bc == "periodic":
+        y[-1] = y[0]
+    kw = dict(v_start=_V0, v_end=_V1) if bc == "clamped" else {}
+    pp = cubic_spline(t, y, bc, **kw)
+    ref = CubicSpline(t, y, bc_type=_SCIPY_BC[bc])
+    x = np.linspace(t[0], t[-1], 97)
+    if bc == "periodic":  # SciPy wraps t_end round to t_start, where the jerk differs
+        x = x[:-1]
+    for nu in range(4):
+        err = float(np.abs(np.asarray(ppoly_eval(pp, x, nu)) - ref(x, nu)).max())
+        scale = float(np.abs(ref(x, nu)).max())
+        assert err < 1e-12 * max(1.0, scale), f"{bc}, derivative {nu}: error {err:.2e}"
+
+
+@pytest.mark.parametrize("bc", list(_SCIPY_BC))
+def test_cubic_spline_own_conditions(bc):
+    """Interpolation, C² continuity at interior knots and each boundary condition itself."""
+    t, y = _knots(seed=1)
+    if bc == "periodic":
+        y[-1] = y[0]
+    kw = dict(v_start=_V0, v_end=_V1) if bc == "clamped" else {}
+    pp = cubic_spline(t, y, bc, **kw)
+    assert pp.coef.shape == (len(t) - 1, 4, 6) and pp.degree == 3
+    assert np.abs(np.asarray(ppoly_eval(pp, t)) - y).max() < 1e-13
+    for i in range(1, len(t) - 1):
+        for nu in range(3):
+            a, b = _piece_limits(pp, i, nu)
+            assert float(jnp.max(jnp.abs(a - b))) < 1e-10, f"C{nu} jump at knot {i}"
+    v0, v1 = ppoly_eval(pp, t[0], 1), ppoly_eval(pp, t[-1], 1)
+    a0, a1 = ppoly_eval(pp, t[0], 2), ppoly_eval(pp, t[-1], 2)
+    if bc == "clamped":
+        assert float(jnp.max(jnp.abs(v0 - _V0))) < 1e-13
+        assert float(jnp.max(jnp.abs(v1 - _V1))) < 1e-12
+    elif bc == "natural":
+        assert float(jnp.max(jnp.abs(a0))) < 1e-12 and float(jnp.max(jnp.abs(a1))) < 1e-11
+    elif bc == "not-a-knot":
+        for i in (1, len(t) - 2):
+            a, b = _piece_limits(pp, i, 3)
+            assert float(jnp.max(jnp.abs(a - b))) < 1e-9, f"jerk jump at knot {i}"
+    else:
+        assert float(jnp.max(jnp.abs(v0 - v1))) < 1e-11
+        assert float(jnp.max(jnp.abs(a0 - a1))) < 1e-10
+
+
+def test_clamped_default_is_rest_and_scalar_trail():
+    t = np.array([0.0, 0.5, 1.2, 2.0])
+    y = np.array([0.0, 1.0, -0.5, 0.3])
+    pp = cubic_spline(t, y)
+    assert pp.trail_shape == ()
+    assert abs(float(ppoly_eval(pp, 0.0, 1))) < 1e-15 and abs(float(ppoly_eval(pp, 2.0, 1))) < 1e-14
+    # two knots with rest ends: the cubic smoothstep 3τ² − 2τ³
+    pp2 = cubic_spline(jnp.array([1.0, 3.0]), jnp.array([[0.0], [2.0]]))
+    tau = 0.3
+    assert abs(float(ppoly_eval(pp2, 1.0 + 2.0 * tau)[0]) - 2.0 * (3 * tau**2 - 2 * tau**3)) < 1e-14
+
+
+def test_derivatives_match_jacfwd_and_finite_differences():
+    t, y = _knots(seed=2)
+    pp = cubic_spline(t, y, "not-a-knot")
+    x = jnp.linspace(t[0] + 1e-3, t[-1] - 1e-3, 13)
+    pos = jax.vmap(lambda s: ppoly_eval(pp, s))
+    vel = jax.vmap(jax.jacfwd(lambda s: ppoly_eval(pp, s)))
+    acc = jax.vmap(jax.jacfwd(jax.jacfwd(lambda s: ppoly_eval(pp, s))))
+    derivs = ppoly_derivatives(pp, x, order=3)
+    assert float(jnp.max(jnp.abs(vel(x) - derivs[1]))) < 1e-12
+    assert float(jnp.max(jnp.abs(acc(x) - derivs[2]))) < 1e-10
+    h = 1e-6
+    fd_v = (pos(x + h) - pos(x - h)) / (2 * h)
+    fd_j = (ppoly_eval(pp, x + h, 2) - ppoly_eval(pp, x - h, 2)) / (2 * h)
+    assert float(jnp.max(jnp.abs(fd_v - derivs[1]))) < 1e-6
+    # away from knots (where jerk jumps), the jerk is the derivative of acceleration
+    mask = np.min(np.abs(np.asarray(x)[:, None] - t[None, :]), axis=1) > 1e-3
+    assert float(jnp.max(jnp.abs(fd_j - derivs[3])[mask])) < 1e-5
+    # the derivative PPoly agrees with evaluating derivatives
+    d2 = ppoly_derivative(pp, 2)
+    assert d2.degree == 1
+    assert float(jnp.max(jnp.abs(ppoly_eval(d2, x) - derivs[2]))) < 1e-12
+    assert float(jnp.max(jnp.abs(ppoly_eval(pp, x, 4)))) == 0.0
+
+
+def test_spline_jit_vmap_and_gradients():
+    t, y = _knots(n=6, d=2, seed=3)
+    x = jnp.linspace(t[0], t[-1], 11)
+
+    def f(y):
+        return ppoly_eval(cubic_spline(t, y, "natural"), x, 1)
+
+    assert float(jnp.max(jnp.abs(jax.jit(f)(y) - f(y)))) < 1e-13
+    batch = np.stack([y, 2 * y, -y])
+    vm = jax.vmap(f)(batch)
+    assert float(jnp.max(jnp.abs(vm[1] - 2 * f(y)))) < 1e-12  # a spline is linear in y
+    check_grads(f, (jnp.asarray(y),), order=1, modes=("fwd", "rev"))
+    # and differentiable with respect to the knot times
+    check_grads(
+        lambda tt: ppoly_eval(cubic_spline(tt, y, "clamped"), 0.5 * (t[2] + t[3])),
+        (jnp.asarray(t),),
+        order=1,
+        modes=("rev",),
+    )
+
+
+def test_spline_float32():
+    t, y = _knots(seed=4)
+    pp32 = cubic_spline(t.astype(np.float32), y.astype(np.float32), "natural")
+    pp64 = cubic_spline(t, y, "natural")
+    x = np.linspace(t[0], t[-1], 50)
+    v32 = ppoly_eval(pp32, x.astype(np.float32), 1)
+    assert pp32.coef.dtype == jnp.float32 and v32.dtype == jnp.float32
+    err = float(jnp.max(jnp.abs(v32 - ppoly_eval(pp64, x, 1))))
+    print(f"float32 spline velocity error {err:.2e}")
+    assert err < 1e-4
+
+
+# ---------------------------------------------------------------------------------------
+# quintic segments and concatenation
+# ---------------------------------------------------------------------------------------
+
+
+def test_hermite_quintic_boundary_conditions_exact():
+    rng = np.random.default_rng(5)
+    ends = rng.normal(size=(6, 6))
+    t0, t1 = 0.4, 1.7
+    pp = hermite_quintic(t0, t1, *ends)
+    assert pp.coef.shape == (1, 6, 6)
+    for nu, (start, end) in enumerate([(ends[0], ends[3]), (ends[1], ends[4]), (ends[2], ends[5])]):
+        assert float(jnp.max(jnp.abs(ppoly_eval(pp, t0, nu) - start))) < 1e-13
+        assert float(jnp.max(jnp.abs(ppoly_eval(pp, t1, nu) - end))) < 1e-12
+
+
+def test_hermite_quintic_rest_to_rest_is_minimum_jerk():
+    pp = hermite_quintic(1.0, 3.0, 0.5, 0.0, 0.0, 2.5, 0.0, 0.0)
+    tau = np.linspace(0, 1, 11)
+    expected = 0.5 + 2.0 * (10 * tau**3 - 15 * tau**4 + 6 * tau**5)
+    assert np.abs(np.asarray(ppoly_eval(pp, 1.0 + 2.0 * tau)) - expected).max() < 1e-14
+    # the speed peak of a minimum-jerk move is 15/8 of the mean speed
+    assert abs(float(ppoly_eval(pp, 2.0, 1)) - 15 / 8 * 2.0 / 2.0) < 1e-14
+
+
+def test_lead_in_spline_lead_out_concatenation_is_c2():
+    """The painting pattern: rest → quintic → clamped spline → quintic → rest."""
+    t, y = _knots(seed=6)
+    v_in, v_out = np.full(6, 0.3), np.full(6, -0.4)
+    spline = cubic_spline(t, y, "clamped", v_start=v_in, v_end=v_out)
+    a_in, a_out = ppoly_eval(spline, t[0], 2), ppoly_eval(spline, t[-1], 2)
+    lead_in = hermite_quintic(t[0] - 1.0, t[0], y[0] - 0.2, 0.0, 0.0, y[0], v_in, a_in)
+    lead_out = hermite_quintic(t[-1], t[-1] + 0.8, y[-1], v_out, a_out, y[-1] + 0.1, 0.0, 0.0)
+    full = ppoly_concat(lead_in, spline, lead_out)
+    assert full.degree == 5 and full.breaks.shape == (len(t) + 2,)
+    for i in (1, len(t)):  # the two joins
+        for nu in range(3):
+            a, b = _piece_limits(full, i, nu)
+            assert float(jnp.max(jnp.abs(a - b))) < 1e-11, f"C{nu} jump at join {i}"
+    x = np.linspace(t[0], t[-1], 40)
+    assert float(jnp.max(jnp.abs(ppoly_eval(full, x) - ppoly_eval(spline, x)))) < 1e-13
+    assert float(jnp.max(jnp.abs(ppoly_eval(full, full.t_start, 1)))) == 0.0
+    assert float(jnp.max(jnp.abs(ppoly_eval(full, full.t_end, 1)))) < 1e-13
+    with pytest.raises(ValueError, match="pieces must join"):
+        ppoly_concat(spline, lead_in)
+
+
+# ---------------------------------------------------------------------------------------
+# time scaling
+# ---------------------------------------------------------------------------------------
+
+L_PATH, T_PAINT = 1.2, 3.0
+CORNERS = np.array([0.4, 0.8])
+
+
+def test_corner_slowdown_covers_path_in_time_and_dips_at_corners():
+    f, w = 0.35, 0.25
+    prof = corner_slowdown(L_PATH, T_PAINT, CORNERS, f, w)
+    assert bool(prof.valid) and float(prof.residual) < 1e-12
+    t = jnp.linspace(0.0, T_PAINT, 3001)
+    s, sd, sdd, sddd = time_scaling_eval(prof, t)
+    assert abs(float(s[0])) < 1e-15 and abs(float(s[-1]) - L_PATH) < 1e-12
+    # independent: the trapezoid integral of the speed is the path length
+    integral = float(jnp.sum(0.5 * (sd[1:] + sd[:-1]) * jnp.diff(t)))
+    assert abs(integral - L_PATH) < 1e-6
+    s_c, sd_c, sdd_c, _ = time_scaling_eval(prof, prof.corner_t)
+    assert np.abs(np.asarray(s_c) - CORNERS).max() < 1e-12  # the dips are at the corners
+    assert np.abs(np.asarray(sd_c) - f * float(prof.cruise_speed)).max() < 1e-14
+    assert np.abs(np.asarray(sdd_c)).max() < 1e-12  # speed minimum: zero acceleration there
+    assert float(jnp.min(sd)) >= float(prof.corner_speed) - 1e-12
+    assert float(jnp.max(sd)) <= float(prof.cruise_speed) + 1e-12
+    assert float(prof.cruise_speed) > L_PATH / T_PAINT  # faster between corners
+    # closed form for non-overlapping dips: V = L / (T − (1 − f)·w·¾·K)
+    assert abs(float(prof.cruise_speed) - L_PATH / (T_PAINT - (1 - f) * w * 0.75 * 2)) < 1e-12
+    # derivatives agree with autodiff of s(t) and with finite differences
+    ts = jnp.array([0.3, 0.9, 1.1, 2.05, 2.7])
+    ds = jax.vmap(jax.jacfwd(lambda x: time_scaling_eval(prof, x)[0]))(ts)
+    dds = jax.vmap(jax.jacfwd(lambda x: time_scaling_eval(prof, x)[1]))(ts)
+    ddds = jax.vmap(jax.jacfwd(lambda x: time_scaling_eval(prof, x)[2]))(ts)
+    _, sd_t, sdd_t, sddd_t = time_scaling_eval(prof, ts)
+    assert float(jnp.max(jnp.abs(ds - sd_t))) < 1e-13
+    assert float(jnp.max(jnp.abs(dds - sdd_t))) < 1e-12
+    assert float(jnp.max(jnp.abs(ddds - sddd_t))) < 1e-11
+    # jerk is continuous: no jump larger than its slope times the step on the fine grid
+    assert float(jnp.max(jnp.abs(jnp.diff(sddd)))) < 0.05 * float(jnp.max(jnp.abs(sddd)))
+
+
+def test_constant_speed_baseline():
+    prof = constant_speed(L_PATH, T_PAINT)
+    t = jnp.linspace(0, T_PAINT, 7)
+    s, sd, sdd, sddd = time_scaling_eval(prof, t)
+    assert np.abs(np.asarray(s) - L_PATH * np.asarray(t) / T_PAINT).max() < 1e-15
+    assert np.abs(np.asarray(sd) - 0.4).max() < 1e-15
+    assert float(jnp.max(jnp.abs(sdd))) == 0.0 and float(jnp.max(jnp.abs(sddd))) == 0.0
+    assert bool(prof.valid) and abs(float(prof.nominal_speed) - 0.4) < 1e-15
+
+
+def test_corner_slowdown_end_corners_and_overlap_flag():
+    # corners at the ends of the path (start and finish on a vertex) are half dips
+    prof = corner_slowdown(L_PATH, T_PAINT, np.array([0.0, 0.4, 0.8, 1.2]), 0.5, 0.2)
+    assert bool(prof.valid)
+    s, sd, _, _ = time_scaling_eval(prof, jnp.array([0.0, T_PAINT]))
+    assert abs(float(s[1]) - L_PATH) < 1e-12
+    assert np.abs(np.asarray(sd) - prof.corner_speed).max() < 1e-12
+    # dips wider than the gap between corners overlap: flagged, not silent
+    wide = corner_slowdown(L_PATH, T_PAINT, CORNERS, 0.5, 0.8)
+    assert not bool(wide.valid)
+
+
+def test_corner_slowdown_gradients_are_implicit_and_jittable():
+    def cruise(f, w):
+        return corner_slowdown(L_PATH, T_PAINT, CORNERS, f, w).cruise_speed
+
+    def corner_time(f, w):
+        return corner_slowdown(L_PATH, T_PAINT, CORNERS, f, w).corner_t[1]
+
+    for fn in (cruise, corner_time):
+        g = jax.grad(fn, argnums=(0, 1))(0.3, 0.2)
+        h = 1e-6
+        fd_f = (fn(0.3 + h, 0.2) - fn(0.3 - h, 0.2)) / (2 * h)
+        fd_w = (fn(0.3, 0.2 + h) - fn(0.3, 0.2 - h)) / (2 * h)
+        assert abs(float(g[0] - fd_f)) < 1e-7 and abs(float(g[1] - fd_w)) < 1e-7
+    jitted = jax.jit(lambda f: corner_slowdown(L_PATH, T_PAINT, CORNERS, f, 0.2))(0.3)
+    assert abs(float(jitted.cruise_speed) - float(cruise(0.3, 0.2))) < 1e-14
+
+
+def test_corner_slowdown_float32():
+    prof = corner_slowdown(
+        np.float32(L_PATH), np.float32(T_PAINT), CORNERS.astype(np.float32), 0.3, 0.2
+    )
+    s, sd, _, _ = time_scaling_eval(prof, jnp.linspace(0, T_PAINT, 301, dtype=jnp.float32))
+    assert s.dtype == jnp.float32 and bool(prof.valid)
+    assert abs(float(s[-1]) - L_PATH) < 1e-5
+    sd_c = time_scaling_eval(prof, prof.corner_t)[1]
+    assert np.abs(np.asarray(sd_c) - float(prof.corner_speed)).max() < 1e-6
+
+
+def test_time_scaling_bad_inputs():
+    with pytest.raises(ValueError, match="min_speed_ratio"):
+        corner_slowdown(L_PATH, T_PAINT, CORNERS, 0.0, 0.2)
+    with pytest.raises(ValueError, match="half_width"):
+        corner_slowdown(L_PATH, T_PAINT, CORNERS, 0.5, -0.1)
+    with pytest.raises(ValueError, match="corner_s must be increasing"):
+        corner_slowdown(L_PATH, T_PAINT, np.array([0.8, 0.4]), 0.5, 0.1)
+    with pytest.raises(ValueError, match="corner_s must be increasing"):
+        corner_slowdown(L_PATH, T_PAINT, np.array([0.4, 1.5]), 0.5, 0.1)
+    with pytest.raises(ValueError, match="length and duration must be > 0"):
+        constant_speed(L_PATH, 0.0)
+
+
+# ---------------------------------------------------------------------------------------
+# joint helpers and limits
+# ---------------------------------------------------------------------------------------
+
+
+def test_unwrap_joints_removes_two_pi_jumps():
+    t = np.linspace(0, 1, 50)
+    q = np.stack([np.sin(2 * np.pi * t + k) * 2.5 + 4.0 * t for k in range(6)], -1)
+    wrapped = (q + np.pi) % (2 * np.pi) - np.pi
+    un = np.asarray(unwrap_joints(wrapped, reference=q[0]))
+    assert np.abs(un - q).max() < 1e-12
+    assert np.abs(np.diff(un, axis=0)).max() <= np.pi
+    # batched over leading dims; without a reference, the first sample is kept
+    batch = np.stack([wrapped, wrapped + 2 * np.pi])
+    out = np.asarray(unwrap_joints(batch))
+    assert out.shape == (2, 50, 6) and np.abs(out[:, 0] - batch[:, 0]).max() == 0.0
+    assert np.abs(np.diff(out, axis=-2)).max() <= np.pi
+
+
+def test_finite_difference_exact_for_quadratics_and_second_order():
+    dt = 0.01
+    t = np.arange(0, 1 + dt / 2, dt)
+    y = np.stack([3 * t**2 - t + 2, -(t**2)], -1)
+    d1 = finite_difference(y, dt)
+    assert np.abs(np.asarray(d1) - np.stack([6 * t - 1, -2 * t], -1)).max() < 1e-10
+    errs = []
+    for h in (0.02, 0.01):
+        tt = np.arange(0, 1 + h / 2, h)
+        errs.append(np.abs(np.asarray(finite_difference(np.sin(tt), h)) - np.cos(tt)).max())
+    assert 3.0 < errs[0] / errs[1] < 5.0  # second order: halving h quarters the error
+    v, a, j = finite_differences(np.sin(t)[:, None], dt, order=3)
+    assert np.abs(np.asarray(a)[5:-5, 0] + np.sin(t[5:-5])).max() < 1e-3
+    assert finite_difference(np.zeros((3, 4, 6)), dt, axis=1).shape == (3, 4, 6)
+    with pytest.raises(ValueError, match="dt must be > 0"):
+        finite_difference(y, 0.0)
+    with pytest.raises(ValueError, match="≥ 3 samples"):
+        finite_difference(y[:2], dt)
+
+
+def test_limit_margins_by_hand_and_with_dynamics():
+    robot = ur5e(payload_mass=1.0)
+    q = np.zeros((4, 6))
+    q[1, 2] = 3.0  # elbow limit is ±π
+    q[2, 0] = -6.0  # base limit ±2π
+    qd = np.zeros((4, 6))
+    qd[3, 4] = -3.5  # over π rad/s
+    tau = np.zeros((4, 6))
+    tau[0, 1] = 140.0
+    tau[2, 3] = -30.0  # over 28 N·m
+    m = limit_margins(robot, q, qd, tau=tau)
+    pos = np.asarray(m["position"]["margin"])
+    assert abs(pos[2] - (math.pi - 3.0)) < 1e-12 and abs(pos[0] - (2 * math.pi - 6.0)) < 1e-12
+    assert abs(pos[1] - 2 * math.pi) < 1e-12 and bool(m["position"]["ok"])
+    assert abs(float(m["position"]["ratio"][2]) - 3.0 / math.pi) < 1e-12
+    vel = np.asarray(m["velocity"]["margin"])
+    assert abs(vel[4] - (math.pi - 3.5)) < 1e-12 and not bool(m["velocity"]["ok"])
+    assert abs(float(m["velocity"]["ratio"][4]) - 3.5 / math.pi) < 1e-12
+    tq = np.asarray(m["torque"]["margin"])
+    assert abs(tq[1] - 10.0) < 1e-12 and abs(tq[3] + 2.0) < 1e-12
+    assert not bool(m["torque"]["ok"]) and not bool(m["ok"])
+    # without torques there is no torque entry; with qdd they come from inverse dynamics
+    assert "torque" not in limit_margins(robot, q, np.zeros_like(qd))
+    rng = np.random.default_rng(8)
+    qq, vv, aa = rng.uniform(-1, 1, (3, 5, 6))
+    md = limit_margins(robot, qq, vv, aa)
+    peak = np.abs(np.asarray(inverse_dynamics(robot, qq, vv, aa))).max(axis=0)
+    assert np.abs(np.asarray(md["torque"]["peak"]) - peak).max() < 1e-12
+    # per-candidate margins: reduce only over the time axis
+    mc = limit_margins(robot, np.stack([q, q]), np.stack([qd, 0 * qd]), axis=-2)
+    assert mc["velocity"]["margin"].shape == (2, 6)
+    assert np.asarray(mc["velocity"]["ok"]).tolist() == [False, True]
+
+
+# ---------------------------------------------------------------------------------------
+# bad input
+# ---------------------------------------------------------------------------------------
+
+
+def test_spline_bad_inputs():
+    t, y = _knots()
+    with pytest.raises(ValueError, match="bc must be one of"):
+        cubic_spline(t, y, "quadratic")
+    with pytest.raises(ValueError, match="strictly increasing"):
+        cubic_spline(t[::-1], y)
+    with pytest.raises(ValueError, match="y must have shape"):
+        cubic_spline(t, y[:-1])
+    with pytest.raises(ValueError, match="N ≥ 4"):
+        cubic_spline(t[:3], y[:3], "not-a-knot")
+    with pytest.raises(ValueError, match="y\\[0\\] == y\\[-1\\]"):
+        cubic_spline(t, y, "periodic")
+    with pytest.raises(ValueError, match="only to bc='clamped'"):
+        cubic_spline(t, y, "natural", v_start=1.0)
+    with pytest.raises(ValueError, match="y must be finite"):
+        cubic_spline(t, np.where(y > 1.5, np.nan, y))
+    with pytest.raises(ValueError, match="v_start / v_end must broadcast"):
+        cubic_spline(t, y, v_start=np.zeros(4))
+    with pytest.raises(ValueError, match="t1 > t0"):
+        hermite_quintic(1.0, 1.0, 0, 0, 0, 1, 0, 0)
+    with pytest.raises(ValueError, match="nu must be"):
+        ppoly_eval(cubic_spline(t, y), 0.5, -1)
