@@ -242,6 +242,65 @@ def _jacobian_rows(frames, tool):
     return [[col[r] for col in cols] for r in range(6)]
 
 
+def _ur_jacobian_rows(robot: Robot, q: jax.Array, T_world_base):
+    """Jacobian rows for the UR family, from its closed-form structure.
+
+    Joints 2–4 are parallel, so every frame is described in the cylindrical basis
+    ``e_r = (c1, s1, 0)``, ``e_t = (s1, −c1, 0)``, ``e_z`` of the base frame (left-handed:
+    ``e_r × e_t = −e_z``), where the arm is a planar linkage with angles ``θ2``, ``θ23``,
+    ``θ234``. Each column then costs a few products. The tool point ``P`` (used by all six
+    linear columns) is materialised once; XLA would otherwise re-derive it in every row.
+    """
+    s, c = sincos(q + robot.theta_offset)
+    s1, c1 = s[..., 0], c[..., 0]
+    s2, c2, s3, c3, s4, c4 = s[..., 1], c[..., 1], s[..., 2], c[..., 2], s[..., 3], c[..., 3]
+    s5, c5, s6, c6 = s[..., 4], c[..., 4], s[..., 5], c[..., 5]
+    s23, c23 = s2 * c3 + c2 * s3, c2 * c3 - s2 * s3
+    s234, c234 = s23 * c4 + c23 * s4, c23 * c4 - s23 * s4
+    d1, a2, a3, d4, d5, d6 = robot.d[0], robot.a[1], robot.a[2], robot.d[3], robot.d[4], robot.d[5]
+    # origins and axes in (ρ, τ, h) coordinates
+    rho2, h2 = a2 * c2, d1 + a2 * s2
+    rho3, h3 = rho2 + a3 * c23, h2 + a3 * s23
+    z4 = (s234, 0.0, -c234)
+    o4 = (rho3, d4, h3)
+    o5 = (rho3 + d5 * s234, d4, h3 - d5 * c234)
+    c5c234, c5s234 = c5 * c234, c5 * s234
+    x6 = (c6 * c5c234 - s6 * s234, c6 * s5, c6 * c5s234 + s6 * c234)
+    y6 = (-s6 * c5c234 - c6 * s234, -s6 * s5, c6 * c234 - s6 * c5s234)
+    z5 = (-s5 * c234, c5, -s5 * s234)
+    o6 = _vadd(o5, _lin((d6, z5)))
+    T = robot.T_flange_tool
+    P = _vadd(o6, _lin((T[0, 3], x6), (T[1, 3], y6), (T[2, 3], z5)))
+    P = tuple(jax.lax.optimization_barrier(jnp.stack(P, axis=0)))
+
+    def world(v):
+        return (_add(_mul(v[0], c1), _mul(v[1], s1)), _sub(_mul(v[0], s1), _mul(v[1], c1)), v[2])
+
+    def cross_cyl(u, v):  # the basis is left-handed
+        return tuple(_neg(x) for x in _cross(u, v))
+
+    Pw = world(P)
+    e_t = (s1, -c1, 0.0)
+    cols = [((_neg(Pw[1]), Pw[0], 0.0), (0.0, 0.0, 1.0))]  # joint 1: e_z × P
+    for rho, h in ((0.0, d1), (rho2, h2), (rho3, h3)):  # joints 2–4: e_t × (P − o)
+        dr, dh = P[0] - rho, P[2] - h
+        cols.append(((-(dh * c1), -(dh * s1), dr), e_t))
+    for z, o in ((z4, o4), (z5, o5)):  # joints 5, 6
+        cols.append((world(cross_cyl(z, _vsub(P, o))), world(z)))
+    if T_world_base is not None:
+        x, y, z, _ = _base_frame(T_world_base)
+        cols = [tuple(_lin((v[0], x), (v[1], y), (v[2], z)) for v in col) for col in cols]
+    cols = [v + w for v, w in cols]
+    return [[col[r] for col in cols] for r in range(6)]
+
+
+def _jacobian_rows_for(robot: Robot, q, T_world_base, frames=None):
+    if robot.family == "ur":
+        return _ur_jacobian_rows(robot, q, T_world_base)
+    frames = _dh_frames(robot, q, T_world_base) if frames is None else frames
+    return _jacobian_rows(frames, _apply_tool(robot, frames[-1]))
+
+
 # ---------------------------------------------------------------------------------------
 # public API
 # ---------------------------------------------------------------------------------------
@@ -287,7 +346,7 @@ def fk_and_jacobian(robot: Robot, q, T_world_base=None) -> tuple[jax.Array, jax.
     frames = _dh_frames(robot, q, T_world_base)
     tool = _apply_tool(robot, frames[-1])
     shape = _batch_shape(q, T_world_base)
-    J = _stack_rows(_jacobian_rows(frames, tool), shape, q.dtype)
+    J = _stack_rows(_jacobian_rows_for(robot, q, T_world_base, frames), shape, q.dtype)
     return _to_matrix(tool, shape, q.dtype), J
 
 
@@ -304,9 +363,8 @@ def jacobian(robot: Robot, q, T_world_base=None) -> jax.Array:
         ``(..., 6, 6)`` [m/rad for the top rows, dimensionless below].
     """
     robot, q, T_world_base = _prepare(robot, q, T_world_base)
-    frames = _dh_frames(robot, q, T_world_base)
-    tool = _apply_tool(robot, frames[-1])
-    return _stack_rows(_jacobian_rows(frames, tool), _batch_shape(q, T_world_base), q.dtype)
+    rows = _jacobian_rows_for(robot, q, T_world_base)
+    return _stack_rows(rows, _batch_shape(q, T_world_base), q.dtype)
 
 
 def jacobian_autodiff(robot: Robot, q, T_world_base=None) -> jax.Array:
