@@ -339,3 +339,29 @@ def test_batched_robot_is_rejected(robot):
 def test_unknown_measure_is_rejected(robot):
     with pytest.raises(ValueError, match="measure must be one of"):
         jk.manipulability(robot, np.zeros(6), measure="volume")
+
+
+def test_generic_arm_matches_pinocchio_and_autodiff():
+    """A non-UR geometry (skewed α, offsets everywhere) takes the generic DH path."""
+    pin = pytest.importorskip("pinocchio")
+    rng = np.random.default_rng(16)
+    r = jk.make_robot(
+        **{
+            **_fields(jk.ur5e(T_flange_tool=_tool())),
+            "alpha": rng.uniform(-np.pi, np.pi, 6),
+            "a": rng.uniform(-0.4, 0.4, 6),
+            "d": rng.uniform(-0.2, 0.2, 6),
+            "family": "generic",
+        }
+    )
+    model, _, tool_id = pinocchio_model(r)
+    data = model.createData()
+    q = random_q(rng, (10,))
+    T, J = (np.asarray(x) for x in jk.fk_and_jacobian(r, q))
+    np.testing.assert_allclose(J, jk.jacobian_autodiff(r, q), atol=1e-12)
+    for k in range(len(q)):
+        pin.forwardKinematics(model, data, q[k])
+        pin.updateFramePlacements(model, data)
+        np.testing.assert_allclose(T[k], data.oMf[tool_id].homogeneous, atol=1e-12)
+        J_pin = pin.computeFrameJacobian(model, data, q[k], tool_id, pin.LOCAL_WORLD_ALIGNED)
+        np.testing.assert_allclose(J[k], J_pin, atol=1e-12)
