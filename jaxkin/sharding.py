@@ -135,8 +135,9 @@ def sharded_map(
             change between sweeps (the robot, a target) as ``consts`` to a module-level ``fn``
             rather than closing over them in a fresh lambda, which recompiles every call.
         *batched_args: pytrees of arrays (NumPy or JAX) sharing the leading size ``N``.
-        chunk_size: candidates per device per step (default: all of them in one step).
-            Device memory is about ``2 × n_devices × chunk_size`` candidates' worth.
+        chunk_size: candidates per device per step (default, and at most: all of them in
+            one step). Device memory is about ``2 × n_devices × chunk_size`` candidates'
+            worth; each distinct step shape compiles once.
         devices: devices to shard over (default ``jax.local_devices()``).
         consts: a tuple of pytrees (arrays, a ``Robot``) passed unbatched, replicated on
             every device, before the batched arguments.
@@ -160,11 +161,11 @@ def sharded_map(
     n = _leading_size(leaves)
     mesh = device_mesh(devices)
     n_dev = mesh.devices.size
-    if chunk_size is None:
-        chunk_size = max(1, math.ceil(n / n_dev))
-    chunk_size = int(chunk_size)
+    full = max(1, math.ceil(n / n_dev))  # one step holds everything
+    chunk_size = full if chunk_size is None else int(chunk_size)
     if chunk_size <= 0:
         raise ValueError(f"chunk_size must be a positive integer, got {chunk_size}")
+    chunk_size = min(chunk_size, full)  # never pad a small sweep up to a large chunk
     step = n_dev * chunk_size
     host = [x if isinstance(x, np.ndarray) else np.asarray(x) for x in leaves]
 

@@ -70,6 +70,7 @@ import jax.numpy as jnp
 import numpy as np
 
 from jaxkin import ik
+from jaxkin._fastmath import sincos as _sincos
 from jaxkin.kinematics import check_pose, check_q, singular_values
 from jaxkin.robot import Robot, validate_robot
 from jaxkin.sharding import sharded_map
@@ -119,59 +120,6 @@ def _prepare(robot: Robot, q):
     robot = robot.astype(q.dtype) if robot.dtype != q.dtype else robot
     # the static label would make every preset its own compilation; only `family` matters here
     return dataclasses.replace(robot, name="ur"), q
-
-
-# fdlibm's minimax polynomials for sin and cos on [−π/4, π/4] (error < 1 ulp in float64)
-_SIN = (
-    -1.66666666666666324348e-01,
-    8.33333333332248946124e-03,
-    -1.98412698298579493134e-04,
-    2.75573137070700676789e-06,
-    -2.50507602534068634195e-08,
-    1.58969099521155010221e-10,
-)
-_COS = (
-    4.16666666666666019037e-02,
-    -1.38888888888741095749e-03,
-    2.48015872894767294178e-05,
-    -2.75573143513906633035e-07,
-    2.08757232129817482790e-09,
-    -1.13596475577881948265e-11,
-)
-# π/2 split so that k·part is exact for |k| < 2^20 (float64) or 2^7 (float32)
-_PIO2_PARTS = {
-    8: (1.57079632673412561417e00, 6.07710050630396597660e-11, 2.02226624879595063154e-21),
-    4: (1.5707855225e00, 1.0804334124e-05, 6.0770999344e-11),
-}
-
-
-def _horner(z, coeffs):
-    acc = coeffs[-1]
-    for c in coeffs[-2::-1]:
-        acc = c + z * acc
-    return acc
-
-
-def _sincos(x):
-    """``(sin x, cos x)`` by Cody–Waite reduction to [−π/4, π/4] and fdlibm's polynomials.
-
-    XLA's CPU ``sin``/``cos`` are scalar library calls (~20 ns each); this fuses into the
-    surrounding elementwise loop at a few ns, and agrees with ``jnp.sin``/``jnp.cos`` to a
-    few ulp for |x| ≲ 10³ rad (tested). Differentiable (``round`` has zero derivative).
-    """
-    p1, p2, p3 = _PIO2_PARTS[jnp.finfo(x.dtype).bits // 8]
-    k = jnp.round(x * (2 / math.pi))
-    r = ((x - k * p1) - k * p2) - k * p3
-    z = r * r
-    s = r + r * z * _horner(z, _SIN)
-    c = 1.0 - 0.5 * z + z * z * _horner(z, _COS)
-    n = k.astype(jnp.int32)
-    swap = (n & 1) == 1
-    sin_x = jnp.where(swap, c, s)
-    cos_x = jnp.where(swap, s, c)
-    sin_x = jnp.where((n & 2) == 2, -sin_x, sin_x)
-    cos_x = jnp.where(((n + 1) & 2) == 2, -cos_x, cos_x)
-    return sin_x, cos_x
 
 
 def _factors_th(robot: Robot, t2, t3, t4, t5):

@@ -143,3 +143,26 @@ def test_sharded_over_four_host_devices_equals_unsharded():
     )
     assert res.returncode == 0, res.stdout + res.stderr
     assert "OK four devices" in res.stdout
+
+
+_TRACES = []
+
+
+def _affine(A, b, x):
+    _TRACES.append(x.shape)  # runs once per trace, not per call
+    return x @ A.T + b
+
+
+def test_consts_are_passed_unbatched_and_do_not_recompile():
+    rng = np.random.default_rng(2)
+    x = rng.normal(size=(13, 3))
+    A, b = rng.normal(size=(3, 3)), rng.normal(size=3)
+    got = sharded_map(_affine, x, consts=(A, b), chunk_size=4)
+    np.testing.assert_allclose(got, x @ A.T + b, rtol=1e-13)
+    got2 = sharded_map(_affine, x, consts=(2 * A, b), chunk_size=4)  # same shapes: cached
+    np.testing.assert_allclose(got2, x @ (2 * A).T + b, rtol=1e-13)
+    assert len(_TRACES) == 1, _TRACES  # 4 steps × 2 sweeps, one compilation
+    per = sharded_map(lambda A, v: A @ v, x, consts=(A,), vectorized=False)
+    np.testing.assert_allclose(per, x @ A.T, rtol=1e-13)
+    with pytest.raises(ValueError, match="consts"):
+        sharded_map(_affine, x, consts=[A, b])

@@ -268,18 +268,6 @@ def test_float32():
     assert err <= 3e-5, err  # |s|/‖∇s‖ amplifies the float32 rounding of s where ‖∇s‖ is small
 
 
-@pytest.mark.parametrize("dtype", [np.float32, np.float64])
-def test_polynomial_sincos_matches_numpy(dtype):
-    x = np.concatenate([np.linspace(-60, 60, 200001), np.pi / 4 * np.arange(-80, 81)])
-    x = x.astype(dtype)
-    s, c = sg._sincos(jnp.asarray(x))
-    tol = 3e-7 if dtype == np.float32 else 4e-16
-    assert s.dtype == dtype
-    es = np.max(np.abs(np.asarray(s, float) - np.sin(x.astype(float))))
-    ec = np.max(np.abs(np.asarray(c, float) - np.cos(x.astype(float))))
-    assert es <= tol and ec <= tol, (es, ec)
-
-
 def singular_points(robot):
     rng = np.random.default_rng(11)
     q = [family_points(robot, rng, f, n=2) for f in sg.FAMILIES]
@@ -560,3 +548,33 @@ def test_closed_form_reachability_agrees_with_lm_from_random_seeds():
         f"LM reached closed-form-unreachable cells {p[idx_out][conv[12:]]}"
     )
     assert np.all(np.asarray(res.pos_err)[12:] > 1e-6)
+
+
+# ---------------------------------------------------------------------------------------
+# the study (quick settings)
+# ---------------------------------------------------------------------------------------
+
+
+def test_study_quick_writes_report_and_figures(tmp_path):
+    import json
+
+    from jaxkin.studies import singularities as study
+
+    res = tmp_path / "s.json"
+    assert study.main(["--quick", "--figures", str(tmp_path), "--results", str(res)]) == 0
+    report = json.loads(res.read_text())
+    assert report["settings"] == "quick"
+    j = report["joint_space"]
+    assert j["cells"] == int(np.prod(study.JOINT_SHAPE["quick"]))
+    assert 0 < j["fraction_any"][-1] <= 1
+    d = report["door_plane"]
+    assert d["path_reachable_all"] and d["path_min_branches"] >= 1
+    # the painting geometry rebuilt in the study: the swept region spans x ∈ [−0.35, 0.35] m
+    region = np.asarray(d["swept_region_polygon_x_z_m"])
+    np.testing.assert_allclose([region[:, 0].min(), region[:, 0].max()], [-0.35, 0.35])
+    np.testing.assert_allclose(region[:, 1].max(), -0.10 + 0.4 * np.sqrt(3) / 2)
+    path = study.nozzle_path_world()
+    assert path.shape == (301, 2) and np.allclose(path[0], path[-1] - (0.3, 0.0))
+    for name in ("door_plane", "joint_slices", "fractions"):
+        png = tmp_path / f"singularity_{name}.png"
+        assert png.read_bytes()[:4] == b"\x89PNG" and png.stat().st_size < 300_000

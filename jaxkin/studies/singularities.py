@@ -1,0 +1,478 @@
+"""``jaxkin singularities``: singularity maps of the UR5e over joint-space and Cartesian grids.
+
+Computes first, then plots from the saved numbers:
+
+1. the joint-space sweep over (θ2, θ3, θ4, θ5) (θ1, θ6 never matter): the fraction of the grid
+   within 5°, 10°, 20° of each family (wrist and elbow against their exact measure 2δ/π);
+2. the Cartesian sweep: a 3-D grid of tool positions with the painting orientation (nozzle
+   = tool z-axis along world +y, into the door), all 8 closed-form IK branches per cell;
+3. the door-plane slice (tool point 0.10 m in front of the door, y = 0.30 m) with the
+   triangle's swept region and the nozzle's world path drawn on it;
+4. two joint-space slices of σ_min with the three family curves;
+5. the benchmark rows (:func:`run`).
+
+Writes ``figures/singularity_*.png`` and ``results/singularities.json``. The painting geometry
+(door, conveyor, triangle) is rebuilt here from the design defaults so that this study does
+not depend on the painting modules.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import math
+import platform
+import time
+from pathlib import Path
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+
+import jaxkin as jk
+from jaxkin import singularity as sg
+
+# --- the painting task's geometry (design defaults) ------------------------------------
+DOOR_Y = 0.40  # door plane y [m], normal −y towards the robot
+STANDOFF = 0.10  # nozzle stand-off [m]
+TOOL_Y = DOOR_Y - STANDOFF  # plane of the tool point [m]
+SIDE = 0.40  # triangle side [m]
+BOTTOM_CENTRE = (0.0, -0.10)  # door-local (x, z) of the bottom-edge centre [m]
+SPEED = 0.10  # conveyor speed along +x [m/s]
+DURATION = 3.0  # painting time [s]
+X0 = -SPEED * DURATION / 2  # door offset at t = 0 [m]
+N_VIA = 301  # via-points t_k = k·0.01 s
+#: tool orientation: x = world x, z = world +y (into the door), y = z × x = −z_world
+R_DOOR = np.array([[1.0, 0.0, 0.0], [0.0, 0.0, 1.0], [0.0, -1.0, 0.0]])
+
+# --- grids --------------------------------------------------------------------------------
+JOINT_SHAPE = {"quick": (12, 24, 12, 24), "default": (48, 72, 48, 72)}
+CART_N = {"quick": (20, 20, 16), "default": (100, 100, 100)}
+CART_BOUNDS = ((-1.0, 1.0), (-1.0, 1.0), (-0.5, 1.1))  # x, y, z [m]; the floor is z = −0.5
+DOOR_N = {"quick": (60, 50), "default": (281, 221)}
+DOOR_BOUNDS = ((-0.70, 0.70), (-0.50, 0.60))  # world x, z [m] on the plane y = TOOL_Y
+THRESHOLDS_DEG = (5.0, 10.0, 20.0)
+SLICE_N = {"quick": 61, "default": 181}
+
+
+def triangle_door_local() -> np.ndarray:
+    """Vertices V1 (apex), V2 (bottom right), V3 (bottom left) in door-local (x, z) [m]."""
+    cx, cz = BOTTOM_CENTRE
+    h = SIDE * math.sqrt(3) / 2
+    return np.array([[cx, cz + h], [cx + SIDE / 2, cz], [cx - SIDE / 2, cz]])
+
+
+def nozzle_path_world() -> np.ndarray:
+    """``(301, 2)`` world (x, z) of the tool point: V1→V2→V3→V1 at constant speed on the door."""
+    V = triangle_door_local()
+    t = np.linspace(0.0, DURATION, N_VIA)
+    s = 3 * t / DURATION  # edges travelled
+    k = np.minimum(np.floor(s).astype(int), 2)
+    u = (s - k)[:, None]
+    local = V[k] + u * (V[(k + 1) % 3] - V[k])
+    return local + np.stack([X0 + SPEED * t, np.zeros_like(t)], -1)
+
+
+def swept_region_world() -> np.ndarray:
+    """Polygon ``(4, 2)`` (world x, z) covered by the triangle while the door moves."""
+    V = triangle_door_local()
+    a, b = X0, X0 + SPEED * DURATION
+    return np.array(
+        [V[2] + (a, 0), V[1] + (b, 0), V[0] + (b, 0), V[0] + (a, 0)]
+    )  # bottom-left, bottom-right, top-right, top-left
+
+
+def _inside_convex(poly: np.ndarray, pts: np.ndarray) -> np.ndarray:
+    """Points ``(N, 2)`` inside a counter-clockwise convex polygon."""
+    inside = np.ones(len(pts), bool)
+    for i in range(len(poly)):
+        a, b = poly[i], poly[(i + 1) % len(poly)]
+        cross = (b[0] - a[0]) * (pts[:, 1] - a[1]) - (b[1] - a[1]) * (pts[:, 0] - a[0])
+        inside &= cross >= 0
+    return inside
+
+
+def _grid_axis(lo, hi, n):
+    return np.linspace(lo, hi, n)
+
+
+# ---------------------------------------------------------------------------------------
+# computation
+# ---------------------------------------------------------------------------------------
+
+
+def _timed(fn, *args, **kwargs):
+    t = time.perf_counter()
+    out = fn(*args, **kwargs)
+    jax.block_until_ready(jax.tree_util.tree_leaves(out))
+    return out, time.perf_counter() - t
+
+
+def joint_study(robot, shape) -> dict:
+    thr = np.deg2rad(THRESHOLDS_DEG)
+    out, seconds = _timed(sg.joint_sweep, robot, shape, thr)
+    return {
+        "shape_theta2_theta3_theta4_theta5": list(out["shape"]),
+        "cells": out["cells"],
+        "range_rad": [-math.pi, math.pi],
+        "step_deg": [360.0 / n for n in out["shape"]],
+        "thresholds_deg": list(THRESHOLDS_DEG),
+        "fraction": {f: out["fraction"][k].tolist() for k, f in enumerate(sg.FAMILIES)},
+        "fraction_any": out["fraction_any"].tolist(),
+        "exact_wrist_elbow_measure": (2 * thr / math.pi).tolist(),
+        "seconds_with_compile": seconds,
+    }
+
+
+def cartesian_study(robot, n) -> tuple[dict, dict]:
+    axes = [_grid_axis(lo, hi, k) for (lo, hi), k in zip(CART_BOUNDS, n, strict=True)]
+    p = np.stack(np.meshgrid(*axes, indexing="ij"), -1).reshape(-1, 3)
+    m, seconds = _timed(sg.cartesian_sweep, robot, p, R_DOOR)
+    reach = m.n_branches > 0
+    cell = np.prod([(hi - lo) / (k - 1) for (lo, hi), k in zip(CART_BOUNDS, n, strict=True)])
+    thr = np.deg2rad(THRESHOLDS_DEG)
+    fam = m.family[reach]
+    summary = {
+        "shape_x_y_z": list(n),
+        "cells": int(p.shape[0]),
+        "bounds_m": [list(b) for b in CART_BOUNDS],
+        "orientation": "tool z-axis = world +y (perpendicular to the door), tool x = world x",
+        "reachable_fraction": float(reach.mean()),
+        "reachable_volume_m3": float(reach.sum() * cell),
+        "branches_histogram": np.bincount(m.n_branches, minlength=9).tolist(),
+        "best_branch_within_deg_of_a_family": [float(np.mean(m.distance[reach] <= t)) for t in thr],
+        "nearest_family_of_best_branch": {
+            f: float(np.mean(fam == k)) for k, f in enumerate(sg.FAMILIES)
+        },
+        "seconds_with_compile": seconds,
+    }
+    return summary, {"axes": axes, "map": m}
+
+
+def door_plane_study(robot, n) -> tuple[dict, dict]:
+    xs = _grid_axis(*DOOR_BOUNDS[0], n[0])
+    zs = _grid_axis(*DOOR_BOUNDS[1], n[1])
+    X, Z = np.meshgrid(xs, zs, indexing="xy")
+    p = np.stack([X.ravel(), np.full(X.size, TOOL_Y), Z.ravel()], -1)
+    m = sg.cartesian_sweep(robot, p, R_DOOR)
+    path = nozzle_path_world()
+    p_path = np.stack([path[:, 0], np.full(len(path), TOOL_Y), path[:, 1]], -1)
+    mp = sg.cartesian_sweep(robot, p_path, R_DOOR)
+    region = swept_region_world()
+    inside = _inside_convex(region, p[:, [0, 2]])
+    reach = m.n_branches > 0
+    summary = {
+        "plane": f"tool point on y = {TOOL_Y:.2f} m (door y = {DOOR_Y:.2f} m, stand-off "
+        f"{STANDOFF:.2f} m)",
+        "grid_x_z": [int(n[0]), int(n[1])],
+        "bounds_x_z_m": [list(b) for b in DOOR_BOUNDS],
+        "swept_region_polygon_x_z_m": region.tolist(),
+        "swept_region_reachable_fraction": float(reach[inside].mean()),
+        "swept_region_min_best_distance_deg": float(np.rad2deg(m.distance[inside].min())),
+        "path_reachable_all": bool(np.all(mp.n_branches > 0)),
+        "path_min_branches": int(mp.n_branches.min()),
+        "path_min_best_distance_deg": float(np.rad2deg(mp.distance.min())),
+        "path_nearest_family_at_min": sg.FAMILIES[int(mp.family[np.argmin(mp.distance)])],
+    }
+    shape = (n[1], n[0])
+    fields = {
+        "xs": xs,
+        "zs": zs,
+        "n_branches": m.n_branches.reshape(shape),
+        "distance": m.distance.reshape(shape),
+        "family": m.family.reshape(shape),
+        "yoshikawa": m.yoshikawa.reshape(shape),
+        "path": path,
+        "region": region,
+    }
+    return summary, fields
+
+
+def joint_slices(robot, n) -> list[dict]:
+    """Two (angle, angle) slices of σ_min and the factor values for the family curves."""
+    ax = np.linspace(-math.pi, math.pi, n)
+    A, B = np.meshgrid(ax, ax, indexing="xy")
+    specs = [
+        ("θ2", 1, "θ3", 2, {3: -math.pi / 2, 4: math.pi / 2}),
+        # θ2, θ3 chosen so that a2·cos θ2 + a3·cos θ23 ≈ 0: the shoulder family crosses too
+        ("θ4", 3, "θ5", 4, {1: -1.0, 2: -1.2}),
+    ]
+    out = []
+    for xname, xi, yname, yi, fixed in specs:
+        q = np.zeros(A.shape + (6,))
+        q[..., xi], q[..., yi] = A, B
+        for k, v in fixed.items():
+            q[..., k] = v
+        info = sg.classify(robot, q)
+        out.append(
+            {
+                "x": (xname, ax),
+                "y": (yname, ax),
+                "fixed": {f"θ{k + 1}": v for k, v in fixed.items()},
+                "sigma_min": np.asarray(info.sigma_min),
+                "factors": [
+                    np.asarray(info.wrist),
+                    np.asarray(info.elbow),
+                    np.asarray(info.shoulder),
+                ],
+            }
+        )
+    return out
+
+
+# ---------------------------------------------------------------------------------------
+# benchmark rows
+# ---------------------------------------------------------------------------------------
+
+
+def _best_of(fn, repeats):
+    jax.block_until_ready(fn())  # warm-up / compile
+    best = math.inf
+    for _ in range(repeats):
+        t = time.perf_counter()
+        jax.block_until_ready(fn())
+        best = min(best, time.perf_counter() - t)
+    return best
+
+
+def run(quick: bool = False) -> list[dict]:
+    """Benchmark rows (min of repeats, compile excluded) for the benchmark table.
+
+    Rows: closed-form classification of random joint configurations (``sigma_min=False``)
+    in float32 and float64; classification with σ_min by SVD; the Cartesian sweep (closed-form
+    IK, 8 branches, best-branch reduction) per cell.
+    """
+    robot = jk.ur5e()
+    n_cls = 10**6 if quick else 10**7
+    n_svd = 10**4 if quick else 10**5
+    n_cart = 10**4 if quick else 10**6
+    repeats = 2 if quick else 3
+    rows = []
+    rng = np.random.default_rng(0)
+    for dtype, name in ((jnp.float32, "float32"), (jnp.float64, "float64")):
+        q = jnp.asarray(rng.uniform(-np.pi, np.pi, (n_cls, 6)), dtype)
+        f = jax.jit(lambda q, r: sg.classify(r, q, sigma_min=False))
+        r = robot.astype(dtype)
+        sec = _best_of(lambda f=f, q=q, r=r: f(q, r), repeats)
+        rows.append(
+            _row(f"singularity classify, closed form ({name})", n_cls, sec, 0.5 * n_cls / 1e7)
+        )
+    q = jnp.asarray(rng.uniform(-np.pi, np.pi, (n_svd, 6)))
+    f = jax.jit(lambda q: sg.classify(robot, q, sigma_min=True))
+    rows.append(
+        _row(
+            "singularity classify + σ_min by SVD (float64)",
+            n_svd,
+            _best_of(lambda: f(q), repeats),
+            None,
+        )
+    )
+    p = rng.uniform(-0.9, 0.9, (n_cart, 3))
+    for dtype, name in ((np.float32, "float32"), (np.float64, "float64")):
+        pc = p.astype(dtype)
+        sec = _best_of(lambda pc=pc: sg.cartesian_sweep(robot, pc, R_DOOR).n_branches, repeats)
+        rows.append(
+            _row(f"Cartesian sweep, 8 IK branches/cell ({name})", n_cart, sec, 5.0 * n_cart / 1e6)
+        )
+    return rows
+
+
+def _row(name, n, seconds, target):
+    row = {
+        "name": name,
+        "n": int(n),
+        "seconds": float(seconds),
+        "us_per_item": float(seconds / n * 1e6),
+        "items_per_s": float(n / seconds),
+        "device": jax.devices()[0].device_kind,
+    }
+    if target is not None:
+        row["target_seconds"] = float(target)
+        row["meets_target"] = bool(seconds <= target)
+    return row
+
+
+# ---------------------------------------------------------------------------------------
+# figures
+# ---------------------------------------------------------------------------------------
+
+
+def _family_legend(ax):
+    from matplotlib.lines import Line2D
+
+    handles = [Line2D([], [], color=c, lw=1.6, ls=ls) for c, ls in _FAMILY_STYLE]
+    ax.legend(handles, [f"{f} family" for f in sg.FAMILIES], loc="upper right", fontsize=7)
+
+
+_FAMILY_STYLE = (("tab:red", "-"), ("white", "--"), ("tab:cyan", "-."))
+
+
+def plot_door_plane(fields, path: Path) -> None:
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+    from matplotlib.colors import BoundaryNorm, ListedColormap
+
+    xs, zs = fields["xs"], fields["zs"]
+    ext = (xs[0], xs[-1], zs[0], zs[-1])
+    fig, axes = plt.subplots(1, 3, figsize=(15, 4.6), constrained_layout=True)
+    cmap = plt.get_cmap("viridis", 9)
+    im0 = axes[0].imshow(
+        fields["n_branches"], origin="lower", extent=ext, cmap=cmap, vmin=-0.5, vmax=8.5
+    )
+    fig.colorbar(im0, ax=axes[0], ticks=range(9), label="valid closed-form IK branches")
+    axes[0].set_title("reachability (nozzle perpendicular to the door)")
+    dist = np.where(fields["n_branches"] > 0, np.rad2deg(fields["distance"]), np.nan)
+    im1 = axes[1].imshow(dist, origin="lower", extent=ext, cmap="magma", vmin=0)
+    fig.colorbar(im1, ax=axes[1], label="best branch: distance to nearest family [deg]")
+    axes[1].contour(xs, zs, dist, levels=[5.0, 10.0], colors=["w", "0.7"], linewidths=0.8)
+    axes[1].set_title("how far from singular (contours 5°, 10°)")
+    fam = np.where(fields["n_branches"] > 0, fields["family"], np.nan)
+    cm = ListedColormap([c for c, _ in _FAMILY_STYLE[:1]] + ["tab:orange", "tab:cyan"])
+    im2 = axes[2].imshow(
+        fam, origin="lower", extent=ext, cmap=cm, norm=BoundaryNorm([-0.5, 0.5, 1.5, 2.5], 3)
+    )
+    cb = fig.colorbar(im2, ax=axes[2], ticks=[0, 1, 2])
+    cb.ax.set_yticklabels(list(sg.FAMILIES))
+    cb.set_label("nearest family of the best branch")
+    axes[2].set_title("which singularity limits it")
+    region = np.vstack([fields["region"], fields["region"][:1]])
+    for ax in axes:
+        ax.plot(region[:, 0], region[:, 1], color="k", lw=2.2)
+        ax.plot(region[:, 0], region[:, 1], color="w", lw=1.0, ls="--", label="swept region")
+        ax.plot(
+            fields["path"][:, 0], fields["path"][:, 1], color="lime", lw=1.0, label="nozzle path"
+        )
+        ax.plot(0, 0, "k+", ms=8)
+        ax.set_xlabel("world x [m] (conveyor direction)")
+        ax.set_ylabel("world z [m]")
+        ax.set_aspect("equal")
+    axes[0].legend(loc="lower right", fontsize=7, facecolor="0.85")
+    fig.suptitle(
+        f"UR5e at the origin, tool point on the plane y = {TOOL_Y:.2f} m "
+        f"({STANDOFF:.2f} m in front of the door at y = {DOOR_Y:.2f} m); "
+        "triangle 0.40 m, door moving +0.10 m/s for 3 s"
+    )
+    fig.savefig(path, dpi=80)
+    plt.close(fig)
+
+
+def plot_joint_slices(slices, path: Path) -> None:
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    fig, axes = plt.subplots(1, len(slices), figsize=(11, 4.6), constrained_layout=True)
+    for ax, sl in zip(axes, slices, strict=True):
+        (xname, x), (yname, y) = sl["x"], sl["y"]
+        im = ax.pcolormesh(x, y, sl["sigma_min"], cmap="viridis", shading="auto")
+        fig.colorbar(im, ax=ax, label="σ_min(J) at the flange [m/rad and 1, mixed]")
+        for f, (c, ls) in zip(sl["factors"], _FAMILY_STYLE, strict=True):
+            if np.min(f) < 0 < np.max(f):
+                ax.contour(x, y, f, levels=[0.0], colors=[c], linestyles=[ls], linewidths=1.6)
+        fixed = ", ".join(f"{k} = {v:+.2f}" for k, v in sl["fixed"].items())
+        ax.set_title(f"({xname}, {yname}) slice at {fixed} rad, θ1, θ6 any")
+        ax.set_xlabel(f"{xname} [rad]")
+        ax.set_ylabel(f"{yname} [rad]")
+        _family_legend(ax)
+    fig.savefig(path, dpi=80)
+    plt.close(fig)
+
+
+def plot_fractions(joint: dict, path: Path) -> None:
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    fig, ax = plt.subplots(figsize=(5.5, 3.8), constrained_layout=True)
+    thr = joint["thresholds_deg"]
+    for f, (c, ls) in zip(sg.FAMILIES, _FAMILY_STYLE, strict=True):
+        ax.plot(
+            thr, joint["fraction"][f], marker="o", color=c if c != "white" else "k", ls=ls, label=f
+        )
+    ax.plot(thr, joint["fraction_any"], marker="s", color="tab:purple", label="any family")
+    ax.plot(thr, joint["exact_wrist_elbow_measure"], "k:", label="exact 2δ/π (wrist, elbow)")
+    ax.set_xlabel("joint-space distance δ [deg]")
+    ax.set_ylabel("fraction of the (θ2..θ5) grid within δ")
+    ax.set_title(
+        f"{joint['cells']:,} cells, step {min(joint['step_deg']):.1f}–{max(joint['step_deg']):.1f}°"
+    )
+    ax.legend(fontsize=8)
+    ax.grid(alpha=0.3)
+    fig.savefig(path, dpi=80)
+    plt.close(fig)
+
+
+# ---------------------------------------------------------------------------------------
+# command
+# ---------------------------------------------------------------------------------------
+
+
+def main(argv: list[str] | None = None) -> int:
+    """Run the study; returns the exit code."""
+    parser = argparse.ArgumentParser(
+        prog="jaxkin singularities", description=__doc__.split("\n")[0]
+    )
+    parser.add_argument("--quick", action="store_true", help="small grids (seconds; for tests)")
+    parser.add_argument("--bench", action="store_true", help="also time the benchmark rows")
+    parser.add_argument("--figures", default="figures", help="figure directory (default figures/)")
+    parser.add_argument("--results", default="results/singularities.json", help="JSON report path")
+    parser.add_argument("--no-figures", action="store_true", help="numbers only")
+    parser.add_argument("--float32", action="store_true", help="compute in float32")
+    args = parser.parse_args([] if argv is None else list(argv))
+    if not args.float32:
+        jax.config.update("jax_enable_x64", True)  # once, before any array is made
+    size = "quick" if args.quick else "default"
+    robot = jk.ur5e()
+    t0 = time.perf_counter()
+    joint = joint_study(robot, JOINT_SHAPE[size])
+    cart, _ = cartesian_study(robot, CART_N[size])
+    door, door_fields = door_plane_study(robot, DOOR_N[size])
+    report = {
+        "study": "jaxkin singularities",
+        "settings": size,
+        "robot": "ur5e (tool point = flange, T_flange_tool = I; the nozzle is the flange z-axis, "
+        "so the free spin about it only changes θ6)",
+        "dtype": str(jnp.zeros(()).dtype),
+        "jax": jax.__version__,
+        "device": jax.devices()[0].device_kind,
+        "n_devices": len(jax.local_devices()),
+        "platform": platform.platform(),
+        "joint_space": joint,
+        "cartesian": cart,
+        "door_plane": door,
+    }
+    if args.bench:
+        report["benchmark"] = run(quick=args.quick)
+    report["seconds_total_compute"] = time.perf_counter() - t0
+    out = Path(args.results)
+    out.parent.mkdir(parents=True, exist_ok=True)
+    out.write_text(json.dumps(report, indent=2, ensure_ascii=False) + "\n")
+    if not args.no_figures:
+        fig_dir = Path(args.figures)
+        fig_dir.mkdir(parents=True, exist_ok=True)
+        plot_door_plane(door_fields, fig_dir / "singularity_door_plane.png")
+        plot_joint_slices(
+            joint_slices(robot, SLICE_N[size]), fig_dir / "singularity_joint_slices.png"
+        )
+        plot_fractions(joint, fig_dir / "singularity_fractions.png")
+    j, c, d = joint, cart, door
+    print(
+        f"joint grid {j['cells']:,} cells: within 5° of wrist/elbow/shoulder/any = "
+        + "/".join(f"{j['fraction'][f][0]:.3f}" for f in sg.FAMILIES)
+        + f"/{j['fraction_any'][0]:.3f}\n"
+        f"Cartesian grid {c['cells']:,} cells: reachable {c['reachable_fraction']:.3f} "
+        f"({c['reachable_volume_m3']:.2f} m³)\n"
+        f"door plane: swept region reachable {d['swept_region_reachable_fraction']:.3f}, "
+        f"path min distance {d['path_min_best_distance_deg']:.1f}° "
+        f"({d['path_nearest_family_at_min']})\n"
+        f"wrote {out}" + ("" if args.no_figures else f" and {args.figures}/singularity_*.png")
+    )
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
