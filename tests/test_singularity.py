@@ -530,12 +530,12 @@ def test_closed_form_reachability_agrees_with_lm_from_random_seeds():
     robot = jk.ur5e()
     rng = np.random.default_rng(21)
     p = rng.uniform(-1.0, 1.0, (400, 3))
-    m = sg.cartesian_sweep(robot, p, R_DOOR)
     # keep cells whose reachability is not a boundary case: all their 1 cm neighbours agree
-    offsets = 0.01 * np.concatenate([np.eye(3), -np.eye(3)])
-    nb = sg.cartesian_sweep(robot, (p[:, None] + offsets).reshape(-1, 3), R_DOOR)
-    reach = m.n_branches > 0
-    clear = np.all((nb.n_branches.reshape(-1, 6) > 0) == reach[:, None], axis=1)
+    offsets = 0.01 * np.concatenate([np.zeros((1, 3)), np.eye(3), -np.eye(3)])
+    m = sg.cartesian_sweep(robot, (p[:, None] + offsets).reshape(-1, 3), R_DOOR)
+    n_br = m.n_branches.reshape(-1, 7)
+    reach = n_br[:, 0] > 0
+    clear = np.all((n_br > 0) == reach[:, None], axis=1)
     idx_in = np.flatnonzero(reach & clear)[:12]
     idx_out = np.flatnonzero(~reach & clear)[:12]
     assert len(idx_in) == 12 and len(idx_out) == 12
