@@ -12,13 +12,15 @@ Conventions: joint torques [N·m] are the torques the motors must apply about th
 axes (positive along ``z_{i-1}``), so that ``τ = M(q)·q̈ + C(q, q̇)·q̇ + g(q)``. Angles in rad,
 velocities rad/s, accelerations rad/s², gravity m/s².
 
-Implementation: the Newton–Euler recursion is unrolled over the six joints (a static count)
-in struct-of-arrays form — every vector is a triple of ``(...,)`` arrays and each
-``Rz(θ)·Rx(α)`` rotation costs a few multiply–adds — so any leading batch dimensions are
-handled elementwise, XLA fuses the whole pass into one loop, and ``jit``/``vmap``/``grad``
-compose with it. Each link enters through its spatial inertia about its own frame origin
-(mass ``m``, first moment ``h = m·c``, rotational inertia ``I_o``), so the payload simply adds
-to link 6 and a massless link is no special case.
+Implementation: the Newton–Euler recursion is written in base coordinates with every
+quantity stacked over the six joints, ``(..., 6, 3)``: the outward pass (angular velocities and
+accelerations, accelerations of the frame origins) is a prefix sum over the joints and the
+inward pass (forces and moments) a suffix sum, so apart from the six ``3×3`` products that place
+the DH frames there is no loop, no ``lax.scan``, and any leading batch dimensions broadcast.
+That keeps the traced program small (a few hundred operations: fast to compile) and lets
+``jit``/``vmap``/``grad`` compose with it. Each link enters through its spatial inertia about
+its own frame origin (mass ``m``, first moment ``h = m·c``, rotational inertia ``I_o``), so the
+payload simply adds to link 6 and a massless link is no special case.
 """
 
 from __future__ import annotations
@@ -81,45 +83,8 @@ def _prepare(robot: Robot, q, qd, qdd, T_world_base, gravity):
 
 
 # ---------------------------------------------------------------------------------------
-# struct-of-arrays vector algebra: a vector is a tuple (x, y, z) of arrays
+# the recursion, vectorised over the joints
 # ---------------------------------------------------------------------------------------
-
-
-def _add(*vs):
-    return tuple(sum(v[k] for v in vs) for k in range(3))
-
-
-def _scale(s, v):
-    return (s * v[0], s * v[1], s * v[2])
-
-
-def _cross(u, v):
-    return (
-        u[1] * v[2] - u[2] * v[1],
-        u[2] * v[0] - u[0] * v[2],
-        u[0] * v[1] - u[1] * v[0],
-    )
-
-
-def _matvec(M, v):
-    """Constant ``(3, 3)`` matrix times a vector."""
-    return tuple(M[r, 0] * v[0] + M[r, 1] * v[1] + M[r, 2] * v[2] for r in range(3))
-
-
-def _rot_t(c, s, ca, sa, v):
-    """``Rᵀ·v`` for ``R = Rz(θ)·Rx(α)`` (frame ``i-1`` coordinates → frame ``i``)."""
-    wx = c * v[0] + s * v[1]
-    wy = -s * v[0] + c * v[1]
-    wz = v[2]
-    return (wx, ca * wy + sa * wz, -sa * wy + ca * wz)
-
-
-def _rot(c, s, ca, sa, v):
-    """``R·v`` for ``R = Rz(θ)·Rx(α)`` (frame ``i`` coordinates → frame ``i-1``)."""
-    ux = v[0]
-    uy = ca * v[1] - sa * v[2]
-    uz = sa * v[1] + ca * v[2]
-    return (c * ux - s * uy, s * ux + c * uy, uz)
 
 
 def _spatial_inertias(robot: Robot):
@@ -148,58 +113,82 @@ def _spatial_inertias(robot: Robot):
     return m, h, I_o
 
 
+def _shift_in(x):
+    """``x[..., i-1, :]`` for joint ``i`` along axis -2, zero for the first joint."""
+    return jnp.concatenate([jnp.zeros_like(x[..., :1, :]), x[..., :-1, :]], axis=-2)
+
+
+def _rev_cumsum(x):
+    """``Σ_{k ≥ i} x[..., k, :]`` along axis -2."""
+    return jnp.flip(jnp.cumsum(jnp.flip(x, -2), axis=-2), -2)
+
+
+@jax.jit
 def _rnea(robot: Robot, q, qd, qdd, g_base):
-    """The recursion itself on prepared, broadcast inputs; returns ``(..., 6)`` torques."""
+    """The recursion on prepared, broadcast inputs; returns ``(..., 6)`` torques.
+
+    All quantities are in base coordinates, stacked over the joints as ``(..., 6, 3)``, so
+    the outward recursions (angular velocity and acceleration, origin accelerations) are
+    prefix sums and the inward one (forces, moments) a suffix sum: no loop but the six
+    ``3×3`` products that place the DH frames. Jitted on its own so that an eager call
+    compiles one small program (cached per shape and dtype) rather than dispatching each
+    operation; inside an outer ``jit`` it is simply inlined.
+    """
     theta = q + robot.theta_offset
     c, s = jnp.cos(theta), jnp.sin(theta)
-    ca, sa = jnp.cos(robot.alpha), jnp.sin(robot.alpha)
-    m, h, I_o = _spatial_inertias(robot)
-    zero = jnp.zeros_like(q[..., 0])
-
-    omega = (zero, zero, zero)
-    alpha = (zero, zero, zero)
-    acc = (-g_base[..., 0], -g_base[..., 1], -g_base[..., 2])  # gravity as base acceleration
-    forces, moments, rots, p_stars, axes = [], [], [], [], []
+    ca = jnp.broadcast_to(jnp.cos(robot.alpha), c.shape)
+    sa = jnp.broadcast_to(jnp.sin(robot.alpha), c.shape)
+    zero = jnp.zeros_like(c)
+    # A_i = Rz(θ_i)·Rx(α_i) and the step from origin i-1 to origin i, in frame i-1
+    A = jnp.stack(
+        [
+            jnp.stack([c, -s * ca, s * sa], -1),
+            jnp.stack([s, c * ca, -c * sa], -1),
+            jnp.stack([zero, sa, ca], -1),
+        ],
+        -2,
+    )  # (..., 6, 3, 3)
+    step = jnp.stack([robot.a * c, robot.a * s, zero + robot.d], -1)  # (..., 6, 3)
+    R = jnp.broadcast_to(jnp.eye(3, dtype=q.dtype), q.shape[:-1] + (3, 3))
+    o = jnp.zeros(q.shape[:-1] + (3,), q.dtype)
+    R_prev, o_prev, R_all, o_all = [], [], [], []
     for i in range(N_JOINTS):
-        rot = (c[..., i], s[..., i], ca[i], sa[i])
-        z = (zero, zero + sa[i], zero + ca[i])  # joint axis z_{i-1} in frame i
-        p_star = (zero + robot.a[i], zero + sa[i] * robot.d[i], zero + ca[i] * robot.d[i])
-        omega_prev = _rot_t(*rot, omega)
-        omega = _add(omega_prev, _scale(qd[..., i], z))
-        alpha = _add(
-            _rot_t(*rot, alpha),
-            _scale(qdd[..., i], z),
-            _cross(omega_prev, _scale(qd[..., i], z)),
-        )
-        acc = _add(_rot_t(*rot, acc), _cross(alpha, p_star), _cross(omega, _cross(omega, p_star)))
-        hi = (h[i, 0], h[i, 1], h[i, 2])
-        # Newton: F = m·a_o + α × h + ω × (ω × h);  Euler about o: N = I_o·α + ω × I_o·ω + h × a_o
-        force = _add(_scale(m[i], acc), _cross(alpha, hi), _cross(omega, _cross(omega, hi)))
-        moment = _add(
-            _matvec(I_o[i], alpha), _cross(omega, _matvec(I_o[i], omega)), _cross(hi, acc)
-        )
-        forces.append(force)
-        moments.append(moment)
-        rots.append(rot)
-        p_stars.append(p_star)
-        axes.append(z)
+        R_prev.append(R)
+        o_prev.append(o)
+        o = o + jnp.einsum("...ij,...j->...i", R, step[..., i, :])
+        R = R @ A[..., i, :, :]
+        R_all.append(R)
+        o_all.append(o)
+    Rp = jnp.stack(R_prev, -3)
+    R = jnp.stack(R_all, -3)  # (..., 6, 3, 3) frame i in the base
+    Op = jnp.stack(o_prev, -2)  # (..., 6, 3) origin i-1: a point on joint i's axis
+    O = jnp.stack(o_all, -2)  # origin i
+    Z = Rp[..., :, 2]  # joint i's axis z_{i-1}
 
-    taus = [None] * N_JOINTS
-    f_next = (zero, zero, zero)  # force/moment that link i+1 receives, in frame i+1
-    n_next = (zero, zero, zero)
-    for i in reversed(range(N_JOINTS)):
-        if i + 1 < N_JOINTS:
-            f_child = _rot(*rots[i + 1], f_next)
-            n_child = _rot(*rots[i + 1], n_next)
-        else:
-            f_child, n_child = f_next, n_next
-        f = _add(forces[i], f_child)
-        # moment about origin i-1 (on joint i's axis): own + child's + lever of the total force
-        n = _add(moments[i], n_child, _cross(p_stars[i], f))
-        z = axes[i]
-        taus[i] = n[0] * z[0] + n[1] * z[1] + n[2] * z[2]
-        f_next, n_next = f, n
-    return jnp.stack(taus, axis=-1)
+    # outward: ω_i = Σ_{j≤i} q̇_j z_{j-1};  α_i = Σ_{j≤i} (q̈_j z_{j-1} + ω_{j-1} × q̇_j z_{j-1})
+    w = qd[..., None] * Z
+    omega = jnp.cumsum(w, axis=-2)
+    alpha = jnp.cumsum(qdd[..., None] * Z + jnp.cross(_shift_in(omega), w), axis=-2)
+    # origin accelerations (o_{i-1} belongs to both links i-1 and i); gravity as −g at the base
+    r = O - Op
+    acc = jnp.cumsum(jnp.cross(alpha, r) + jnp.cross(omega, jnp.cross(omega, r)), axis=-2)
+    acc = acc - g_base[..., None, :]
+
+    # link loads about each origin o_i, in base axes
+    m, h, I_o = _spatial_inertias(robot)
+    hw = jnp.einsum("...kij,kj->...ki", R, h)
+    Iw = jnp.einsum("...kij,kjl,...kml->...kim", R, I_o, R)
+    Iw_omega = jnp.einsum("...kij,...kj->...ki", Iw, omega)
+    force = m[:, None] * acc + jnp.cross(alpha, hw) + jnp.cross(omega, jnp.cross(omega, hw))
+    moment = (
+        jnp.einsum("...kij,...kj->...ki", Iw, alpha)
+        + jnp.cross(omega, Iw_omega)
+        + jnp.cross(hw, acc)
+    )
+    # inward: link i carries links i..6; moments about o_{i-1} = Σ_k (N_k + (o_k − o_{i-1}) × F_k)
+    f = _rev_cumsum(force)
+    n = _rev_cumsum(moment + jnp.cross(O, force)) - jnp.cross(Op, f)
+    return jnp.sum(n * Z, axis=-1)
 
 
 # ---------------------------------------------------------------------------------------

@@ -121,14 +121,20 @@ def ppoly_eval(pp: PPoly, t, nu: int = 0) -> jax.Array:
     if not isinstance(nu, int) or nu < 0:
         raise ValueError(f"nu must be a non-negative int, got {nu!r}")
     t = _as_float(t, "t", pp.coef.dtype)
-    n = pp.breaks.shape[0]
-    idx = jnp.clip(jnp.searchsorted(pp.breaks, t, side="right") - 1, 0, n - 2)
-    h = t - pp.breaks[idx]
-    c = pp.coef[idx]  # (*S, K+1, *trail)
-    h = h.reshape(h.shape + (1,) * len(pp.trail_shape))
-    K = pp.degree
+    return _ppoly_eval(pp.breaks, pp.coef, t, nu)
+
+
+@jax.jit(static_argnames=("nu",))
+def _ppoly_eval(breaks, coef, t, nu):
+    n = breaks.shape[0]
+    trail = coef.shape[2:]
+    K = coef.shape[1] - 1
     if nu > K:
-        return jnp.zeros(t.shape + pp.trail_shape, pp.coef.dtype)
+        return jnp.zeros(t.shape + trail, coef.dtype)
+    idx = jnp.clip(jnp.searchsorted(breaks, t, side="right") - 1, 0, n - 2)
+    h = t - breaks[idx]
+    c = coef[idx]  # (*S, K+1, *trail)
+    h = h.reshape(h.shape + (1,) * len(trail))
 
     def term(k):  # c_k·k!/(k−nu)!, the derivative's k−nu coefficient
         return jnp.take(c, k, axis=t.ndim) * (math.factorial(k) / math.factorial(k - nu))
@@ -257,6 +263,25 @@ def cubic_spline(t, y, bc: str = "clamped", v_start=None, v_end=None) -> PPoly:
         gap = float(np.max(np.abs(np.asarray(Y[0] - Y[-1])), initial=0.0))
         if gap > 1e-9 * max(1.0, float(np.max(np.abs(np.asarray(Y)), initial=0.0))):
             raise ValueError(f"bc='periodic' needs y[0] == y[-1], got a gap of {gap:.3g}")
+    P = Y.shape[1]
+    v0 = jnp.zeros(trail, dtype) if v_start is None else v_start
+    v1 = jnp.zeros(trail, dtype) if v_end is None else v_end
+    v0, v1 = _as_float(v0, "v_start", dtype), _as_float(v1, "v_end", dtype)
+    try:
+        v0 = jnp.broadcast_to(v0, trail).reshape(1, P)
+        v1 = jnp.broadcast_to(v1, trail).reshape(1, P)
+    except ValueError as err:
+        raise ValueError(
+            f"v_start / v_end must broadcast to {trail}, got {v0.shape} and {v1.shape}"
+        ) from err
+    coef = _cubic_coef(t, Y, v0, v1, bc)  # (N-1, 4, P)
+    return PPoly(t, coef.reshape((n - 1, 4) + trail))
+
+
+@jax.jit(static_argnames=("bc",))
+def _cubic_coef(t, Y, v0, v1, bc):
+    """Knot slopes by one tridiagonal solve, then the cubic coefficients ``(N-1, 4, P)``."""
+    dtype = Y.dtype
     h = jnp.diff(t)  # (N-1,)
     m = jnp.diff(Y, axis=0) / h[:, None]  # (N-1, P)
 
@@ -283,18 +308,6 @@ def cubic_spline(t, y, bc: str = "clamped", v_start=None, v_end=None) -> PPoly:
         s = jnp.concatenate([s, s[:1]], axis=0)
     else:
         if bc == "clamped":
-            P = Y.shape[1]
-            v0 = (
-                jnp.zeros(trail, dtype) if v_start is None else _as_float(v_start, "v_start", dtype)
-            )
-            v1 = jnp.zeros(trail, dtype) if v_end is None else _as_float(v_end, "v_end", dtype)
-            try:
-                v0 = jnp.broadcast_to(v0, trail).reshape(1, P)
-                v1 = jnp.broadcast_to(v1, trail).reshape(1, P)
-            except ValueError as err:
-                raise ValueError(
-                    f"v_start / v_end must broadcast to {trail}, got {v0.shape} and {v1.shape}"
-                ) from err
             first = (one, zero, v0)  # (d, du, b) of row 0
             last = (zero, one, v1)  # (dl, d, b) of row N-1
         elif bc == "natural":
@@ -322,8 +335,7 @@ def cubic_spline(t, y, bc: str = "clamped", v_start=None, v_end=None) -> PPoly:
     hh = h[:, None]
     c2 = (3.0 * m - 2.0 * s[:-1] - s[1:]) / hh
     c3 = (s[:-1] + s[1:] - 2.0 * m) / (hh * hh)
-    coef = jnp.stack([Y[:-1], s[:-1], c2, c3], axis=1)  # (N-1, 4, P)
-    return PPoly(t, coef.reshape((n - 1, 4) + trail))
+    return jnp.stack([Y[:-1], s[:-1], c2, c3], axis=1)
 
 
 # ---------------------------------------------------------------------------------------
