@@ -86,6 +86,8 @@ SCHEMA: dict[str, _Spec] = {
     "checks.elbow_min": _f(0.0, 1.0),
     "checks.shoulder_min_m": _f(0.0, 1.0, "m"),
     "checks.q_margin_rad": _f(0.0, 1.0, "rad"),
+    "checks.qdd_max_radps2": _f(0.0, 1e4, "rad/s²", open_lo=True),
+    "checks.qddd_max_radps3": _f(0.0, 1e6, "rad/s³", open_lo=True),
 }
 
 
@@ -101,7 +103,8 @@ class Scene:
         standoff_min, standoff_max, standoff_nominal [m], floor_z [m], margin [m],
         link_radii ``(7,)`` [m], base_xyz ``(3,)`` [m], base_yaw [rad],
         tracking_tol [m], nozzle_angle_tol [rad], speed_band, min_speed_share,
-        wrist_min, elbow_min, shoulder_min [m], q_margin [rad].
+        wrist_min, elbow_min, shoulder_min [m], q_margin [rad], qdd_max [rad/s²],
+        qddd_max [rad/s³].
     Static:
         robot (preset name), direction (+1 / −1 along world x), T [s], dt [s],
         n_intervals (``T / dt``), law ("corner" | "constant"), lead [s], verify_hz [Hz].
@@ -135,6 +138,8 @@ class Scene:
     elbow_min: Any
     shoulder_min: Any
     q_margin: Any
+    qdd_max: Any
+    qddd_max: Any
     robot: str = dataclasses.field(default="ur5e", metadata=dict(static=True))
     direction: int = dataclasses.field(default=1, metadata=dict(static=True))
     T: float = dataclasses.field(default=3.0, metadata=dict(static=True))
@@ -295,6 +300,8 @@ def scene_from_dict(overrides: dict | None = None) -> Scene:
         elbow_min=v["checks.elbow_min"],
         shoulder_min=v["checks.shoulder_min_m"],
         q_margin=v["checks.q_margin_rad"],
+        qdd_max=v["checks.qdd_max_radps2"],
+        qddd_max=v["checks.qddd_max_radps3"],
         robot=v["robot.preset"],
         direction=1 if v["conveyor.direction"] == "+x" else -1,
         T=T,

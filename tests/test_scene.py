@@ -108,7 +108,9 @@ def test_robot_for_places_the_nozzle_on_the_flange_axis():
     q = jnp.array([0.3, -1.2, 1.4, -0.5, 1.1, 0.2])
     flange = kinematics.fk_frames(robot, q)[6]
     tool = kinematics.fk(robot, q)
-    expect = flange[:3, 3] + 0.10 * flange[:3, 2]
+    offset = np.asarray(s.nozzle_offset_m)
+    assert np.allclose(offset[:2], 0.0) and offset[2] > 0
+    expect = flange[:3, 3] + offset[2] * flange[:3, 2]
     assert np.allclose(tool[:3, 3], expect, atol=1e-12)
     assert np.allclose(tool[:3, :3], flange[:3, :3], atol=1e-12)
     assert float(robot.payload_mass) == 1.0

@@ -1,0 +1,553 @@
+"""Plan and verify the painting motion: pure functions from a scene to arrays.
+
+:func:`plan` turns a :class:`~jaxkin.scene.Scene` into a joint trajectory:
+
+1. **via-points** — the tool targets of :func:`jaxkin.task.tool_targets` at ``t_k = k·dt``
+   (301 by default) under the scene's timing law;
+2. **IK, one batched call** — the UR closed form (:func:`jaxkin.ik.ik_analytic`) for every
+   via-point and all 8 branches at once; one branch is kept for the whole path (the one valid
+   at every via-point with the largest worst-case distance to the singularity families), angles
+   unwrapped. The task fixes only 5 constraints (nozzle position and axis): with the nozzle on
+   the flange axis the free spin about the nozzle is exactly joint 6, so it is held constant
+   (no joint-6 motion at all); for an off-axis nozzle the spin stays the target's;
+3. **spray window** ``[0, T]`` — a clamped cubic spline in joint space through the via-points
+   (end slopes from 4th-order one-sided differences of the via-points);
+4. **lead-in / lead-out** ``[−lead, 0]`` and ``[T, T + lead]`` — quintic Hermite segments from
+   rest to the spline's position, velocity and acceleration at ``t = 0`` (and back to rest after
+   ``T``), so the arm reaches the moving start point with the right velocity before the spray
+   opens and the nozzle tracks the moving triangle during the whole window.
+
+:func:`verify` samples the trajectory on the fine grid (``scene.verify_hz`` ≥ 1 kHz, leads
+included) and returns every metric as arrays plus a table of checks (value, limit, margin,
+pass). Everything is jittable: :func:`plan_and_verify` runs both laws — the corner-aware one
+and the seed's constant-speed baseline — as one batched computation.
+
+Checks (margin > 0 ⇔ pass; ``during`` says over which part of the motion):
+
+* ``ik`` — every via-point has a valid closed-form solution on the chosen branch;
+* ``tracking`` — nozzle position error vs the ideal moving triangle [m] (spray window);
+* ``standoff`` — nozzle distance to the door inside the band [m] (spray window);
+* ``nozzle_angle`` — angle between nozzle axis and the door's inward normal [rad] (spray);
+* ``q_limits``, ``qd_limits`` [rad, rad/s]; ``qdd_limits``, ``qddd_limits`` (engineering
+  limits: UR publishes none) — whole motion;
+* ``torque`` — RNEA torques with the scene payload vs 150 / 28 N·m (whole motion);
+  ``torque_rated`` the same with the rated payload;
+* ``door_clearance``, ``floor_clearance`` — every link as a capsule (segment between DH frame
+  origins, plus the sprayer body flange → nozzle) against the door plane and the floor, minus
+  the safety margin [m] (whole motion);
+* ``wrist``, ``elbow``, ``shoulder`` — the factors of det J along the path vs thresholds;
+* ``paint_speed`` — share of the spray window within ±band of the nominal speed (report only
+  unless ``min_speed_share`` > 0).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+
+from jaxkin import task
+from jaxkin.dynamics import inverse_dynamics
+from jaxkin.ik import ik_analytic
+from jaxkin.kinematics import fk_frames
+from jaxkin.robot import Robot
+from jaxkin.scene import Scene
+
+#: names and units of the checks, in report order
+CHECKS = (
+    ("ik", "via-points solved (closed form, one branch)", "count"),
+    ("tracking", "nozzle position error vs moving triangle", "m"),
+    ("standoff", "stand-off inside band", "m"),
+    ("nozzle_angle", "nozzle axis vs door normal", "rad"),
+    ("q_limits", "joint positions inside limits", "rad"),
+    ("qd_limits", "joint velocities", "rad/s"),
+    ("qdd_limits", "joint accelerations", "rad/s²"),
+    ("qddd_limits", "joint jerks", "rad/s³"),
+    ("torque", "RNEA torques, scene payload", "N·m"),
+    ("torque_rated", "RNEA torques, rated payload", "N·m"),
+    ("door_clearance", "link capsules to door (minus margin)", "m"),
+    ("floor_clearance", "link capsules to floor (minus margin)", "m"),
+    ("wrist", "wrist singularity |sin θ5|", ""),
+    ("elbow", "elbow singularity |sin θ3|", ""),
+    ("shoulder", "shoulder singularity |a2c2+a3c23+d5s234|", "m"),
+    ("paint_speed", "share of spray window within ±band of nominal speed", ""),
+)
+#: checks that decide the exit code (the rest are reported)
+GATING = (
+    "ik",
+    "tracking",
+    "standoff",
+    "nozzle_angle",
+    "q_limits",
+    "qd_limits",
+    "qdd_limits",
+    "qddd_limits",
+    "torque",
+    "door_clearance",
+    "floor_clearance",
+    "wrist",
+    "elbow",
+    "shoulder",
+    "paint_speed",
+)
+
+
+@jax.tree_util.register_dataclass
+@dataclasses.dataclass(frozen=True)
+class Plan:
+    """A planned joint trajectory (a pytree; leading batch dims allowed on every field).
+
+    Attributes:
+        t_via: ``(N,)`` via-point times [s] (``N = T/dt + 1``).
+        q_via: ``(N, 6)`` joint angles at the via-points [rad].
+        M: ``(N, 6)`` second derivatives of the cubic spline at the knots [rad/s²].
+        lead_in: ``(6, 6)`` quintic coefficients (power of the normalised time, joint) on
+            ``[−lead, 0]``; ``lead_out`` the same on ``[T, T + lead]``.
+        valid: ``(N,)`` the via-point's IK solution is valid on the chosen branch.
+        branch: ``()`` int, index into :data:`jaxkin.ik.BRANCH_LABELS`.
+        targets: ``(N, 4, 4)`` the via-point tool targets in the world.
+        lead: static lead duration [s]; T: static spray time [s].
+    """
+
+    t_via: jax.Array
+    q_via: jax.Array
+    M: jax.Array
+    lead_in: jax.Array
+    lead_out: jax.Array
+    valid: jax.Array
+    branch: jax.Array
+    targets: jax.Array
+    lead: float = dataclasses.field(default=1.0, metadata=dict(static=True))
+    T: float = dataclasses.field(default=3.0, metadata=dict(static=True))
+
+
+# ---------------------------------------------------------------------------------------
+# splines (uniform knots) and quintic segments
+# ---------------------------------------------------------------------------------------
+
+
+def clamped_spline_moments(y: jax.Array, h: float, d0: jax.Array, d1: jax.Array) -> jax.Array:
+    """Second derivatives ``M (N, k)`` of the clamped cubic spline through ``y (N, k)``.
+
+    Uniform knot spacing ``h`` [s]; ``d0``, ``d1`` ``(k,)`` the end slopes. Solves the
+    tridiagonal system ``M_{i−1} + 4M_i + M_{i+1} = 6Δ²y_i/h²`` with the clamped end rows.
+    """
+    n = y.shape[0]
+    dtype = y.dtype
+    rhs_mid = 6.0 * (y[2:] - 2.0 * y[1:-1] + y[:-2]) / h**2
+    rhs0 = 6.0 / h * ((y[1] - y[0]) / h - d0)
+    rhs1 = 6.0 / h * (d1 - (y[-1] - y[-2]) / h)
+    rhs = jnp.concatenate([rhs0[None], rhs_mid, rhs1[None]], axis=0)
+    diag = jnp.full((n,), 4.0, dtype).at[0].set(2.0).at[-1].set(2.0)
+    lower = jnp.ones((n,), dtype).at[0].set(0.0)
+    upper = jnp.ones((n,), dtype).at[-1].set(0.0)
+    return jax.lax.linalg.tridiagonal_solve(lower, diag, upper, rhs)
+
+
+def spline_eval(y: jax.Array, M: jax.Array, h: float, t: jax.Array):
+    """Value, 1st, 2nd, 3rd derivative of the spline (knots ``k·h``) at ``t (T,)`` → 4 × ``(T, k)``.
+
+    ``t`` is clipped to the knot range.
+    """
+    n = y.shape[0]
+    t = jnp.clip(t, 0.0, (n - 1) * h)
+    i = jnp.clip(jnp.floor(t / h).astype(jnp.int32), 0, n - 2)
+    tau = (t - i * h)[:, None]
+    a, b = h - tau, tau
+    Mi, Mj, yi, yj = M[i], M[i + 1], y[i], y[i + 1]
+    ci = yi / h - Mi * h / 6.0
+    cj = yj / h - Mj * h / 6.0
+    q = Mi * a**3 / (6 * h) + Mj * b**3 / (6 * h) + ci * a + cj * b
+    qd = -Mi * a**2 / (2 * h) + Mj * b**2 / (2 * h) - ci + cj
+    qdd = (Mi * a + Mj * b) / h
+    qddd = (Mj - Mi) / h + 0.0 * tau
+    return q, qd, qdd, qddd
+
+
+def quintic_coefficients(p0, v0, a0, p1, v1, a1, duration) -> jax.Array:
+    """Quintic Hermite ``p(s) = Σ c_k s^k``, ``s = τ/duration ∈ [0, 1]``, matching value,
+    velocity and acceleration at both ends. Inputs ``(k,)`` [rad, rad/s, rad/s²]; returns
+    ``(6, k)`` coefficients (in units of rad, the time scale folded in)."""
+    D = duration
+    v0, v1 = v0 * D, v1 * D
+    a0, a1 = a0 * D * D, a1 * D * D
+    dp = p1 - p0
+    c3 = 10 * dp - 6 * v0 - 4 * v1 - 1.5 * a0 + 0.5 * a1
+    c4 = -15 * dp + 8 * v0 + 7 * v1 + 1.5 * a0 - a1
+    c5 = 6 * dp - 3 * v0 - 3 * v1 - 0.5 * a0 + 0.5 * a1
+    return jnp.stack([p0, v0, 0.5 * a0, c3, c4, c5])
+
+
+def quintic_eval(c: jax.Array, duration: float, tau: jax.Array):
+    """Value and three time derivatives of :func:`quintic_coefficients` at ``tau (T,)`` [s]."""
+    D = duration
+    s = jnp.clip(tau / D, 0.0, 1.0)[:, None]
+    powers = [s**k for k in range(6)]
+    q = sum(c[k] * powers[k] for k in range(6))
+    qd = sum(k * c[k] * powers[k - 1] for k in range(1, 6)) / D
+    qdd = sum(k * (k - 1) * c[k] * powers[k - 2] for k in range(2, 6)) / D**2
+    qddd = sum(k * (k - 1) * (k - 2) * c[k] * powers[k - 3] for k in range(3, 6)) / D**3
+    return q, qd, qdd, qddd
+
+
+def _one_sided_slope(y: jax.Array, h: float) -> jax.Array:
+    """4th-order forward difference ``y'(0) ≈ (−25y0 + 48y1 − 36y2 + 16y3 − 3y4) / 12h``."""
+    return (-25 * y[0] + 48 * y[1] - 36 * y[2] + 16 * y[3] - 3 * y[4]) / (12 * h)
+
+
+# ---------------------------------------------------------------------------------------
+# IK for the via-points: one batched closed-form call, one branch for the whole path
+# ---------------------------------------------------------------------------------------
+
+
+def singularity_factors(robot: Robot, q: jax.Array):
+    """``(|sin θ5|, |sin θ3|, |a2 cos θ2 + a3 cos θ23 + d5 sin θ234|)``, each ``(...,)``.
+
+    The three factors of the UR closed-form ``det J`` (see :mod:`jaxkin.singularity`): the wrist,
+    elbow and shoulder families are where they vanish; the last is in metres.
+    """
+    th = q + robot.theta_offset
+    t2, t3, t4, t5 = th[..., 1], th[..., 2], th[..., 3], th[..., 4]
+    shoulder = (
+        robot.a[1] * jnp.cos(t2)
+        + robot.a[2] * jnp.cos(t2 + t3)
+        + robot.d[4] * jnp.sin(t2 + t3 + t4)
+    )
+    return jnp.abs(jnp.sin(t5)), jnp.abs(jnp.sin(t3)), jnp.abs(shoulder)
+
+
+def _unwrap(q: jax.Array) -> jax.Array:
+    """Remove 2π jumps between consecutive via-points (axis 0)."""
+    dq = jnp.diff(q, axis=0)
+    dq = (dq + math.pi) % (2 * math.pi) - math.pi
+    return jnp.concatenate([q[:1], q[:1] + jnp.cumsum(dq, axis=0)], axis=0)
+
+
+def solve_via_points(scene: Scene, robot: Robot, targets: jax.Array, T_world_base: jax.Array):
+    """IK for every via-point in one batched call, on one branch.
+
+    All 8 closed-form branches are solved at every via-point at once; the branch kept is, in
+    this order of preference, valid at the most via-points, clear of door and floor (link
+    capsules at the via-points, with the margin), and farthest from the singularity families
+    in the worst case along the path.
+
+    Args:
+        scene: the scene (door, floor, margin, link radii, singularity thresholds).
+        robot: the arm (UR family).
+        targets: ``(N, 4, 4)`` tool targets in the world.
+        T_world_base: ``(4, 4)`` base pose.
+    Returns:
+        ``(q (N, 6), valid (N,), branch ())``. With the nozzle on the flange axis the free spin
+        is joint 6, held at its start value.
+    """
+    q_all, valid_all = ik_analytic(robot, targets, T_world_base)  # (N, 8, 6), (N, 8)
+    w, e, s = singularity_factors(robot, q_all)
+    sing = jnp.minimum(
+        jnp.minimum(w / scene.wrist_min, e / scene.elbow_min), s / scene.shoulder_min
+    )  # ≥ 1 where every factor clears its threshold
+    frames = fk_frames(robot, q_all, T_world_base)  # (N, 8, 7, 4, 4)
+    pts = jnp.concatenate(
+        [
+            frames[..., :3, 3],
+            jnp.broadcast_to(targets[:, None, None, :3, 3], q_all.shape[:-1] + (1, 3)),
+        ],
+        axis=-2,
+    )  # (N, 8, 8, 3): frame origins 0..6 and the nozzle
+    radii = jnp.asarray(scene.link_radii, q_all.dtype)
+    door = scene.door_y - jnp.maximum(pts[..., :-1, 1], pts[..., 1:, 1]) - radii
+    floor = jnp.minimum(pts[..., :-1, 2], pts[..., 1:, 2]) - scene.floor_z - radii
+    clear = jnp.min(jnp.minimum(door, floor), axis=-1) - scene.margin  # (N, 8)
+    valid_f = valid_all.astype(q_all.dtype)
+    n_valid = jnp.sum(valid_f, axis=0)
+    clear_ok = jnp.all(jnp.where(valid_all, clear >= 0, False), axis=0)
+    worst = jnp.min(jnp.where(valid_all, jnp.minimum(sing, 10.0), 0.0), axis=0)  # (8,)
+    key = n_valid * 100.0 + clear_ok * 20.0 + worst
+    branch = jnp.argmax(key)
+    q = _unwrap(q_all[:, branch, :])
+    valid = valid_all[:, branch]
+    if _axial(scene):
+        q = q.at[:, 5].set(q[0, 5])
+    return q, valid, branch
+
+
+# ---------------------------------------------------------------------------------------
+# plan
+# ---------------------------------------------------------------------------------------
+
+
+def _axial(scene: Scene) -> bool:
+    off = scene.nozzle_offset_m
+    if isinstance(off, jax.core.Tracer):
+        return False
+    return bool(np.allclose(np.asarray(off)[:2], 0.0, atol=1e-12))
+
+
+def plan_from_targets(scene: Scene, robot: Robot, targets: jax.Array) -> Plan:
+    """Plan through given via-point targets ``(N, 4, 4)`` (see :func:`plan`); vmappable."""
+    t_via = task.via_times(scene).astype(robot.dtype)
+    T_world_base = task.base_pose(scene).astype(robot.dtype)
+    q_via, valid, branch = solve_via_points(scene, robot, targets, T_world_base)
+    h = scene.dt
+    d0 = _one_sided_slope(q_via, h)
+    d1 = -_one_sided_slope(q_via[::-1], h)
+    M = clamped_spline_moments(q_via, h, d0, d1)
+    D = scene.lead
+    zero = jnp.zeros_like(d0)
+    q_rest_in = q_via[0] - d0 * D / 2
+    q_rest_out = q_via[-1] + d1 * D / 2
+    lead_in = quintic_coefficients(q_rest_in, zero, zero, q_via[0], d0, M[0], D)
+    lead_out = quintic_coefficients(q_via[-1], d1, M[-1], q_rest_out, zero, zero, D)
+    return Plan(
+        t_via=t_via,
+        q_via=q_via,
+        M=M,
+        lead_in=lead_in,
+        lead_out=lead_out,
+        valid=valid,
+        branch=branch,
+        targets=targets,
+        lead=D,
+        T=scene.T,
+    )
+
+
+def plan(scene: Scene, robot: Robot, *, law: str | None = None, x0=None) -> Plan:
+    """Plan the painting motion for ``scene`` (see the module docstring).
+
+    Args:
+        scene: the scene; ``law`` overrides its timing law ("corner" | "constant").
+        robot: the arm with the sprayer tool (e.g. :func:`jaxkin.scene.robot_for`).
+        x0: door offset [m] (default the scene's), may be traced.
+    Returns:
+        A :class:`Plan`. Never raises for an unreachable scene: ``valid`` says which via-points
+        had no solution (their joint values are then finite stand-ins).
+    """
+    t_via = task.via_times(scene).astype(robot.dtype)
+    targets = task.tool_targets(scene, t_via, x0=x0, law=law)
+    return plan_from_targets(scene, robot, targets)
+
+
+def joint_state(p: Plan, t: jax.Array):
+    """Joint position, velocity, acceleration and jerk of the plan at times ``t (T,)`` [s].
+
+    Before ``−lead`` and after ``T + lead`` the arm is at rest at the segment's end.
+    Returns four ``(T, 6)`` arrays [rad, rad/s, rad/s², rad/s³].
+    """
+    h = p.t_via[1] - p.t_via[0]
+    spray = spline_eval(p.q_via, p.M, h, t)
+    lead_in = quintic_eval(p.lead_in, p.lead, t + p.lead)
+    lead_out = quintic_eval(p.lead_out, p.lead, t - p.T)
+    before = (t < 0.0)[:, None]
+    after = (t > p.T)[:, None]
+    out = []
+    for k in range(4):
+        x = jnp.where(before, lead_in[k], jnp.where(after, lead_out[k], spray[k]))
+        if k > 0:  # at rest outside the planned interval
+            x = jnp.where(((t < -p.lead) | (t > p.T + p.lead))[:, None], 0.0, x)
+        out.append(x)
+    return tuple(out)
+
+
+# ---------------------------------------------------------------------------------------
+# verify
+# ---------------------------------------------------------------------------------------
+
+
+def _kinematics(robot: Robot, q: jax.Array, T_world_base: jax.Array):
+    """From one pass of :func:`fk_frames`: tool pose ``(T, 4, 4)``, linear Jacobian of the tool
+    point ``(T, 3, 6)`` and the 7 link capsules' end points ``(T, 7, 2, 3)``."""
+    frames = fk_frames(robot, q, T_world_base)  # (T, 7, 4, 4)
+    T_tool = frames[:, 6] @ robot.T_flange_tool
+    origins = frames[..., :3, 3]
+    p = T_tool[:, :3, 3]
+    z = frames[:, :6, :3, 2]  # joint axes z_0..z_5
+    J_v = jnp.swapaxes(jnp.cross(z, p[:, None, :] - origins[:, :6]), -1, -2)
+    ends = jnp.concatenate([origins[:, 1:], p[:, None]], axis=1)  # frame 1..6, tool
+    return T_tool, J_v, jnp.stack([origins, ends], axis=-2)
+
+
+def stack_robots(*robots: Robot) -> Robot:
+    """Robots with the same static fields stacked along a new leading axis (for ``vmap``)."""
+    return jax.tree_util.tree_map(lambda *x: jnp.stack(x), *robots)
+
+
+def _check(value, limit, margin, passed):
+    return dict(value=value, limit=limit, margin=margin, passed=passed)
+
+
+def verify(scene: Scene, p: Plan, robots: Robot, *, law: str | None = None, p_ideal=None):
+    """Sample the plan on the fine grid and evaluate every check.
+
+    Args:
+        scene: the scene the plan was made for (``law`` as in :func:`plan`).
+        p: the plan.
+        robots: :func:`stack_robots` ``(robot with the scene payload, robot with the rated
+            payload)`` — one vmapped inverse-dynamics pass serves both payloads.
+        p_ideal: optional ``(T, 3)`` ideal nozzle positions on the fine grid (default from
+            ``law``; :func:`plan_and_verify` passes them to vmap over laws).
+    Returns:
+        ``(metrics, checks)``: ``metrics`` a dict of arrays over the fine grid ``t (T,)``
+        (``q``, ``qd``, ``qdd``, ``qddd``, ``tau``, ``tau_rated``, ``tau_static``,
+        ``p_nozzle``, ``p_ideal``, ``err`` [m], ``standoff`` [m], ``angle`` [rad],
+        ``speed`` [m/s] door-relative, ``door_clear``/``floor_clear`` ``(T, 7)`` [m],
+        singularity factors ``wrist``/``elbow``/``shoulder``, ``spray`` bool; ``tau_static``
+        and ``t_via`` at the via-points); ``checks`` a dict name →
+        ``{value, limit, margin, passed}`` of scalars (margin > 0 ⇔ pass).
+    """
+    robot = jax.tree_util.tree_map(lambda x: x[0], robots)
+    dtype = robot.dtype
+    t = task.fine_times(scene).astype(dtype)
+    spray = (t >= 0.0) & (t <= scene.T)
+    T_world_base = task.base_pose(scene).astype(dtype)
+    q, qd, qdd, qddd = joint_state(p, t)
+
+    T_tool, J_v, seg = _kinematics(robot, q, T_world_base)
+    p_noz = T_tool[:, :3, 3]
+    z_noz = T_tool[:, :3, 2]
+    if p_ideal is None:
+        p_ideal = task.nozzle_position(scene, t, law=law)
+    err = jnp.linalg.norm(p_noz - p_ideal, axis=-1)
+    local = task.door_local(scene, p_noz, t)
+    standoff = -local[:, 1]
+    inward = -task.door_normal(scene).astype(dtype)
+    cos_a = jnp.clip(z_noz @ inward, -1.0, 1.0)
+    sin_a = jnp.linalg.norm(jnp.cross(z_noz, inward), axis=-1)
+    angle = jnp.arctan2(sin_a, cos_a)
+    v_world = jnp.einsum("tij,tj->ti", J_v, qd)
+    v_rel = v_world - task.door_velocity(scene).astype(dtype)
+    speed = jnp.linalg.norm(v_rel, axis=-1)
+    path_dist = task.distance_to_perimeter(scene, local[:, jnp.array([0, 2])])
+
+    # RNEA: the motion with both payloads (one vmapped pass); static torques at the via-points
+    tau_both = jax.vmap(lambda r: inverse_dynamics(r, q, qd, qdd, T_world_base))(robots)
+    tau, tau_rated = tau_both[0], tau_both[1]
+    zeros = jnp.zeros_like(p.q_via)
+    tau_static = inverse_dynamics(robot, p.q_via, zeros, zeros, T_world_base)
+
+    radii = jnp.asarray(scene.link_radii, dtype)
+    door_clear = jnp.min(scene.door_y - seg[..., 1], axis=-1) - radii
+    floor_clear = jnp.min(seg[..., 2] - scene.floor_z, axis=-1) - radii
+    wrist, elbow, shoulder = singularity_factors(robot, q)
+
+    big = jnp.asarray(jnp.inf, dtype)
+
+    def spray_max(x):
+        return jnp.max(jnp.where(spray, x, -big))
+
+    def spray_min(x):
+        return jnp.min(jnp.where(spray, x, big))
+
+    checks = {}
+    n_bad = jnp.sum(~p.valid)
+    checks["ik"] = _check(n_bad, 0, 0.0 - n_bad.astype(dtype), n_bad == 0)
+    e = spray_max(err)
+    checks["tracking"] = _check(
+        e, scene.tracking_tol, scene.tracking_tol - e, e <= scene.tracking_tol
+    )
+    so_lo, so_hi = spray_min(standoff), spray_max(standoff)
+    so_margin = jnp.minimum(so_lo - scene.standoff_min, scene.standoff_max - so_hi)
+    checks["standoff"] = _check(
+        jnp.stack([so_lo, so_hi]),
+        jnp.array([scene.standoff_min, scene.standoff_max]),
+        so_margin,
+        so_margin >= 0,
+    )
+    a = spray_max(angle)
+    tol = scene.nozzle_angle_tol
+    checks["nozzle_angle"] = _check(a, tol, tol - a, a <= tol)
+    q_lo = robot.q_min + scene.q_margin
+    q_hi = robot.q_max - scene.q_margin
+    qm = jnp.min(jnp.minimum(q - q_lo, q_hi - q), axis=0)  # (6,)
+    checks["q_limits"] = _check(jnp.max(jnp.abs(q), axis=0), q_hi, qm, jnp.all(qm >= 0))
+    for name, x, lim in (
+        ("qd_limits", qd, robot.qd_max),
+        ("qdd_limits", qdd, jnp.full(6, scene.qdd_max, dtype)),
+        ("qddd_limits", qddd, jnp.full(6, scene.qddd_max, dtype)),
+        ("torque", tau, robot.tau_max),
+        ("torque_rated", tau_rated, robot.tau_max),
+    ):
+        peak = jnp.max(jnp.abs(x), axis=0)
+        margin = lim - peak
+        checks[name] = _check(peak, lim, margin, jnp.all(margin >= 0))
+    for name, clear in (("door_clearance", door_clear), ("floor_clearance", floor_clear)):
+        per_link = jnp.min(clear, axis=0) - scene.margin  # (7,)
+        checks[name] = _check(
+            jnp.min(clear, axis=0), scene.margin, per_link, jnp.all(per_link >= 0)
+        )
+    for name, x, lim in (
+        ("wrist", wrist, scene.wrist_min),
+        ("elbow", elbow, scene.elbow_min),
+        ("shoulder", shoulder, scene.shoulder_min),
+    ):
+        lo = jnp.min(x)
+        checks[name] = _check(lo, lim, lo - lim, lo >= lim)
+    nominal = task.nominal_speed(scene)
+    in_band = spray & (jnp.abs(speed - nominal) <= scene.speed_band * nominal)
+    share = jnp.sum(in_band) / jnp.sum(spray)
+    checks["paint_speed"] = _check(
+        share, scene.min_speed_share, share - scene.min_speed_share, share >= scene.min_speed_share
+    )
+
+    metrics = dict(
+        t=t,
+        t_via=p.t_via,
+        spray=spray,
+        q=q,
+        qd=qd,
+        qdd=qdd,
+        qddd=qddd,
+        tau=tau,
+        tau_rated=tau_rated,
+        tau_static=tau_static,
+        p_nozzle=p_noz,
+        p_ideal=p_ideal,
+        err=err,
+        path_dist=path_dist,
+        standoff=standoff,
+        angle=angle,
+        speed=speed,
+        door_clear=door_clear,
+        floor_clear=floor_clear,
+        wrist=wrist,
+        elbow=elbow,
+        shoulder=shoulder,
+        static_peak=jnp.max(jnp.abs(tau_static), axis=0),
+        path_error_max=spray_max(path_dist),
+        speed_share=share,
+        nominal_speed=jnp.asarray(nominal, dtype),
+    )
+    return metrics, checks
+
+
+def plan_and_verify(scene: Scene, robot: Robot, robot_rated: Robot):
+    """The study's whole computation: plan and verify the scene's law and the seed's baseline.
+
+    Both timing laws go through the same pipeline as one batched (vmapped) computation.
+
+    Args:
+        scene: the scene; robot / robot_rated: the arm with the scene's / the rated payload.
+    Returns:
+        ``{"plan": (Plan, metrics, checks), "baseline": (Plan, metrics, checks)}`` — the
+        baseline is the seed's constant-speed law. Jit this.
+    """
+    laws = (scene.law, "constant")
+    t_via = task.via_times(scene).astype(robot.dtype)
+    t_fine = task.fine_times(scene).astype(robot.dtype)
+    targets = jnp.stack([task.tool_targets(scene, t_via, law=law) for law in laws])
+    ideal = jnp.stack([task.nozzle_position(scene, t_fine, law=law) for law in laws])
+    robots = stack_robots(robot, robot_rated)
+    plans = jax.vmap(lambda tg: plan_from_targets(scene, robot, tg))(targets)
+    metrics, checks = jax.vmap(lambda p, pi: verify(scene, p, robots, p_ideal=pi))(plans, ideal)
+
+    def pick(k):
+        return jax.tree_util.tree_map(lambda x: x[k], (plans, metrics, checks))
+
+    return {"plan": pick(0), "baseline": pick(1)}
+
+
+def failing_checks(checks: dict, gating=GATING) -> list[str]:
+    """Names of the gating checks that fail (concrete ``checks`` from :func:`verify`)."""
+    return [name for name in gating if not bool(np.asarray(checks[name]["passed"]))]
