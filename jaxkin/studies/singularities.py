@@ -21,6 +21,7 @@ from __future__ import annotations
 import argparse
 import json
 import math
+import os
 import platform
 import time
 from pathlib import Path
@@ -30,6 +31,7 @@ import jax.numpy as jnp
 import numpy as np
 
 import jaxkin as jk
+from jaxkin import ik
 from jaxkin import singularity as sg
 
 # --- the painting task's geometry (design defaults) ------------------------------------
@@ -158,6 +160,12 @@ def door_plane_study(robot, n) -> tuple[dict, dict]:
     path = nozzle_path_world()
     p_path = np.stack([path[:, 0], np.full(len(path), TOOL_Y), path[:, 1]], -1)
     mp = sg.cartesian_sweep(robot, p_path, R_DOOR)
+    # per IK branch along the whole path (a path cannot switch branch): its closest approach
+    T_path = np.zeros((len(p_path), 4, 4))
+    T_path[:, :3, :3], T_path[:, :3, 3], T_path[:, 3, 3] = R_DOOR, p_path, 1.0
+    q_path, valid_path = (np.asarray(x) for x in ik.ik_analytic(robot, T_path))
+    d_path = np.asarray(sg.family_distances(robot, q_path)).min(-1)  # (301, 8)
+    branch_min = np.where(valid_path.all(0), d_path.min(0), np.nan)
     region = swept_region_world()
     inside = _inside_convex(region, p[:, [0, 2]])
     reach = m.n_branches > 0
@@ -173,6 +181,16 @@ def door_plane_study(robot, n) -> tuple[dict, dict]:
         "path_min_branches": int(mp.n_branches.min()),
         "path_min_best_distance_deg": float(np.rad2deg(mp.distance.min())),
         "path_nearest_family_at_min": sg.FAMILIES[int(mp.family[np.argmin(mp.distance)])],
+        "path_best_branch": None
+        if np.all(np.isnan(branch_min))
+        else ik.BRANCH_LABELS[int(np.nanargmax(branch_min))],
+        "path_best_branch_min_distance_deg": None
+        if np.all(np.isnan(branch_min))
+        else float(np.rad2deg(np.nanmax(branch_min))),
+        "path_min_distance_deg_per_branch": {
+            label: (None if np.isnan(v) else float(np.rad2deg(v)))
+            for label, v in zip(ik.BRANCH_LABELS, branch_min, strict=True)
+        },
     }
     shape = (n[1], n[0])
     fields = {
@@ -226,13 +244,20 @@ def joint_slices(robot, n) -> list[dict]:
 
 
 def _best_of(fn, repeats):
+    """Min wall time of ``repeats`` calls after a warm-up, and the process CPU time of that call.
+
+    On a shared machine the wall time includes waiting for a core; the CPU time (summed over
+    XLA's threads) is the work itself, so ``cpu_seconds / n_threads`` bounds the unloaded time.
+    """
     jax.block_until_ready(fn())  # warm-up / compile
-    best = math.inf
+    best, cpu = math.inf, math.inf
     for _ in range(repeats):
-        t = time.perf_counter()
+        t, c = time.perf_counter(), time.process_time()
         jax.block_until_ready(fn())
-        best = min(best, time.perf_counter() - t)
-    return best
+        wall, used = time.perf_counter() - t, time.process_time() - c
+        if wall < best:
+            best, cpu = wall, used
+    return best, cpu
 
 
 def run(quick: bool = False) -> list[dict]:
@@ -277,14 +302,17 @@ def run(quick: bool = False) -> list[dict]:
     return rows
 
 
-def _row(name, n, seconds, target):
+def _row(name, n, timing, target):
+    seconds, cpu = timing
     row = {
         "name": name,
         "n": int(n),
         "seconds": float(seconds),
+        "cpu_seconds": float(cpu),
         "us_per_item": float(seconds / n * 1e6),
         "items_per_s": float(n / seconds),
         "device": jax.devices()[0].device_kind,
+        "load_average_1min": os.getloadavg()[0],  # > n_cores: the wall time includes waiting
     }
     if target is not None:
         row["target_seconds"] = float(target)
@@ -322,7 +350,7 @@ def plot_door_plane(fields, path: Path) -> None:
         fields["n_branches"], origin="lower", extent=ext, cmap=cmap, vmin=-0.5, vmax=8.5
     )
     fig.colorbar(im0, ax=axes[0], ticks=range(9), label="valid closed-form IK branches")
-    axes[0].set_title("reachability (nozzle perpendicular to the door)")
+    axes[0].set_title("reachability, nozzle normal to the door")
     dist = np.where(fields["n_branches"] > 0, np.rad2deg(fields["distance"]), np.nan)
     im1 = axes[1].imshow(dist, origin="lower", extent=ext, cmap="magma", vmin=0)
     fig.colorbar(im1, ax=axes[1], label="best branch: distance to nearest family [deg]")
@@ -448,6 +476,7 @@ def main(argv: list[str] | None = None) -> int:
     if args.bench:
         report["benchmark"] = run(quick=args.quick)
     report["seconds_total_compute"] = time.perf_counter() - t0
+    report["load_average_1min"] = os.getloadavg()[0]
     out = Path(args.results)
     out.parent.mkdir(parents=True, exist_ok=True)
     out.write_text(json.dumps(report, indent=2, ensure_ascii=False) + "\n")
@@ -466,10 +495,15 @@ def main(argv: list[str] | None = None) -> int:
         + f"/{j['fraction_any'][0]:.3f}\n"
         f"Cartesian grid {c['cells']:,} cells: reachable {c['reachable_fraction']:.3f} "
         f"({c['reachable_volume_m3']:.2f} m³)\n"
-        f"door plane: swept region reachable {d['swept_region_reachable_fraction']:.3f}, "
-        f"path min distance {d['path_min_best_distance_deg']:.1f}° "
-        f"({d['path_nearest_family_at_min']})\n"
-        f"wrote {out}" + ("" if args.no_figures else f" and {args.figures}/singularity_*.png")
+        f"door plane: swept region reachable {d['swept_region_reachable_fraction']:.3f}; "
+        + (
+            f"whole path on branch '{d['path_best_branch']}' stays "
+            f"{d['path_best_branch_min_distance_deg']:.1f}° from every singular family\n"
+            if d["path_best_branch"] is not None
+            else "no single IK branch reaches the whole path\n"
+        )
+        + f"wrote {out}"
+        + ("" if args.no_figures else f" and {args.figures}/singularity_*.png")
     )
     return 0
 
