@@ -539,10 +539,32 @@ def _solve_lm(
 # ---------------------------------------------------------------------------------------
 
 
+def _fk_single(robot: Robot, q, T_wb):
+    """Tool pose of one configuration ``(6,)`` as a chain of 4×4 products: a small graph (fast
+    to compile under nested ``jacfwd``/``grad``), used only in the implicit-gradient rule."""
+    theta = q + robot.theta_offset
+    c, s = jnp.cos(theta), jnp.sin(theta)
+    ca, sa = jnp.cos(robot.alpha), jnp.sin(robot.alpha)
+    zero, one = jnp.zeros_like(c), jnp.ones_like(c)
+    A = jnp.stack(
+        [
+            jnp.stack([c, -s * ca, s * sa, robot.a * c], -1),
+            jnp.stack([s, c * ca, -c * sa, robot.a * s], -1),
+            jnp.stack([zero, sa + zero, ca + zero, robot.d + zero], -1),
+            jnp.stack([zero, zero, zero, one], -1),
+        ],
+        -2,
+    )  # (6, 4, 4)
+    T = T_wb
+    for i in range(N_JOINTS):
+        T = T @ A[i]
+    return T @ robot.T_flange_tool
+
+
 def _constraints_single(mode, q, robot, T_t, T_wb, q_ref, spin_w):
     """Per element: pose mode → the 6 residuals; axis mode → (the 5 constraints, the secondary
     residual s). World frame, full chain (base, DH, tool), so every parameter is differentiable."""
-    T = fk(robot, q, T_wb)
+    T = _fk_single(robot, q, T_wb)
     p, R = T[:3, 3], T[:3, :3]
     dp = p - T_t[:3, 3]
     R_t = T_t[:3, :3]
@@ -839,4 +861,147 @@ def _ik_jit(robot, T_target, q0, T_world_base, config, q_ref, spin_weight, mode,
         pos_err=pick(pe).reshape(batch),
         rot_err=pick(re).reshape(batch),
         iterations=pick(iters).reshape(batch),
+    )
+
+
+# ---------------------------------------------------------------------------------------
+# paths
+# ---------------------------------------------------------------------------------------
+
+
+@jax.tree_util.register_dataclass
+@dataclasses.dataclass(frozen=True)
+class PathResult:
+    """Output of :func:`ik_path` (a pytree).
+
+    Attributes:
+        q: ``(N, 6)`` joint path [rad], one arm branch, unwrapped (no 2π jumps), in limits.
+        converged: ``(N,)`` bool per via-point.
+        pos_err: ``(N,)`` [m]; rot_err: ``(N,)`` [rad] (axis mode: angle between tool axes).
+        max_step: ``()`` largest ``|q[k+1] − q[k]|`` over joints and via-points [rad].
+        branch: ``()`` int32 index into :data:`BRANCH_LABELS` of the branch used (−1 if none).
+    """
+
+    q: jax.Array
+    converged: jax.Array
+    pos_err: jax.Array
+    rot_err: jax.Array
+    max_step: jax.Array
+    branch: jax.Array
+
+    @property
+    def branch_label(self) -> str:
+        """The branch as a label (concrete results only)."""
+        k = int(self.branch)
+        return BRANCH_LABELS[k] if k >= 0 else "none"
+
+
+def _unwrap_path(q: jax.Array, q_near, q_min, q_max) -> jax.Array:
+    """``(N, 6)`` → continuous path (consecutive differences wrapped into [−π, π)), shifted as
+    a whole by multiples of 2π per joint to be closest to ``q_near`` and inside the limits."""
+    steps = _wrap(jnp.diff(q, axis=0))
+    path = q[:1] + jnp.concatenate([jnp.zeros_like(q[:1]), jnp.cumsum(steps, axis=0)], axis=0)
+    shift = q_near - path[0]
+    k = jnp.round(shift / _TWO_PI)
+    path = path + _TWO_PI * k
+    # if the shifted path leaves the limits, try one turn either way
+    lo, hi = jnp.min(path, axis=0), jnp.max(path, axis=0)
+    down = (hi > q_max) & (lo - _TWO_PI >= q_min)
+    up = (lo < q_min) & (hi + _TWO_PI <= q_max)
+    return path - _TWO_PI * down + _TWO_PI * up
+
+
+def ik_path(
+    robot: Robot,
+    T_targets,
+    *,
+    T_world_base=None,
+    mode: str = "axis",
+    q_start=None,
+    config: IKConfig = IKConfig(),  # noqa: B008
+    q_ref=None,
+    spin_weight=0.0,
+    branch: int | None = None,
+) -> PathResult:
+    """Solve an ordered sequence of targets as one usable joint path, all via-points at once.
+
+    UR family: the closed form gives every via-point's 8 solutions; each branch is unwrapped
+    along the path and the branch is chosen once for the whole path — the given ``branch``, or
+    among the branches valid at every via-point the one whose first configuration is closest to
+    ``q_start`` (when given), else the one with the smallest maximum joint step. Its (unwrapped)
+    solutions seed :func:`ik` in the requested mode; the result is unwrapped again and its
+    largest joint step reported. Other robots: every via-point is seeded with ``q_start``.
+
+    In axis mode the spin about the tool axis is free: with ``q_ref=None`` each via-point stays
+    at the configuration nearest its seed (the target's own spin); pass ``q_ref`` (``(6,)`` or
+    ``(N, 6)``, e.g. a comfortable configuration) and/or ``spin_weight`` to use the freedom (see
+    :func:`ik`).
+
+    Args:
+        robot: the arm.
+        T_targets: ``(N, 4, 4)`` tool poses in the world, in path order.
+        T_world_base: optional ``(4, 4)`` base pose.
+        mode: ``"axis"`` (default: position + tool axis) or ``"pose"``.
+        q_start: optional ``(6,)`` configuration the path should start near (required for a
+            non-UR robot).
+        config, q_ref, spin_weight: passed to :func:`ik`.
+        branch: force a branch index (0..7) instead of choosing one.
+    Returns:
+        :class:`PathResult`. Differentiable like :func:`ik` (the branch choice is discrete).
+    """
+    validate_robot(robot)
+    T_targets = _check_target(T_targets, "T_targets")
+    if T_targets.ndim != 3:
+        raise ValueError(f"T_targets must have shape (N, 4, 4), got {tuple(T_targets.shape)}")
+    dtype = T_targets.dtype
+    robot = robot.astype(dtype) if robot.dtype != dtype else robot
+    if q_start is not None:
+        q_start = jnp.asarray(q_start, dtype)
+        if q_start.shape != (N_JOINTS,):
+            raise ValueError(f"q_start must have shape ({N_JOINTS},), got {q_start.shape}")
+    if branch is not None and not (isinstance(branch, int) and 0 <= branch < 8):
+        raise ValueError(f"branch must be an int in 0..7, got {branch!r}")
+    if robot.family == "ur":
+        q_all, valid = ik_analytic(robot, T_targets, T_world_base)
+        near = 0.5 * (robot.q_min + robot.q_max) if q_start is None else q_start
+        paths = jax.vmap(_unwrap_path, (1, None, None, None))(
+            q_all, near, robot.q_min, robot.q_max
+        )  # (8, N, 6)
+        ok = jnp.all(valid, axis=0) & jnp.all(
+            (paths >= robot.q_min) & (paths <= robot.q_max), axis=(1, 2)
+        )
+        steps = jnp.max(jnp.abs(jnp.diff(paths, axis=1)), axis=(1, 2))
+        if branch is not None:
+            k = jnp.asarray(branch, jnp.int32)
+        else:
+            key = steps if q_start is None else jnp.sum((paths[:, 0] - q_start) ** 2, -1)
+            n_valid = jnp.sum(valid, axis=0)
+            score = jnp.where(ok, key, 1e20 - n_valid)
+            k = jnp.argmin(score).astype(jnp.int32)
+        seed = paths[k]
+    else:
+        if q_start is None:
+            raise ValueError("ik_path needs q_start for a non-UR robot (no closed-form seeds)")
+        seed = jnp.broadcast_to(q_start, T_targets.shape[:-2] + (N_JOINTS,))
+        k = jnp.asarray(-1, jnp.int32)
+    res = ik(
+        robot,
+        T_targets,
+        seed,
+        T_world_base=T_world_base,
+        config=config,
+        mode=mode,
+        q_ref=q_ref,
+        spin_weight=spin_weight,
+        seeds=False,
+    )
+    # ik stays next to its seeds; the unwrapping only matters for the joint-step report
+    max_step = jnp.max(jnp.abs(jnp.diff(res.q, axis=0)))
+    return PathResult(
+        q=res.q,
+        converged=res.converged,
+        pos_err=res.pos_err,
+        rot_err=res.rot_err,
+        max_step=max_step,
+        branch=k,
     )

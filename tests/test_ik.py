@@ -161,3 +161,310 @@ def test_analytic_bad_input():
 
 def test_branch_labels():
     assert len(jik.BRANCH_LABELS) == 8 and len(set(jik.BRANCH_LABELS)) == 8
+
+
+# ---------------------------------------------------------------------------------------
+# Levenberg–Marquardt: the painting path, random targets, bad input, limits, seeds
+# ---------------------------------------------------------------------------------------
+
+R_TOOL_AT_DOOR = np.array([[1.0, 0, 0], [0, 0, 1], [0, -1, 0]])  # tool z = +y, x = +x
+
+
+def painting_targets(dtype=np.float64):
+    """The default painting path of DESIGN.md as world tool poses (301, 4, 4), built here.
+
+    Door plane y = 0.40 m, stand-off 0.10 m (tool point on y = 0.30 m), tool z = +y; triangle
+    side 0.40 m, bottom-edge centre at door-local (0, −0.10), apex up, V1 → V2 → V3 → V1 at
+    constant speed; door origin x0 + v·t with x0 = −0.15 m, v = 0.10 m/s, t_k = k·0.01 s."""
+    side, h = 0.40, 0.40 * math.sqrt(3) / 2
+    verts = np.array([[0.0, -0.10 + h], [0.20, -0.10], [-0.20, -0.10], [0.0, -0.10 + h]])
+    t = np.arange(301) * 0.01
+    s = 3 * side * np.arange(301) / 300
+    seg = np.minimum((s / side).astype(int), 2)
+    u = (s / side - seg)[:, None]
+    xz = verts[seg] * (1 - u) + verts[seg + 1] * u
+    T = np.tile(np.eye(4), (301, 1, 1))
+    T[:, :3, :3] = R_TOOL_AT_DOOR
+    T[:, 0, 3] = -0.15 + 0.10 * t + xz[:, 0]
+    T[:, 1, 3] = 0.40 - 0.10
+    T[:, 2, 3] = xz[:, 1]
+    return T.astype(dtype)
+
+
+def nozzle_robot(dtype=None):
+    """UR5e with the tool point 0.10 m along the flange z-axis."""
+    return jk.ur5e(
+        T_flange_tool=np.asarray(lie.make_pose(jnp.eye(3), jnp.array([0, 0, 0.10]))), dtype=dtype
+    )
+
+
+def test_painting_path_full_pose_float64():
+    robot = jk.ur5e()
+    T = painting_targets()
+    res = jik.ik_path(robot, T, mode="pose")
+    q = np.asarray(res.q)
+    assert bool(jnp.all(res.converged)), f"{int(jnp.sum(~res.converged))} via-points failed"
+    # independent check of the errors with the core FK
+    T_back = np.asarray(jk.fk(robot, q))
+    pos = np.linalg.norm(T_back[:, :3, 3] - T[:, :3, 3], axis=-1).max()
+    rot = np.asarray(
+        lie.rotation_angle(jnp.asarray(T_back[:, :3, :3] @ np.swapaxes(T[:, :3, :3], -1, -2)))
+    ).max()
+    assert pos <= 1e-10 and rot <= 1e-10, f"pos {pos:.2e} m, rot {rot:.2e} rad"
+    assert np.all(q >= np.asarray(robot.q_min)) and np.all(q <= np.asarray(robot.q_max))
+    steps = np.abs(np.diff(q, axis=0)).max()
+    assert steps < 0.05 and abs(steps - float(res.max_step)) < 1e-15, f"max step {steps:.4f} rad"
+    # one branch for the whole path
+    branches = np.asarray(jik.branch_index(robot, q))
+    assert np.all(branches == int(res.branch)), np.unique(branches)
+    assert res.branch_label == jik.BRANCH_LABELS[int(res.branch)]
+
+
+def test_painting_path_float32():
+    robot = jk.ur5e(dtype=jnp.float32)
+    T = painting_targets(dtype=np.float32)
+    res = jik.ik_path(robot, T, mode="pose")
+    assert res.q.dtype == jnp.float32
+    assert bool(jnp.all(res.converged))
+    T_back = np.asarray(jk.fk(robot.astype(jnp.float64), np.asarray(res.q, np.float64)))
+    pos = np.linalg.norm(T_back[:, :3, 3] - T[:, :3, 3], axis=-1).max()
+    assert pos <= 1e-5, f"float32 position error {pos:.2e} m"
+    assert float(res.max_step) < 0.05
+
+
+def test_painting_path_axis_mode_uses_the_free_spin():
+    """With the tool on the flange axis, the spin about the nozzle is exactly joint 6: the
+    configuration nearest to ``q_ref`` keeps joints 1–5 of the full-pose path and q6 = q_ref6."""
+    robot = jk.ur5e()
+    T = painting_targets()
+    nominal = jik.ik_path(robot, T, mode="pose")
+    q_ref = np.asarray(nominal.q[150]).copy()
+    q_ref[5] = 1.0
+    res = jik.ik_path(robot, T, mode="axis", q_ref=q_ref)
+    assert bool(jnp.all(res.converged))
+    T_back = np.asarray(jk.fk(robot, res.q))
+    pos = np.linalg.norm(T_back[:, :3, 3] - T[:, :3, 3], axis=-1).max()
+    axis_angle = np.arccos(np.clip(T_back[:, 1, 2], -1, 1)).max()  # tool z vs +y
+    assert pos <= 1e-10 and axis_angle <= 1e-7, (pos, axis_angle)
+    assert float(res.rot_err.max()) <= 1e-10
+    np.testing.assert_allclose(np.asarray(res.q[:, :5]), np.asarray(nominal.q[:, :5]), atol=1e-9)
+    np.testing.assert_allclose(np.asarray(res.q[:, 5]), 1.0, atol=1e-9)
+    assert float(res.max_step) < 0.05
+
+
+def test_axis_mode_nearest_point_on_the_manifold():
+    """Off-axis tool (spin ≠ joint 6): the solution meets the 5 constraints and is stationary
+    for |q − q_ref|² along the manifold (checked with the core Jacobian's null space)."""
+    T_ft = np.asarray(lie.make_pose(lie.rot_y(0.4), jnp.array([0.06, 0.0, 0.12])))
+    robot = jk.ur5e(T_flange_tool=T_ft)
+    rng = np.random.default_rng(9)
+    q_true = rng.uniform(-2.0, 2.0, (64, 6))
+    T = jk.fk(robot, q_true)
+    q_ref = q_true + rng.normal(scale=0.2, size=q_true.shape)
+    res = jik.ik(robot, T, q_true, mode="axis", q_ref=q_ref)
+    assert float(jnp.mean(res.converged)) >= 0.95
+    conv = np.asarray(res.converged)
+    q = np.asarray(res.q)
+    T_back = np.asarray(jk.fk(robot, q))
+    T = np.asarray(T)
+    assert np.abs(T_back[:, :3, 3] - T[:, :3, 3])[conv].max() <= 1e-10
+    assert np.abs(T_back[:, :3, 2] - T[:, :3, 2])[conv].max() <= 1e-9
+    J = np.asarray(jk.jacobian(robot, q))
+    moved = 0
+    for k in np.flatnonzero(conv):
+        z = T_back[k, :3, 2]
+        Jc = np.vstack(
+            [J[k, :3], np.cross(z, T[k, :3, 0]) @ J[k, 3:], np.cross(z, T[k, :3, 1]) @ J[k, 3:]]
+        )
+        n = np.linalg.svd(Jc)[2][-1]
+        assert abs(n @ (q[k] - q_ref[k])) <= 1e-8, f"not stationary at {k}"
+        # at least as close to q_ref as the seed (which also satisfies the constraints)
+        assert np.linalg.norm(q[k] - q_ref[k]) <= np.linalg.norm(q_true[k] - q_ref[k]) + 1e-12
+        moved += np.abs(q[k] - q_true[k]).max() > 1e-3
+    assert moved > len(np.flatnonzero(conv)) // 2  # the spin was actually used
+
+
+@pytest.fixture(scope="module")
+def random_targets():
+    robot = jk.ur5e()
+    rng = np.random.default_rng(10)
+    q = rng.uniform(np.asarray(robot.q_min) / 2, np.asarray(robot.q_max) / 2, (10_000, 6))
+    return robot, q, jk.fk(robot, q)
+
+
+def test_random_targets_closed_form_seeds(random_targets):
+    robot, q, T = random_targets
+    res = jik.ik(robot, T)  # one closed-form seed per target, polished by LM
+    rate = float(jnp.mean(res.converged))
+    assert rate >= 0.999, f"converged {rate:.4%}"
+    conv = np.asarray(res.converged)
+    assert float(res.pos_err[conv].max()) <= 1e-10 and float(res.rot_err[conv].max()) <= 1e-10
+    T_back = np.asarray(jk.fk(robot, res.q))
+    assert np.abs(T_back - np.asarray(T))[conv].max() <= 1e-9
+
+
+def test_random_targets_lm_random_seeds(random_targets):
+    """LM alone (no closed form): 8 random seeds per target."""
+    robot, q, T = random_targets
+    rng = np.random.default_rng(11)
+    seeds = rng.uniform(-math.pi, math.pi, (500, 8, 6))
+    res = jik.ik(robot, T[:500], seeds, config=jik.IKConfig(max_iters=60))
+    rate = float(jnp.mean(res.converged))
+    assert rate >= 0.98, f"converged {rate:.2%} with 8 random seeds"
+    conv = np.asarray(res.converged)
+    T_back = np.asarray(jk.fk(robot, res.q))
+    assert np.abs(T_back - np.asarray(T[:500]))[conv].max() <= 1e-9
+
+
+def test_unreachable_and_nan(random_targets):
+    robot, q, T = random_targets
+    rng = np.random.default_rng(12)
+    n = 500
+    d = rng.normal(size=(n, 3))
+    d /= np.linalg.norm(d, axis=-1, keepdims=True)
+    T_far = np.array(T[:n])
+    T_far[:, :3, 3] = d * rng.uniform(1.2, 2.0, (n, 1))
+    res = jik.ik(robot, T_far, q[:n] + 0.1)
+    assert not bool(jnp.any(res.converged)), "an unreachable target was reported converged"
+    assert bool(jnp.all(jnp.isfinite(res.q))) and float(res.pos_err.min()) > 0.1
+    # NaN target and NaN seed: not converged, finite q, the others unaffected
+    T_bad = np.array(T[:n])
+    T_bad[3, 0, 3] = np.nan
+    q0 = q[:n] + 0.1
+    q0[7, 2] = np.nan
+    res = jik.ik(robot, T_bad, q0)
+    conv = np.asarray(res.converged)
+    assert not conv[3] and not conv[7]
+    assert bool(jnp.all(jnp.isfinite(res.q)))
+    assert conv[[0, 1, 2, 4, 5, 6, 8]].all()
+
+
+def test_bad_input_raises():
+    robot = jk.ur5e()
+    T = np.eye(4)
+    T[:3, :3] = 2.0 * np.eye(3)
+    with pytest.raises(ValueError, match="rigid transform"):
+        jik.ik(robot, T, np.zeros(6))
+    with pytest.raises(ValueError, match="mode"):
+        jik.ik(robot, np.eye(4), np.zeros(6), mode="position")
+    with pytest.raises(ValueError, match=r"q0 must have shape"):
+        jik.ik(robot, np.eye(4), np.zeros(7))
+
+
+def test_joint_limits_are_hard_and_converged_elements_stop():
+    base = jk.ur5e()
+    q_min = np.array([-1.0, -2.5, 0.2, -2.0, -2.0, -1.0])
+    q_max = np.array([1.0, -0.5, 2.5, 0.5, 2.0, 1.0])
+    robot = base.replace(q_min=q_min, q_max=q_max)
+    rng = np.random.default_rng(13)
+    q_true = rng.uniform(q_min + 0.1, q_max - 0.1, (500, 6))
+    T = jk.fk(robot, q_true)
+    # half the seeds exact (must not move), half far off (must stay inside the limits)
+    q0 = np.where(np.arange(500)[:, None] % 2 == 0, q_true, rng.uniform(-3, 3, (500, 6)))
+    q0[1::2] = np.clip(q0[1::2], q_min, q_max) * 0.0 + rng.uniform(q_min, q_max, (250, 6))
+    res = jik.ik(robot, T, q0)
+    q = np.asarray(res.q)
+    assert np.all(q >= q_min) and np.all(q <= q_max), "a configuration outside the limits"
+    exact = np.arange(500) % 2 == 0
+    np.testing.assert_array_equal(q[exact], q_true[exact])
+    assert np.all(np.asarray(res.iterations)[exact] == 0)
+    conv = np.asarray(res.converged)
+    assert conv[exact].all() and conv[~exact].mean() >= 0.5, conv[~exact].mean()
+    T_back = np.asarray(jk.fk(robot, q))
+    assert np.abs(T_back - np.asarray(T))[conv].max() <= 1e-9
+
+
+def test_best_seed_is_closest_to_reference():
+    robot = jk.ur5e()
+    q_true = np.array([0.4, -1.1, 1.3, -0.7, 1.2, 0.3])
+    T = jk.fk(robot, q_true)
+    q_all, valid = jik.ik_analytic(robot, T)
+    seeds = np.asarray(q_all)[np.asarray(valid)] + 0.01  # every branch, slightly off
+    for k in range(len(seeds)):
+        res = jik.ik(robot, T, seeds, q_ref=seeds[k])
+        assert bool(res.converged)
+        np.testing.assert_allclose(np.asarray(res.q), seeds[k] - 0.01, atol=1e-9)
+
+
+def test_batch_shapes_jit_and_vmap():
+    robot = jk.ur5e()
+    rng = np.random.default_rng(14)
+    for batch in [(), (3, 1, 2)]:
+        q_true = rng.uniform(-2, 2, batch + (6,))
+        T = jk.fk(robot, q_true)
+        res = jik.ik(robot, T, q_true + 0.05)
+        assert res.q.shape == batch + (6,) and res.converged.shape == batch
+        assert bool(jnp.all(res.converged))
+    # broadcasting one seed against many targets, and vmap against the batched call
+    res_b = jik.ik(robot, T, q_true[0, 0, 0] + 0.05)
+    assert res_b.q.shape == (3, 1, 2, 6)
+    res_v = jax.vmap(lambda t, q0: jik.ik(robot, t, q0).q)(T, q_true + 0.05)
+    np.testing.assert_allclose(np.asarray(res_v), np.asarray(res.q), atol=1e-12)
+
+
+# ---------------------------------------------------------------------------------------
+# implicit gradients
+# ---------------------------------------------------------------------------------------
+
+Q_GRAD = np.array([[0.3, -1.2, 1.4, -0.9, 1.1, 0.4], [-0.5, -1.8, -1.0, 0.3, -1.3, 2.0]])
+TIGHT = jik.IKConfig(pos_tol=1e-14, rot_tol=1e-14, step_tol=1e-14)
+
+
+def solution_of_params(mode):
+    """q (2, 6) flattened as a function of 16 parameters: a target twist (6), a base twist (6),
+    d1, a2, d6 and the tool z-offset (spin_weight 0.3 in axis mode, q_ref = fixed)."""
+    robot0 = jk.ur5e()
+    T0 = np.asarray(jk.fk(robot0, Q_GRAD))
+    q_ref = Q_GRAD + 0.05
+
+    def f(p):
+        T_target = lie.make_pose(lie.so3_exp(p[3:6]) @ T0[:, :3, :3], T0[:, :3, 3] + p[:3])
+        T_wb = lie.make_pose(lie.so3_exp(p[9:12]), p[6:9])
+        robot = robot0.replace(
+            d=robot0.d.at[0].add(p[12]).at[5].add(p[14]),
+            a=robot0.a.at[1].add(p[13]),
+            T_flange_tool=jnp.eye(4).at[2, 3].set(p[15]),
+        )
+        res = jik.ik(
+            robot,
+            T_target,
+            q_ref,
+            T_world_base=T_wb,
+            config=TIGHT,
+            mode=mode,
+            q_ref=q_ref if mode == "axis" else None,
+            spin_weight=0.3,
+        )
+        return res.q.reshape(-1), res.converged
+
+    return f
+
+
+@pytest.mark.parametrize("mode", ["pose", "axis"])
+def test_implicit_gradient_matches_central_differences(mode):
+    f = solution_of_params(mode)
+    p0 = jnp.asarray(np.random.default_rng(15).normal(scale=1e-2, size=16))
+    q_fn = jax.jit(lambda p: f(p)[0])
+    assert bool(jnp.all(f(p0)[1]))
+    J = np.asarray(jax.jacrev(q_fn)(p0))
+    h = 1e-6
+    E = np.eye(16)
+    J_fd = np.stack(
+        [(np.asarray(q_fn(p0 + h * e)) - np.asarray(q_fn(p0 - h * e))) / (2 * h) for e in E], -1
+    )
+    rel = np.abs(J - J_fd).max() / np.abs(J_fd).max()
+    assert rel <= 1e-6, f"{mode}: implicit vs central differences, relative {rel:.2e}"
+    assert np.abs(J).max() > 0.1  # the gradient is not trivially zero
+    # forward mode agrees with reverse mode
+    J_fwd = np.asarray(jax.jacfwd(q_fn)(p0))
+    np.testing.assert_allclose(J_fwd, J, rtol=1e-9, atol=1e-9)
+
+
+def test_check_grads():
+    from jax.test_util import check_grads
+
+    f = solution_of_params("pose")
+    p0 = jnp.asarray(np.random.default_rng(16).normal(scale=1e-2, size=16))
+    check_grads(
+        lambda p: f(p)[0], (p0,), order=1, modes=("fwd", "rev"), eps=1e-6, atol=1e-6, rtol=1e-6
+    )
