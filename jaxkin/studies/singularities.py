@@ -156,10 +156,11 @@ def door_plane_study(robot, n) -> tuple[dict, dict]:
     zs = _grid_axis(*DOOR_BOUNDS[1], n[1])
     X, Z = np.meshgrid(xs, zs, indexing="xy")
     p = np.stack([X.ravel(), np.full(X.size, TOOL_Y), Z.ravel()], -1)
-    m = sg.cartesian_sweep(robot, p, R_DOOR)
     path = nozzle_path_world()
     p_path = np.stack([path[:, 0], np.full(len(path), TOOL_Y), path[:, 1]], -1)
-    mp = sg.cartesian_sweep(robot, p_path, R_DOOR)
+    both = sg.cartesian_sweep(robot, np.concatenate([p, p_path]), R_DOOR)  # one compilation
+    m = jax.tree_util.tree_map(lambda x: x[: len(p)], both)
+    mp = jax.tree_util.tree_map(lambda x: x[len(p) :], both)
     # per IK branch along the whole path (a path cannot switch branch): its closest approach
     T_path = np.zeros((len(p_path), 4, 4))
     T_path[:, :3, :3], T_path[:, :3, 3], T_path[:, 3, 3] = R_DOOR, p_path, 1.0
