@@ -245,12 +245,15 @@ def joint_slices(robot, n) -> list[dict]:
 
 
 def _best_of(fn, repeats):
-    """Min wall time of ``repeats`` calls after a warm-up, and the process CPU time of that call.
+    """``(compile_s, run_s, cpu_s)``: first call minus a run, min wall time of ``repeats`` runs,
+    and the process CPU time of that fastest run.
 
     On a shared machine the wall time includes waiting for a core; the CPU time (summed over
-    XLA's threads) is the work itself, so ``cpu_seconds / n_threads`` bounds the unloaded time.
+    XLA's threads) is the work itself, so ``cpu_s / n_threads`` bounds the unloaded time.
     """
-    jax.block_until_ready(fn())  # warm-up / compile
+    t = time.perf_counter()
+    jax.block_until_ready(fn())  # trace, compile, run
+    first = time.perf_counter() - t
     best, cpu = math.inf, math.inf
     for _ in range(repeats):
         t, c = time.perf_counter(), time.process_time()
@@ -258,60 +261,65 @@ def _best_of(fn, repeats):
         wall, used = time.perf_counter() - t, time.process_time() - c
         if wall < best:
             best, cpu = wall, used
-    return best, cpu
+    return max(first - best, 0.0), best, cpu
+
+
+def _classify_closed_form(robot, q):
+    return sg.classify(robot, q, sigma_min=False)
+
+
+def _classify_with_svd(robot, q):
+    return sg.classify(robot, q, sigma_min=True)
 
 
 def run(quick: bool = False) -> list[dict]:
-    """Benchmark rows (min of repeats, compile excluded) for the benchmark table.
+    """Benchmark rows (min of repeats; compile time reported apart) for the benchmark table.
 
-    Rows: closed-form classification of random joint configurations (``sigma_min=False``)
-    in float32 and float64; classification with σ_min by SVD; the Cartesian sweep (closed-form
-    IK, 8 branches, best-branch reduction) per cell.
+    Rows (``op``): ``singularity_classify`` — closed-form classification (factors, det J,
+    family distances, nearest family; ``sigma_min=False``) of random joint configurations;
+    ``singularity_classify_svd`` — the same plus σ_min by SVD; ``cartesian_sweep`` — the
+    closed-form IK on all 8 branches and the best-branch reduction, per Cartesian cell
+    (through :func:`jaxkin.sharding.sharded_map`, host transfers included). float64 rows need
+    ``jax_enable_x64`` (skipped otherwise). Targets: 10⁷ classifications ≤ 0.5 s, 10⁶ cells
+    ≤ 5 s (scaled to ``n``).
     """
     robot = jk.ur5e()
     n_cls = 10**6 if quick else 10**7
     n_svd = 10**4 if quick else 10**5
     n_cart = 10**4 if quick else 10**6
     repeats = 2 if quick else 3
-    rows = []
+    dtypes = ["float32"] + (["float64"] if jax.config.jax_enable_x64 else [])
     rng = np.random.default_rng(0)
-    for dtype, name in ((jnp.float32, "float32"), (jnp.float64, "float64")):
-        q = jnp.asarray(rng.uniform(-np.pi, np.pi, (n_cls, 6)), dtype)
-        f = jax.jit(lambda q, r: sg.classify(r, q, sigma_min=False))
+    q_all = rng.uniform(-np.pi, np.pi, (n_cls, 6))
+    p_all = rng.uniform(-0.9, 0.9, (n_cart, 3))
+    rows = []
+    cls = jax.jit(_classify_closed_form)
+    svd = jax.jit(_classify_with_svd)
+    for dtype in dtypes:
         r = robot.astype(dtype)
-        sec = _best_of(lambda f=f, q=q, r=r: f(q, r), repeats)
-        rows.append(
-            _row(f"singularity classify, closed form ({name})", n_cls, sec, 0.5 * n_cls / 1e7)
-        )
-    q = jnp.asarray(rng.uniform(-np.pi, np.pi, (n_svd, 6)))
-    f = jax.jit(lambda q: sg.classify(robot, q, sigma_min=True))
-    rows.append(
-        _row(
-            "singularity classify + σ_min by SVD (float64)",
-            n_svd,
-            _best_of(lambda: f(q), repeats),
-            None,
-        )
-    )
-    p = rng.uniform(-0.9, 0.9, (n_cart, 3))
-    for dtype, name in ((np.float32, "float32"), (np.float64, "float64")):
-        pc = p.astype(dtype)
-        sec = _best_of(lambda pc=pc: sg.cartesian_sweep(robot, pc, R_DOOR).n_branches, repeats)
-        rows.append(
-            _row(f"Cartesian sweep, 8 IK branches/cell ({name})", n_cart, sec, 5.0 * n_cart / 1e6)
-        )
+        q = jnp.asarray(q_all, dtype)
+        timing = _best_of(lambda r=r, q=q: cls(r, q), repeats)
+        rows.append(_row("singularity_classify", dtype, n_cls, timing, 0.5 * n_cls / 1e7))
+        q = q[:n_svd]
+        timing = _best_of(lambda r=r, q=q: svd(r, q), repeats)
+        rows.append(_row("singularity_classify_svd", dtype, n_svd, timing, None))
+        p = p_all.astype(dtype)
+        timing = _best_of(lambda p=p: sg.cartesian_sweep(robot, p, R_DOOR).n_branches, repeats)
+        rows.append(_row("cartesian_sweep", dtype, n_cart, timing, 5.0 * n_cart / 1e6))
     return rows
 
 
-def _row(name, n, timing, target):
-    seconds, cpu = timing
+def _row(op, dtype, n, timing, target):
+    compile_s, seconds, cpu = timing
     row = {
-        "name": name,
+        "op": op,
+        "dtype": dtype,
         "n": int(n),
         "seconds": float(seconds),
-        "cpu_seconds": float(cpu),
-        "us_per_item": float(seconds / n * 1e6),
+        "ns_per_item": float(seconds / n * 1e9),
         "items_per_s": float(n / seconds),
+        "cpu_seconds": float(cpu),
+        "compile_s": float(compile_s),
         "device": jax.devices()[0].device_kind,
         "load_average_1min": os.getloadavg()[0],  # > n_cores: the wall time includes waiting
     }
