@@ -373,7 +373,8 @@ def cartesian_sweep(
     *,
     chunk_size: int | None = 65536,
     devices=None,
-) -> CartesianMap:
+    consumer=None,
+) -> CartesianMap | None:
     """Closed-form IK (all 8 branches) and singularity measures on a grid of tool positions.
 
     Args:
@@ -385,8 +386,12 @@ def cartesian_sweep(
         T_world_base: optional ``(4, 4)`` base pose.
         chunk_size: cells per device per step of :func:`jaxkin.sharding.sharded_map`.
         devices: devices to shard over (default all local ones).
+        consumer: optional ``consumer(start, chunk_map)`` receiving each chunk's
+            :class:`CartesianMap` of rows ``start:start+len`` instead of keeping them (for
+            grids larger than host memory; see :func:`jaxkin.sharding.sharded_map`).
     Returns:
-        A :class:`CartesianMap` of NumPy arrays with leading size ``N``.
+        A :class:`CartesianMap` of NumPy arrays with leading size ``N`` (``None`` with a
+        ``consumer``).
     """
     _check_ur(robot)
     p = np.asarray(p_world_tool)
@@ -405,4 +410,5 @@ def cartesian_sweep(
         consts=(robot, jnp.asarray(R), Tb),
         chunk_size=chunk_size,
         devices=devices,
+        consumer=consumer,
     )

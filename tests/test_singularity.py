@@ -512,6 +512,22 @@ def test_cartesian_sweep_reduces_the_branches_as_documented():
         assert m.family[i] == np.asarray(info.nearest).reshape(-1, 8)[i, j]
 
 
+def test_cartesian_sweep_streams_chunks_to_a_consumer():
+    robot = jk.ur5e()
+    p = np.random.default_rng(22).uniform(-0.9, 0.9, (64, 3))
+    whole = sg.cartesian_sweep(robot, p, R_DOOR, chunk_size=16)
+    parts = []
+    assert (
+        sg.cartesian_sweep(
+            robot, p, R_DOOR, chunk_size=16, consumer=lambda s, m: parts.append((s, m))
+        )
+        is None
+    )
+    assert [s for s, _ in parts] == list(range(0, 64, 16 * len(jax.local_devices())))
+    got = np.concatenate([m.distance for _, m in parts])
+    np.testing.assert_array_equal(got, whole.distance)
+
+
 def test_cartesian_sweep_bad_input():
     robot = jk.ur5e()
     with pytest.raises(ValueError, match=r"\(N, 3\)"):
