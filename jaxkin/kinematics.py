@@ -302,6 +302,49 @@ def _jacobian_rows_for(robot: Robot, q, T_world_base, frames=None):
 
 
 # ---------------------------------------------------------------------------------------
+# large batches: cache-sized chunks
+# ---------------------------------------------------------------------------------------
+
+_CHUNK_BYTES = 2 << 20  # output bytes per chunk: about the L2 cache
+
+
+def _chunk_size(q: jax.Array, out_elems: int) -> int:
+    per_item = out_elems * q.dtype.itemsize
+    return int(min(max(2 ** int(np.log2(_CHUNK_BYTES / per_item)), 1024), 32768))
+
+
+def _map_chunks(kernel, q: jax.Array, T_world_base, tails):
+    """``kernel(q, T_world_base) -> tuple of (*batch, *tail)`` over cache-sized chunks.
+
+    XLA's CPU backend writes a ``(N, 4, 4)`` result row by row (one loop per matrix row).
+    For large ``N`` every row pass streams through the whole output in memory; in chunks of
+    a few thousand configurations the passes stay in the cache and the result is written to
+    memory once. Chunk ``i`` covers ``[min(i·B, N − B), … + B)``: the last one overlaps its
+    predecessor and rewrites identical values, so ``N`` need not be a multiple of ``B``.
+    Small batches, batched base poses and traced shapes under ``vmap`` go straight through.
+    """
+    batch = q.shape[:-1]
+    n = int(np.prod(batch, dtype=np.int64)) if batch else 1
+    B = _chunk_size(q, max(int(np.prod(t)) for t in tails))
+    batched_base = T_world_base is not None and T_world_base.ndim > 2
+    if n < 4 * B or batched_base:
+        return kernel(q, T_world_base)
+    q2 = q.reshape(n, q.shape[-1])
+
+    def body(i, outs):
+        start = jnp.minimum(i * B, n - B)
+        part = kernel(jax.lax.dynamic_slice_in_dim(q2, start, B, 0), T_world_base)
+        return tuple(
+            jax.lax.dynamic_update_slice_in_dim(o, p, start, 0)
+            for o, p in zip(outs, part, strict=True)
+        )
+
+    outs = tuple(jnp.zeros((n, *t), q.dtype) for t in tails)
+    outs = jax.lax.fori_loop(0, -(-n // B), body, outs)
+    return tuple(o.reshape(batch + o.shape[1:]) for o in outs)
+
+
+# ---------------------------------------------------------------------------------------
 # public API
 # ---------------------------------------------------------------------------------------
 
@@ -317,8 +360,12 @@ def fk(robot: Robot, q, T_world_base=None) -> jax.Array:
         ``(..., 4, 4)`` pose of the tool frame in the world, in ``q``'s dtype.
     """
     robot, q, T_world_base = _prepare(robot, q, T_world_base)
-    tool = _apply_tool(robot, _dh_frames(robot, q, T_world_base)[-1])
-    return _to_matrix(tool, _batch_shape(q, T_world_base), q.dtype)
+
+    def kernel(q, T_world_base):
+        tool = _apply_tool(robot, _dh_frames(robot, q, T_world_base)[-1])
+        return (_to_matrix(tool, _batch_shape(q, T_world_base), q.dtype),)
+
+    return _map_chunks(kernel, q, T_world_base, [(4, 4)])[0]
 
 
 def fk_frames(robot: Robot, q, T_world_base=None) -> jax.Array:
@@ -331,9 +378,13 @@ def fk_frames(robot: Robot, q, T_world_base=None) -> jax.Array:
         (after joint ``i``); index 6 is the flange (the tool is :func:`fk`).
     """
     robot, q, T_world_base = _prepare(robot, q, T_world_base)
-    shape = _batch_shape(q, T_world_base)
-    frames = _dh_frames(robot, q, T_world_base)
-    return jnp.stack([_to_matrix(f, shape, q.dtype) for f in frames], axis=-3)
+
+    def kernel(q, T_world_base):
+        shape = _batch_shape(q, T_world_base)
+        frames = _dh_frames(robot, q, T_world_base)
+        return (jnp.stack([_to_matrix(f, shape, q.dtype) for f in frames], axis=-3),)
+
+    return _map_chunks(kernel, q, T_world_base, [(N_JOINTS + 1, 4, 4)])[0]
 
 
 def fk_and_jacobian(robot: Robot, q, T_world_base=None) -> tuple[jax.Array, jax.Array]:
@@ -343,11 +394,15 @@ def fk_and_jacobian(robot: Robot, q, T_world_base=None) -> tuple[jax.Array, jax.
         ``(T_world_tool (..., 4, 4), J (..., 6, 6))`` — see :func:`jacobian`.
     """
     robot, q, T_world_base = _prepare(robot, q, T_world_base)
-    frames = _dh_frames(robot, q, T_world_base)
-    tool = _apply_tool(robot, frames[-1])
-    shape = _batch_shape(q, T_world_base)
-    J = _stack_rows(_jacobian_rows_for(robot, q, T_world_base, frames), shape, q.dtype)
-    return _to_matrix(tool, shape, q.dtype), J
+
+    def kernel(q, T_world_base):
+        frames = _dh_frames(robot, q, T_world_base)
+        tool = _apply_tool(robot, frames[-1])
+        shape = _batch_shape(q, T_world_base)
+        J = _stack_rows(_jacobian_rows_for(robot, q, T_world_base, frames), shape, q.dtype)
+        return _to_matrix(tool, shape, q.dtype), J
+
+    return _map_chunks(kernel, q, T_world_base, [(4, 4), (6, 6)])
 
 
 def jacobian(robot: Robot, q, T_world_base=None) -> jax.Array:
@@ -363,8 +418,12 @@ def jacobian(robot: Robot, q, T_world_base=None) -> jax.Array:
         ``(..., 6, 6)`` [m/rad for the top rows, dimensionless below].
     """
     robot, q, T_world_base = _prepare(robot, q, T_world_base)
-    rows = _jacobian_rows_for(robot, q, T_world_base)
-    return _stack_rows(rows, _batch_shape(q, T_world_base), q.dtype)
+
+    def kernel(q, T_world_base):
+        rows = _jacobian_rows_for(robot, q, T_world_base)
+        return (_stack_rows(rows, _batch_shape(q, T_world_base), q.dtype),)
+
+    return _map_chunks(kernel, q, T_world_base, [(6, 6)])[0]
 
 
 def jacobian_autodiff(robot: Robot, q, T_world_base=None) -> jax.Array:

@@ -88,3 +88,30 @@ def test_vmap_matches_batch():
     s_v, c_v = jax.vmap(sincos)(x)
     np.testing.assert_array_equal(s_b, s_v)
     np.testing.assert_array_equal(c_b, c_v)
+
+
+# --------------------------------------------------------------------------- large batches
+# jaxkin.kinematics evaluates big batches in cache-sized chunks (the last chunk overlapping
+# its predecessor); the result must not depend on it.
+
+
+@pytest.mark.parametrize("dtype", [jnp.float64, jnp.float32])
+def test_chunked_large_batches_match_per_configuration(dtype):
+    import jaxkin as jk
+    from jaxkin.kinematics import _chunk_size
+
+    robot = jk.ur5e(T_flange_tool=np.diag([1.0, -1.0, -1.0, 1.0])).astype(dtype)
+    q0 = jnp.zeros((1, 6), dtype)
+    n = 4 * _chunk_size(q0, 16) + 123  # chunked for FK and Jacobian, with a ragged tail
+    q = jnp.asarray(np.random.default_rng(3).uniform(-np.pi, np.pi, (n, 6)), dtype)
+    tol = 1e-14 if dtype == jnp.float64 else 2e-6
+    for f in (jk.fk, jk.jacobian):
+        whole = jax.jit(f)(robot, q)
+        single = jax.jit(jax.vmap(lambda x, f=f: f(robot, x)))(q)  # unbatched inside: no chunks
+        assert whole.dtype == dtype
+        err = float(jnp.max(jnp.abs(whole - single)))
+        assert err <= tol, f"{f.__name__}: chunked differs by {err:.3g}"
+    T, J = jk.fk_and_jacobian(robot, q.reshape(1, n, 6))
+    assert T.shape == (1, n, 4, 4) and J.shape == (1, n, 6, 6)
+    np.testing.assert_allclose(T[0, -5:], jk.fk(robot, q[-5:]), atol=tol)
+    np.testing.assert_allclose(J[0, :5], jk.jacobian(robot, q[:5]), atol=tol)
