@@ -126,13 +126,15 @@ def _factors_th(robot: Robot, t2, t3, t4, t5):
     """Unchecked core on DH angles θ_k = q_k + θ_off_k: wrist, elbow, shoulder, ∇shoulder."""
     a2, a3, d5 = robot.a[1], robot.a[2], robot.d[4]
     s2, c2 = _sincos(t2)
-    s23, c23 = _sincos(t2 + t3)
-    s234, c234 = _sincos(t2 + t3 + t4)
+    s3, c3 = _sincos(t3)
+    s4, c4 = _sincos(t4)
+    s23, c23 = s2 * c3 + c2 * s3, c2 * c3 - s2 * s3  # angle sums: 4 reductions, not 6
+    s234, c234 = s23 * c4 + c23 * s4, c23 * c4 - s23 * s4
     shoulder = a2 * c2 + a3 * c23 + d5 * s234
     g4 = d5 * c234
     g3 = g4 - a3 * s23
     grad = (g3 - a2 * s2, g3, g4)
-    return _sincos(t5)[0], _sincos(t3)[0], shoulder, grad
+    return _sincos(t5)[0], s3, shoulder, grad
 
 
 def _angle_to_pi_multiple(t):
