@@ -1,0 +1,649 @@
+r"""Differentiable placement: metrics of a robot base placement and door offset, optax search.
+
+Decision variables
+------------------
+One placement is a vector ``z`` of :data:`N_VARS` = 7 numbers, in the order of
+:data:`VARIABLES`:
+
+==========  =====  ===============================================================
+``x, y, z``  [m]    robot base position in the world (the conveyor runs along world x)
+``yaw``      [rad]  base rotation about world z (pitch and roll stay zero)
+``x0``       [m]    door offset: door-local origin at ``x0 + v·t`` (``t = 0``: spray opens)
+``standoff`` [m]    nominal nozzle distance from the door, inside the scene's band
+``spin``     [rad]  tool rotation about the nozzle axis, constant along the path (the spray
+                    is axisymmetric, so this is free; ``0``: tool x along world x)
+==========  =====  ===============================================================
+
+A boolean ``free`` mask chooses which of them an optimiser moves (the others keep the seed's
+values); bounds come from the scene (:func:`bounds`).
+
+The path of a placement
+-----------------------
+The 301 tool targets come from :func:`jaxkin.task.tool_targets` (door, triangle, timing law);
+the joint path is the UR closed form on one fixed branch (static, see
+:data:`jaxkin.ik.BRANCH_LABELS`), unwrapped along the path. Its dependence on ``z`` is attached
+by the **implicit function theorem**: with the residual ``r(q, z) = pose_error(fk(q; z), T(z))``
+and the converged ``q*`` (no gradient), ``q(z) = q* + J(q*)⁻¹·r(q*, z)`` with the Jacobian held
+constant. Its value is ``q*`` (plus one Newton correction of size ``|r| ≈ 1e-15``) and its
+derivative is exactly ``dq/dz = −(∂r/∂q)⁻¹·∂r/∂z`` at the solution — no iterations are unrolled
+and nothing is finite-differenced. (``∂r/∂q = −J`` at zero error: the ``so3_log`` Jacobian is the
+identity there.)
+
+Metrics (:func:`metrics`)
+-------------------------
+* **manipulability margin** — ``min`` over the path of the *normalised singularity factors*
+  of the UR's ``det J = a2·a3·sin θ3·sin θ5·s(θ2, θ3, θ4)`` (:mod:`jaxkin.singularity`):
+  ``|sin θ5|`` (wrist), ``|sin θ3|`` (elbow) and ``|s| / (|a2| + |a3| + d5)`` (shoulder), each in
+  ``[0, 1]``. Why this measure: it is unit-free and does not depend on the tool offset or the
+  base pose (σ-based measures of the mixed-unit 6×6 Jacobian do), it is exactly zero on each of
+  the three singular families and nowhere else, and taking the minimum of the three factors
+  (rather than their product, the normalised Yoshikawa measure, also reported) does not let a
+  healthy elbow hide a wrist about to flip. It is cheap (three closed forms per via-point),
+  which matters for the 100 000-candidate sweep.
+* **peak joint-velocity ratio** ``max_{j,t} |q̇ⱼ(t)| / q̇ⱼ,max`` from the interpolating cubic
+  spline of the joint path (natural end conditions, velocities at the via-points, from one
+  tridiagonal solve), not from finite differences of via-points.
+* **feasibility margins** (feasible iff all ``≥ 0``): reach (the closed form's ``acos``
+  arguments, ``1 − max|·|``), joint limits [rad], peak velocity ``1 − ratio``, torque
+  ``1 − max |τⱼ|/τⱼ,max`` (full inverse dynamics with the spline's q̇, q̈, the scene's
+  payload), clearance of every link capsule to the door plane and the floor minus the scene's
+  margin [m], stand-off inside its band [m], and the IK residual (reported).
+
+Exact values use ``min``/``max``. The optimiser uses smooth surrogates:
+``softmin_τ(x) = −τ·log Σ exp(−x/τ)`` and ``softmax_τ(x) = τ·log Σ exp(x/τ)`` (log-sum-exp),
+conservative (``softmin ≤ min``, ``softmax ≥ max``, gap ``≤ τ·log n``), at temperatures
+:data:`TEMPERATURES` in each metric's units; :func:`metrics` returns both and their gap.
+
+Objective and optimiser
+-----------------------
+``f(z) = −w_m·margin + w_v·peak_ratio + ρ·Σ_c relu(−g_c / s_c)²`` (smooth surrogates, penalty
+on each margin ``g_c`` with scale ``s_c``); the exact objective swaps in the exact values.
+:func:`optimise` runs optax Adam with a cosine-decay schedule on the normalised variables
+``u = (z − lo)/(hi − lo) ∈ [0, 1]`` (projection by clipping after each step) for several starts
+at once (``vmap``), the loop one ``lax.scan``, and returns the best feasible iterate per start.
+:func:`sweep` evaluates the exact metrics for any number of candidates through
+:func:`jaxkin.sharding.sharded_map` (all local devices, in chunks).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+import optax
+
+from jaxkin import lie, task
+from jaxkin.dynamics import inverse_dynamics
+from jaxkin.kinematics import fk, fk_frames, jacobian
+from jaxkin.robot import Robot
+from jaxkin.scene import Scene
+from jaxkin.sharding import sharded_map
+from jaxkin.singularity import singularity_factors
+
+VARIABLES: tuple[str, ...] = ("x", "y", "z", "yaw", "x0", "standoff", "spin")
+N_VARS = len(VARIABLES)
+#: the base-only variables (x, y, z, yaw): what the exhaustive sweep grids over
+BASE_ONLY = np.array([True, True, True, True, False, False, False])
+#: every variable free
+ALL_FREE = np.ones(N_VARS, dtype=bool)
+#: base x, y, z and the stand-off: the variables that matter for a UR (yaw and spin are pure
+#: joint-1 / joint-6 offsets, and only base x − door offset x0 matters along the conveyor)
+EFFECTIVE = np.array([True, True, True, False, False, True, False])
+#: the closed-form branch the studies use (:data:`jaxkin.ik.BRANCH_LABELS`): shoulder+,
+#: wrist−, elbow− (the best of the eight in a random screen of the default scene)
+DEFAULT_BRANCH = 3
+
+#: margins (feasible iff ≥ 0), in the order of the penalty scales below
+MARGINS: tuple[str, ...] = ("reach", "joint_limits", "velocity", "torque", "clearance", "standoff")
+#: penalty scale of each margin (its unit: 1, rad, 1, 1, m, m)
+MARGIN_SCALES = np.array([0.05, 0.1, 0.1, 0.1, 0.01, 0.01])
+#: soft-min / soft-max temperatures, in each quantity's unit
+TEMPERATURES = {
+    "manipulability": 0.005,
+    "velocity": 0.005,
+    "reach": 0.005,
+    "joint_limits": 0.01,
+    "torque": 0.005,
+    "clearance": 0.001,
+}
+
+
+@jax.tree_util.register_dataclass
+@dataclasses.dataclass(frozen=True)
+class Weights:
+    """Objective weights (pytree leaves, so they can be vmapped for a Pareto sweep).
+
+    Attributes:
+        manipulability: ``w_m`` on the manipulability margin (maximised).
+        velocity: ``w_v`` on the peak joint-velocity ratio (minimised).
+        penalty: ``ρ`` on the squared scaled margin violations.
+    """
+
+    manipulability: float | jax.Array = 1.0
+    velocity: float | jax.Array = 1.0
+    penalty: float | jax.Array = 100.0
+
+
+# ---------------------------------------------------------------------------------------
+# variables, bounds, poses
+# ---------------------------------------------------------------------------------------
+
+
+def bounds(scene: Scene) -> tuple[np.ndarray, np.ndarray]:
+    """Box bounds ``(lo (7,), hi (7,))`` of the decision variables, from the scene.
+
+    Base x ±0.6 m around the scene's base; base y from ``door_y − 1.0`` to
+    ``door_y − 0.15`` m (the base column clear of the door); base z from 0.1 m above the floor
+    to 0.4 m; yaw and spin ±π; the door offset within ``±0.45`` m of the seed's centred
+    ``−v·T/2``; the stand-off inside the scene's band.
+    """
+    bx = float(np.asarray(scene.base_xyz)[0])
+    x0c = -scene.direction * float(scene.conveyor_speed) * scene.T / 2
+    lo = [bx - 0.6, scene.door_y - 1.0, scene.floor_z + 0.1, -math.pi, x0c - 0.45]
+    hi = [bx + 0.6, scene.door_y - 0.15, 0.4, math.pi, x0c + 0.45]
+    lo += [scene.standoff_min, -math.pi]
+    hi += [scene.standoff_max, math.pi]
+    return np.asarray(lo, float), np.asarray(hi, float)
+
+
+def seed_variables(scene: Scene, spin: float = 0.0) -> np.ndarray:
+    """The scene's (the seed's manual) placement as ``z (7,)``: base pose, ``x0``, nominal
+    stand-off, and ``spin`` [rad]."""
+    xyz = np.asarray(scene.base_xyz, float)
+    return np.array(
+        [*xyz, float(scene.base_yaw), float(scene.x0), float(scene.standoff_nominal), spin]
+    )
+
+
+def check_variables(z, name: str = "z") -> jax.Array:
+    """Validate placement variables: floating ``(..., 7)``, finite when concrete."""
+    z = jnp.asarray(z)
+    if not jnp.issubdtype(z.dtype, jnp.floating):
+        z = z.astype(jnp.zeros(()).dtype)
+    if z.ndim < 1 or z.shape[-1] != N_VARS:
+        raise ValueError(f"{name} must have shape (..., {N_VARS}) {VARIABLES}, got {z.shape}")
+    if not isinstance(z, jax.core.Tracer) and not bool(jnp.all(jnp.isfinite(z))):
+        raise ValueError(f"{name} must be finite, got NaN or infinite values")
+    return z
+
+
+def base_pose(z: jax.Array) -> jax.Array:
+    """``(..., 4, 4)`` base pose in the world from ``z (..., 7)`` (translation, yaw about z)."""
+    return lie.make_pose(lie.rot_z(z[..., 3]), z[..., :3])
+
+
+def tool_targets(scene: Scene, z: jax.Array) -> jax.Array:
+    """World tool targets ``(N, 4, 4)`` of one placement ``z (7,)`` (door offset, stand-off,
+    spin); the geometry is :func:`jaxkin.task.tool_targets`'s, the spin turns the tool frame
+    about its own z-axis (the nozzle)."""
+    T = task.tool_targets(scene, x0=z[4], standoff=z[5]).astype(z.dtype)
+    R = T[..., :3, :3] @ lie.rot_z(z[6])
+    return lie.make_pose(R, T[..., :3, 3])
+
+
+# ---------------------------------------------------------------------------------------
+# the joint path: one closed-form branch, unwrapped, with implicit-function gradients
+# ---------------------------------------------------------------------------------------
+
+_SIGNS = [(s, w, e) for s in (1.0, -1.0) for w in (1.0, -1.0) for e in (1.0, -1.0)]
+
+
+def _safe_acos(x):
+    return jnp.arccos(jnp.clip(x, -1.0, 1.0))
+
+
+def _branch_theta(robot: Robot, T06: jax.Array, branch: int):
+    """DH angles ``(..., 6)`` of one closed-form branch of the flange pose ``T06 (..., 4, 4)``
+    in the base frame, and the three reach arguments ``(..., 3)`` (solvable iff all ``|·| ≤ 1``).
+
+    The same derivation (and branch order) as :func:`jaxkin.ik.ik_analytic`, specialised to one
+    branch with no round-trip check: a sweep solves one branch instead of eight (tested equal
+    to ``ik_analytic``'s branch in ``tests/test_placement.py``).
+    """
+    s_sh, s_wr, s_el = _SIGNS[branch]
+    d1, d4, d5, d6 = robot.d[0], robot.d[3], robot.d[4], robot.d[5]
+    a2, a3 = robot.a[1], robot.a[2]
+    R = T06[..., :3, :3]
+    p = T06[..., :3, 3]
+    p5x = p[..., 0] - d6 * R[..., 0, 2]
+    p5y = p[..., 1] - d6 * R[..., 1, 2]
+    r = jnp.sqrt(p5x * p5x + p5y * p5y)
+    arg1 = d4 / jnp.maximum(r, d4 * 1e-3)
+    th1 = jnp.arctan2(p5y, p5x) + s_sh * _safe_acos(arg1) + 0.5 * math.pi
+    c1, s1 = jnp.cos(th1), jnp.sin(th1)
+    arg5 = (p[..., 0] * s1 - p[..., 1] * c1 - d4) / d6
+    th5 = s_wr * _safe_acos(arg5)
+    y6 = s_wr * (-R[..., 0, 1] * s1 + R[..., 1, 1] * c1)
+    x6 = s_wr * (R[..., 0, 0] * s1 - R[..., 1, 0] * c1)
+    th6 = jnp.arctan2(y6, x6)
+    c5, s5, c6, s6 = jnp.cos(th5), jnp.sin(th5), jnp.cos(th6), jnp.sin(th6)
+    # frame 4 in frame 1: T14 = A1⁻¹ · T06 · (A5·A6)⁻¹ (α1 = π/2, α5 = −π/2, α6 = 0)
+    # (A5·A6)⁻¹ rotation rows / translation
+    # A5 = Rz(θ5)Tz(d5)Rx(−π/2), A6 = Rz(θ6)Tz(d6)
+    R56 = jnp.stack(
+        [
+            jnp.stack([c5 * c6, -c5 * s6, -s5], -1),
+            jnp.stack([s5 * c6, -s5 * s6, c5], -1),
+            jnp.stack([-s6, -c6, jnp.zeros_like(c6)], -1),
+        ],
+        -2,
+    )
+    p56 = jnp.stack([-d6 * s5, d6 * c5, d5 + jnp.zeros_like(c5)], -1)
+    R46 = R @ jnp.swapaxes(R56, -1, -2)  # R04
+    p04 = p - jnp.einsum("...ij,...j->...i", R46, p56)
+    # A1 = Rz(θ1)Tz(d1)Rx(π/2): rows of A1's rotation are (c1, 0, s1), (s1, 0, −c1), (0, 1, 0)
+    dx, dy, dz = p04[..., 0], p04[..., 1], p04[..., 2] - d1
+    px = c1 * dx + s1 * dy
+    py = dz
+    x4 = R46[..., :, 0]
+    x4x = c1 * x4[..., 0] + s1 * x4[..., 1]
+    x4y = x4[..., 2]
+    arg3 = (px * px + py * py - a2 * a2 - a3 * a3) / (2.0 * a2 * a3)
+    th3 = s_el * _safe_acos(arg3)
+    th2 = jnp.arctan2(py, px) - jnp.arctan2(a3 * jnp.sin(th3), a2 + a3 * jnp.cos(th3))
+    th23 = th2 + th3
+    c23, s23 = jnp.cos(th23), jnp.sin(th23)
+    th4 = jnp.arctan2(c23 * x4y - s23 * x4x, c23 * x4x + s23 * x4y)
+    theta = jnp.stack([th1, th2, th3, th4, th5, th6], -1)
+    return theta, jnp.stack([arg1, arg5, arg3], -1)
+
+
+def _wrap(x):
+    return (x + math.pi) % (2 * math.pi) - math.pi
+
+
+def _unwrap_path(q: jax.Array) -> jax.Array:
+    """Make a path ``(..., N, 6)`` continuous (steps wrapped into [−π, π)), then shift each
+    joint by a multiple of 2π so that its mean lies in [−π, π)."""
+    steps = _wrap(jnp.diff(q, axis=-2))
+    q = jnp.concatenate([q[..., :1, :], q[..., :1, :] + jnp.cumsum(steps, axis=-2)], axis=-2)
+    mean = jnp.mean(q, axis=-2, keepdims=True)
+    return q - 2 * math.pi * jnp.round(mean / (2 * math.pi))
+
+
+def _flange_targets(robot: Robot, T_world_base, T_world_tool):
+    T = lie.pose_inverse(T_world_base) @ T_world_tool
+    return T @ lie.pose_inverse(robot.T_flange_tool)
+
+
+def solve_path(robot: Robot, scene: Scene, z: jax.Array, branch: int, *, implicit: bool = True):
+    """Joint path of one placement on one closed-form branch.
+
+    Args:
+        robot: a UR-family arm (the scene's robot, :func:`jaxkin.scene.robot_for`).
+        scene: the painting scene.
+        z: ``(7,)`` placement variables.
+        branch: static closed-form branch, ``0..7`` (:data:`jaxkin.ik.BRANCH_LABELS`).
+        implicit: attach implicit-function gradients (see the module docstring); ``False``
+            returns the closed-form values only (no gradient through ``q``; for sweeps).
+    Returns:
+        ``(q (N, 6) [rad], reach (N, 3))``: the unwrapped path and the closed form's three
+        ``acos`` arguments per via-point (the path exists iff every ``|reach| ≤ 1``).
+    """
+    if not 0 <= int(branch) < 8:
+        raise ValueError(f"branch must be an integer in [0, 8), got {branch!r}")
+    Tb = base_pose(z)
+    T_world_tool = tool_targets(scene, z)
+    T06 = _flange_targets(robot, Tb, T_world_tool)
+    theta, reach = _branch_theta(robot, jax.lax.stop_gradient(T06), int(branch))
+    q_star = _unwrap_path(theta - robot.theta_offset)
+    # the reach arguments depend on z directly (differentiable), the angles only through q
+    _, reach = _branch_theta(robot, T06, int(branch))
+    if not implicit:
+        return q_star, reach
+    q_star = jax.lax.stop_gradient(q_star)
+    r = lie.pose_error(fk(robot, q_star, Tb), T_world_tool)  # (N, 6), ≈ 0 where reachable
+    J = jax.lax.stop_gradient(jacobian(robot, q_star, Tb))
+    ok = jnp.all(jnp.abs(reach) <= 1.0, axis=-1) & (jnp.abs(jnp.linalg.det(J)) > 1e-12)
+    J = jnp.where(ok[:, None, None], J, jnp.eye(6, dtype=J.dtype))
+    dq = jnp.linalg.solve(J, jnp.where(ok[:, None], r, 0.0)[..., None])[..., 0]
+    return q_star + dq, reach
+
+
+# ---------------------------------------------------------------------------------------
+# trajectory derivatives (cubic spline through the via-points)
+# ---------------------------------------------------------------------------------------
+
+
+def spline_derivatives(q: jax.Array, dt: float) -> tuple[jax.Array, jax.Array]:
+    """Velocities and accelerations at the knots of the natural cubic spline through ``q``.
+
+    Args:
+        q: ``(..., N, 6)`` via-points at uniform spacing ``dt`` [s], ``N ≥ 3``.
+        dt: knot spacing [s] (static).
+    Returns:
+        ``(qd (..., N, 6) [rad/s], qdd (..., N, 6) [rad/s²])``: the spline's first and second
+        derivatives at the knots (``q̈ = 0`` at both ends: natural end conditions). Linear in
+        ``q`` (one tridiagonal solve), so differentiable.
+    """
+    n = q.shape[-2]
+    if n < 3:
+        raise ValueError(f"q must have at least 3 via-points along axis -2, got shape {q.shape}")
+    h = float(dt)
+    rhs = (6.0 / h**2) * (q[..., 2:, :] - 2.0 * q[..., 1:-1, :] + q[..., :-2, :])
+    m = n - 2
+    batch = rhs.shape[:-2]
+    ones = jnp.ones(m - 1, q.dtype)
+    zero1 = jnp.zeros(1, q.dtype)
+    dl = jnp.broadcast_to(jnp.concatenate([zero1, ones]), batch + (m,))
+    du = jnp.broadcast_to(jnp.concatenate([ones, zero1]), batch + (m,))
+    dd = jnp.broadcast_to(jnp.full(m, 4.0, q.dtype), batch + (m,))
+    M_in = jax.lax.linalg.tridiagonal_solve(dl, dd, du, rhs)
+    zero = jnp.zeros_like(q[..., :1, :])
+    M = jnp.concatenate([zero, M_in, zero], axis=-2)
+    slope = (q[..., 1:, :] - q[..., :-1, :]) / h
+    qd_left = slope - h * (2.0 * M[..., :-1, :] + M[..., 1:, :]) / 6.0
+    qd_last = slope[..., -1:, :] + h * (M[..., -2:-1, :] + 2.0 * M[..., -1:, :]) / 6.0
+    return jnp.concatenate([qd_left, qd_last], axis=-2), M
+
+
+# ---------------------------------------------------------------------------------------
+# metrics
+# ---------------------------------------------------------------------------------------
+
+
+def softmin(x: jax.Array, tau: float) -> jax.Array:
+    """``−τ·log Σ exp(−x/τ)`` over all elements: a smooth lower bound of ``min x``."""
+    return -tau * jax.nn.logsumexp(-x.ravel() / tau)
+
+
+def softmax(x: jax.Array, tau: float) -> jax.Array:
+    """``τ·log Σ exp(x/τ)`` over all elements: a smooth upper bound of ``max x``."""
+    return tau * jax.nn.logsumexp(x.ravel() / tau)
+
+
+def _clearances(robot: Robot, scene: Scene, q, Tb):
+    """``(N, 7, 2)`` clearance [m] of each link capsule to the door plane and to the floor,
+    minus the scene's margin. Capsules join consecutive DH frame origins (base → shoulder →
+    ... → flange) and the flange to the nozzle, with the scene's ``link_radii``; the distance
+    of a segment to a plane is the smaller of its endpoints' distances."""
+    frames = fk_frames(robot, q, Tb)  # (N, 7, 4, 4)
+    o = frames[..., :3, 3]
+    nozzle = o[..., 6, :] + frames[..., 6, :3, :3] @ robot.T_flange_tool[:3, 3]
+    pts = jnp.concatenate([o, nozzle[..., None, :]], axis=-2)  # (N, 8, 3)
+    a, b = pts[..., :-1, :], pts[..., 1:, :]
+    radii = jnp.asarray(scene.link_radii, q.dtype)
+    door = scene.door_y - jnp.maximum(a[..., 1], b[..., 1]) - radii
+    floor = jnp.minimum(a[..., 2], b[..., 2]) - scene.floor_z - radii
+    return jnp.stack([door, floor], -1) - scene.margin, nozzle
+
+
+def _path_quantities(robot: Robot, scene: Scene, z, branch: int, implicit: bool):
+    """The raw per-via-point arrays behind every metric of one placement."""
+    Tb = base_pose(z)
+    q, reach = solve_path(robot, scene, z, branch, implicit=implicit)
+    qd, qdd = spline_derivatives(q, scene.dt)
+    wrist, elbow, shoulder = singularity_factors(robot, q)
+    a2, a3, d5 = jnp.abs(robot.a[1]), jnp.abs(robot.a[2]), jnp.abs(robot.d[4])
+    factors = jnp.stack([jnp.abs(wrist), jnp.abs(elbow), jnp.abs(shoulder) / (a2 + a3 + d5)], -1)
+    vel = jnp.abs(qd) / robot.qd_max
+    tau = inverse_dynamics(robot, q, qd, qdd, Tb)
+    torque = jnp.abs(tau) / robot.tau_max
+    lim = jnp.minimum(q - robot.q_min, robot.q_max - q) - scene.q_margin
+    clear, nozzle = _clearances(robot, scene, q, Tb)
+    reach_m = 1.0 - jnp.abs(reach)
+    stand = jnp.stack([z[5] - scene.standoff_min, scene.standoff_max - z[5]])
+    return dict(
+        q=q, Tb=Tb, factors=factors, vel=vel, torque=torque, lim=lim, clear=clear,
+        reach=reach_m, standoff=stand, nozzle=nozzle,
+    )  # fmt: skip
+
+
+def metrics(robot: Robot, scene: Scene, z, branch: int, *, implicit: bool = True) -> dict:
+    """Every metric of one placement, exact and smooth.
+
+    Args:
+        robot: a UR-family arm with the scene's tool and payload (:func:`jaxkin.scene.robot_for`).
+        scene: the painting scene.
+        z: ``(7,)`` placement variables (:data:`VARIABLES`).
+        branch: static closed-form branch ``0..7``.
+        implicit: implicit-function gradients through the IK (needed for ``grad``).
+    Returns:
+        A dict of scalars: ``manipulability`` (exact margin, dimensionless),
+        ``manipulability_smooth``, ``yoshikawa`` (min over the path of ``|det J|`` normalised
+        by ``|a2·a3|·(|a2|+|a3|+d5)``), ``peak_velocity`` (ratio), ``peak_velocity_smooth``,
+        ``margins`` / ``margins_smooth`` ``(6,)`` in :data:`MARGINS` order (units 1, rad, 1, 1,
+        m, m), ``feasible`` (bool: every exact margin ≥ 0), ``ik_residual`` [m] (max position
+        error of the path vs its targets).
+    """
+    t = TEMPERATURES
+    P = _path_quantities(robot, scene, z, branch, implicit)
+    manip = jnp.min(P["factors"])
+    manip_s = softmin(P["factors"], t["manipulability"])
+    f = P["factors"]
+    yosh = jnp.min(f[:, 0] * f[:, 1] * f[:, 2])
+    peak = jnp.max(P["vel"])
+    peak_s = softmax(P["vel"], t["velocity"])
+    exact = jnp.stack(
+        [
+            jnp.min(P["reach"]),
+            jnp.min(P["lim"]),
+            1.0 - peak,
+            1.0 - jnp.max(P["torque"]),
+            jnp.min(P["clear"]),
+            jnp.min(P["standoff"]),
+        ]
+    )
+    smooth = jnp.stack(
+        [
+            softmin(P["reach"], t["reach"]),
+            softmin(P["lim"], t["joint_limits"]),
+            1.0 - peak_s,
+            1.0 - softmax(P["torque"], t["torque"]),
+            softmin(P["clear"], t["clearance"]),
+            jnp.min(P["standoff"]),
+        ]
+    )
+    T_target = tool_targets(scene, z)
+    res = jnp.max(jnp.linalg.norm(P["nozzle"] - T_target[..., :3, 3], axis=-1))
+    return dict(
+        manipulability=manip,
+        manipulability_smooth=manip_s,
+        yoshikawa=yosh,
+        peak_velocity=peak,
+        peak_velocity_smooth=peak_s,
+        margins=exact,
+        margins_smooth=smooth,
+        feasible=jnp.all(exact >= 0.0) & (res <= scene.tracking_tol),
+        ik_residual=res,
+    )
+
+
+def _combine(m, v, margins, w: Weights):
+    scales = jnp.asarray(MARGIN_SCALES, margins.dtype)
+    viol = jnp.maximum(-margins / scales, 0.0)
+    return -w.manipulability * m + w.velocity * v + w.penalty * jnp.sum(viol**2)
+
+
+def objective(robot: Robot, scene: Scene, z, branch: int, weights: Weights = Weights()):
+    """Smooth objective (to minimise) of one placement ``z (7,)`` → scalar.
+
+    ``−w_m·softmin(margin) + w_v·softmax(peak ratio) + ρ·Σ relu(−g_c/s_c)²`` with the smooth
+    margins ``g_c`` and :data:`MARGIN_SCALES` ``s_c``. Differentiable in ``z`` (and in the
+    weights); gradients through the IK by the implicit function theorem.
+    """
+    m = metrics(robot, scene, z, branch)
+    smooth = (m["manipulability_smooth"], m["peak_velocity_smooth"], m["margins_smooth"])
+    return _combine(*smooth, weights)
+
+
+def exact_objective(m: dict, weights: Weights = Weights()):
+    """The objective with the exact (min/max) values of a :func:`metrics` dict."""
+    return _combine(m["manipulability"], m["peak_velocity"], m["margins"], weights)
+
+
+# ---------------------------------------------------------------------------------------
+# sweeps (exact metrics of many candidates, sharded over the local devices)
+# ---------------------------------------------------------------------------------------
+
+#: the per-candidate outputs of an evaluator / sweep
+SWEEP_FIELDS = ("objective", "manipulability", "peak_velocity", "margins", "feasible")
+
+
+def make_evaluator(robot: Robot, scene: Scene, branch: int, weights: Weights = Weights()):
+    """A batched function ``Z (B, 7) → dict`` of the exact metrics of ``B`` candidates.
+
+    Outputs (leading axis ``B``): ``objective`` (exact objective), ``manipulability``,
+    ``peak_velocity``, ``margins (B, 6)``, ``feasible``. No gradients through the IK (the
+    sweep's fast path). Build it once and reuse it: :func:`sweep` then compiles once per chunk
+    shape.
+    """
+
+    def one(z):
+        m = metrics(robot, scene, z, branch, implicit=False)
+        out = {k: m[k] for k in SWEEP_FIELDS if k != "objective"}
+        out["objective"] = exact_objective(m, weights)
+        return out
+
+    return jax.vmap(one)
+
+
+def sweep(evaluator, Z, *, chunk_size: int | None = None, devices=None) -> dict:
+    """Evaluate candidates ``Z (N, 7)`` with an evaluator from :func:`make_evaluator`.
+
+    The candidate axis is split over every local device with
+    :func:`jaxkin.sharding.sharded_map` (a 1-D ``Mesh`` and ``NamedSharding``), ``chunk_size``
+    candidates per device per step. Returns a dict of NumPy arrays with leading axis ``N``.
+    """
+    Z = np.asarray(Z)
+    if Z.ndim != 2 or Z.shape[1] != N_VARS:
+        raise ValueError(f"Z must have shape (N, {N_VARS}), got {Z.shape}")
+    if not np.all(np.isfinite(Z)):
+        raise ValueError("Z must be finite, got NaN or infinite values")
+    return sharded_map(evaluator, Z, chunk_size=chunk_size, devices=devices)
+
+
+def grid(scene: Scene, shape, *, variables=(0, 1, 2, 5), z_fixed=None, lo=None, hi=None):
+    """A regular grid over four placement variables (default base x, y, z and the stand-off).
+
+    Args:
+        scene: the scene (bounds and the seed's values of the other variables).
+        shape: ``(n_a, n_b, n_c, n_d)`` points per variable, spanning the bounds (a yaw or spin
+            axis excludes its repeated endpoint ``+π``; one point: the box centre).
+        variables: indices into :data:`VARIABLES` of the four gridded variables. Base yaw and
+            spin are pure joint-1 / joint-6 offsets for the UR (see :func:`metrics`), so the
+            default grids stand-off instead of yaw.
+        z_fixed: ``(7,)`` values of the other variables (default :func:`seed_variables`).
+        lo, hi: optional ``(7,)`` bounds overriding :func:`bounds`.
+    Returns:
+        ``(prod(shape), 7)`` candidates in C order (the first variable slowest).
+    """
+    if len(shape) != len(variables) or min(shape) < 1:
+        raise ValueError(
+            f"shape must hold one positive count per gridded variable {tuple(variables)}, "
+            f"got {tuple(shape)}"
+        )
+    blo, bhi = bounds(scene)
+    lo = blo if lo is None else np.asarray(lo, float)
+    hi = bhi if hi is None else np.asarray(hi, float)
+    axes = []
+    for v, n in zip(variables, shape, strict=True):
+        if n == 1:
+            axes.append(np.array([0.5 * (lo[v] + hi[v])]))
+        elif VARIABLES[v] in ("yaw", "spin"):
+            axes.append(lo[v] + (hi[v] - lo[v]) * np.arange(n) / n)
+        else:
+            axes.append(np.linspace(lo[v], hi[v], n))
+    mesh = np.meshgrid(*axes, indexing="ij")
+    z_fixed = seed_variables(scene) if z_fixed is None else np.asarray(z_fixed, float)
+    Z = np.broadcast_to(z_fixed, mesh[0].shape + (N_VARS,)).copy()
+    for v, m in zip(variables, mesh, strict=True):
+        Z[..., v] = m
+    return Z.reshape(-1, N_VARS)
+
+
+# ---------------------------------------------------------------------------------------
+# the optimiser: optax Adam, several starts vmapped, the loop one lax.scan
+# ---------------------------------------------------------------------------------------
+
+
+def make_optimiser(
+    robot: Robot,
+    scene: Scene,
+    branch: int,
+    *,
+    free=BASE_ONLY,
+    steps: int = 200,
+    learning_rate: float = 0.02,
+    lo=None,
+    hi=None,
+):
+    """Build ``run(z_starts (S, 7), weights) -> dict``: projected Adam from ``S`` starts at once.
+
+    The variables are normalised, ``u = (z − lo)/(hi − lo)``; each step takes the gradient of
+    :func:`objective` (implicit-function gradients through the IK), an optax Adam update with
+    a cosine-decay schedule (``learning_rate`` → 5 % of it over ``steps``, in units of the box
+    width), and clips ``u`` back into ``[0, 1]`` (projection onto the bounds); the
+    variables not ``free`` keep their start values. Non-finite gradients are zeroed. The loop
+    is a ``lax.scan``; the starts are vmapped and the whole run is one jitted function.
+
+    ``weights`` is a :class:`Weights` whose leaves are scalars or ``(S,)`` arrays (one weight
+    set per start, e.g. for a Pareto sweep).
+
+    Returns (from ``run``):
+        ``z (S, 7)`` the best iterate of each start (lowest smooth objective), ``objective
+        (S,)`` its smooth objective, ``history (steps, S)`` the smooth objective per step,
+        ``path (steps, S, 7)`` the iterates.
+    """
+    blo, bhi = bounds(scene)
+    lo = jnp.asarray(blo if lo is None else lo)
+    hi = jnp.asarray(bhi if hi is None else hi)
+    free = jnp.asarray(np.asarray(free, bool))
+    if free.shape != (N_VARS,):
+        raise ValueError(f"free must be a boolean mask of shape ({N_VARS},), got {free.shape}")
+    if int(steps) < 1:
+        raise ValueError(f"steps must be a positive integer, got {steps}")
+    span = hi - lo
+    schedule = optax.cosine_decay_schedule(learning_rate, int(steps), alpha=0.05)
+    opt = optax.adam(schedule)
+
+    def to_z(u, z_fix):
+        return jnp.where(free, lo + span * jnp.clip(u, 0.0, 1.0), z_fix)
+
+    def loss(u, z_fix, w):
+        return objective(robot, scene, to_z(u, z_fix), branch, w)
+
+    value_and_grad = jax.value_and_grad(loss)
+
+    def one_start(z0, w):
+        u0 = jnp.clip((z0 - lo) / span, 0.0, 1.0)
+
+        def step(carry, _):
+            u, state, best_u, best_f = carry
+            f, g = value_and_grad(u, z0, w)
+            g = jnp.where(jnp.isfinite(g) & free, g, 0.0)
+            better = jnp.isfinite(f) & (f < best_f)
+            best_u = jnp.where(better, u, best_u)
+            best_f = jnp.where(better, f, best_f)
+            upd, state = opt.update(g, state, u)
+            u = jnp.clip(optax.apply_updates(u, upd), 0.0, 1.0)
+            return (u, state, best_u, best_f), (f, to_z(u, z0))
+
+        init = (u0, opt.init(u0), u0, jnp.asarray(jnp.inf, u0.dtype))
+        (u, _, best_u, best_f), (hist, path) = jax.lax.scan(step, init, None, length=int(steps))
+        f_last = loss(u, z0, w)  # the final iterate may be the best
+        better = jnp.isfinite(f_last) & (f_last < best_f)
+        best_u = jnp.where(better, u, best_u)
+        best_f = jnp.where(better, f_last, best_f)
+        return dict(z=to_z(best_u, z0), objective=best_f, history=hist, path=path)
+
+    batched = jax.jit(jax.vmap(one_start))
+
+    def run(z_starts, weights: Weights = Weights()):
+        z_starts = check_variables(z_starts, "z_starts")
+        if z_starts.ndim != 2:
+            raise ValueError(f"z_starts must have shape (S, {N_VARS}), got {z_starts.shape}")
+        S = z_starts.shape[0]
+        w = jax.tree_util.tree_map(
+            lambda x: jnp.broadcast_to(jnp.asarray(x, z_starts.dtype), (S,)), weights
+        )
+        out = batched(z_starts, w)
+        out["history"] = jnp.swapaxes(out["history"], 0, 1)
+        out["path"] = jnp.swapaxes(out["path"], 0, 1)
+        return out
+
+    run.batched = batched
+    return run

@@ -1,0 +1,231 @@
+"""Placement: closed-form branch, spline derivatives, invariances, implicit gradients vs central
+differences, the optimiser against a small exhaustive grid, sharded == unsharded sweeps."""
+
+from __future__ import annotations
+
+import json
+import os
+import subprocess
+import sys
+import textwrap
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+import pytest
+
+from jaxkin import placement as pl
+from jaxkin import scene as sc
+from jaxkin.ik import ik_analytic
+from jaxkin.kinematics import fk
+
+BRANCH = pl.DEFAULT_BRANCH
+# a feasible placement of the default scene (from a random screen), near the optimum's region
+Z_GOOD = np.array([0.016, -0.582, -0.222, -1.835, -0.15, 0.10, 0.0])
+
+
+@pytest.fixture(scope="module")
+def setup():
+    scene = sc.default_scene()
+    robot = sc.robot_for(scene)
+    return scene, robot
+
+
+N_EVAL = 32  # every evaluator call is padded to this batch: one compilation for the module
+
+
+@pytest.fixture(scope="module")
+def evaluator(setup):
+    scene, robot = setup
+    jitted = jax.jit(pl.make_evaluator(robot, scene, BRANCH))
+
+    def evaluate(Z):
+        Z = np.asarray(Z)
+        n = len(Z)
+        assert n <= N_EVAL
+        padded = np.concatenate([Z, np.repeat(Z[-1:], N_EVAL - n, axis=0)])
+        return {k: np.asarray(v)[:n] for k, v in jitted(padded).items()}
+
+    return evaluate
+
+
+@pytest.mark.parametrize("dtype", [jnp.float64, jnp.float32])
+def test_branch_closed_form_matches_ik_analytic(setup, dtype):
+    scene, robot = setup
+    robot = robot.astype(dtype)
+    rng = np.random.default_rng(1)
+    q = rng.uniform(-np.pi, np.pi, (400, 6))
+    T = fk(robot, jnp.asarray(q, dtype))
+    T06 = T @ jnp.linalg.inv(robot.T_flange_tool)
+    q_all, valid = ik_analytic(robot, T)
+    tol = 1e-9 if dtype == jnp.float64 else 2e-3
+    solve = jax.jit(pl._branch_theta, static_argnums=2)
+    for b in range(8):
+        theta, reach = solve(robot, T06, b)
+        ok = np.asarray(valid[:, b])
+        assert ok.mean() > 0.5, ok.mean()
+        # same angles as ik_analytic's branch b (mod 2π) where that branch exists
+        d = np.abs(np.asarray(pl._wrap(theta - q_all[:, b])))[ok]
+        assert d.max() < tol, (b, d.max())
+        # and reachability agrees with the reach arguments
+        inside = np.all(np.abs(np.asarray(reach)) <= 1.0, axis=-1)
+        assert np.all(inside[ok]), b
+        err = np.abs(np.asarray(fk(robot, theta) - T)).max(axis=(-2, -1))
+        assert err[ok].max() < (1e-10 if dtype == jnp.float64 else 1e-4), err[ok].max()
+
+
+def test_spline_derivatives_match_scipy_natural_spline():
+    from scipy.interpolate import CubicSpline
+
+    rng = np.random.default_rng(2)
+    q = np.cumsum(rng.normal(size=(2, 31, 6)) * 0.05, axis=1)
+    dt = 0.01
+    qd, qdd = pl.spline_derivatives(jnp.asarray(q), dt)
+    t = np.arange(31) * dt
+    for k in range(2):
+        cs = CubicSpline(t, q[k], bc_type="natural", axis=0)
+        np.testing.assert_allclose(np.asarray(qd[k]), cs(t, 1), rtol=1e-9, atol=1e-9)
+        np.testing.assert_allclose(np.asarray(qdd[k]), cs(t, 2), rtol=1e-8, atol=1e-7)
+    with pytest.raises(ValueError, match="at least 3 via-points"):
+        pl.spline_derivatives(jnp.zeros((2, 6)), dt)
+
+
+def test_soft_min_max_bound_the_exact_values():
+    x = jnp.asarray(np.random.default_rng(3).uniform(0, 1, 500))
+    for tau in (0.001, 0.01, 0.1):
+        lo = pl.softmin(x, tau)
+        hi = pl.softmax(x, tau)
+        assert x.min() - tau * np.log(x.size) - 1e-12 <= lo <= x.min() + 1e-12
+        assert x.max() - 1e-12 <= hi <= x.max() + tau * np.log(x.size) + 1e-12
+
+
+def test_input_validation(setup):
+    scene, robot = setup
+    with pytest.raises(ValueError, match=r"shape \(\.\.\., 7\)"):
+        pl.check_variables(np.zeros(6))
+    with pytest.raises(ValueError, match="finite"):
+        pl.check_variables(np.full(7, np.nan))
+    with pytest.raises(ValueError, match="branch must be"):
+        pl.solve_path(robot, scene, jnp.asarray(Z_GOOD), 8)
+    with pytest.raises(ValueError, match="Z must have shape"):
+        pl.sweep(lambda z: z, np.zeros((3, 5)))
+    with pytest.raises(ValueError, match="free must be"):
+        pl.make_optimiser(robot, scene, BRANCH, free=np.ones(3, bool))
+
+
+def test_metrics_feasible_point_and_invariances(setup, evaluator):
+    """At a feasible placement: IK residual ~ 0, and base yaw / tool spin only offset joints 1
+    and 6, so every metric except the joint-limit margin is unchanged."""
+    scene, robot = setup
+    z = Z_GOOD.copy()
+    z_turned = z + np.array([0, 0, 0, 0.7, 0, 0, 0.5])
+    out = evaluator(np.stack([z, z_turned]))
+    m = {k: np.asarray(v) for k, v in out.items()}
+    assert m["feasible"][0] and m["feasible"][1], m["margins"][:2]
+    for key in ("manipulability", "peak_velocity"):
+        assert abs(m[key][0] - m[key][1]) < 1e-9, (key, m[key][:2])
+    keep = [i for i, name in enumerate(pl.MARGINS) if name != "joint_limits"]
+    np.testing.assert_allclose(m["margins"][0, keep], m["margins"][1, keep], atol=1e-9)
+    # ik residual of the exact metrics, and smooth ≤ exact margins (conservative surrogates)
+    full = pl.metrics(robot, scene, jnp.asarray(z), BRANCH)
+    assert float(full["ik_residual"]) < 1e-9
+    assert float(full["manipulability_smooth"]) <= float(full["manipulability"]) + 1e-12
+    assert float(full["peak_velocity_smooth"]) >= float(full["peak_velocity"]) - 1e-12
+    assert np.all(np.asarray(full["margins_smooth"]) <= np.asarray(full["margins"]) + 1e-12)
+
+
+def test_objective_gradient_matches_central_differences(setup):
+    """Gradient by the implicit function theorem vs central differences, float64, rel ≤ 1e-5."""
+    scene, robot = setup
+    z = jnp.asarray(Z_GOOD)
+    h = 1e-5
+    pts = jnp.concatenate([z[None], z + h * jnp.eye(7), z - h * jnp.eye(7)])
+    vg = jax.jit(jax.vmap(jax.value_and_grad(lambda z: pl.objective(robot, scene, z, BRANCH))))
+    f, g = vg(pts)
+    fd = (f[1:8] - f[8:]) / (2 * h)
+    grad = np.asarray(g[0])
+    rel = np.abs(np.asarray(fd) - grad).max() / np.abs(grad).max()
+    print("grad", grad, "fd", np.asarray(fd), "rel", rel)
+    assert rel <= 1e-5, rel
+    # yaw and spin are pure joint-1 / joint-6 offsets: zero gradient; x and x0 cancel
+    assert abs(grad[3]) < 1e-9 and abs(grad[6]) < 1e-9, grad
+    assert abs(grad[0] + grad[4]) < 1e-9 * max(1.0, abs(grad[0])), grad
+    # the gradient is not trivially zero
+    assert np.abs(grad[[0, 1, 2, 5]]).max() > 1e-3, grad
+
+
+def test_optimiser_decreases_objective_and_beats_the_small_grid(setup, evaluator):
+    scene, robot = setup
+    lo, hi = pl.bounds(scene)
+    Z = pl.grid(scene, (4, 4, 2, 1))  # x, y, z (stand-off at its band's centre)
+    out = evaluator(Z)
+    obj = np.where(np.asarray(out["feasible"]), np.asarray(out["objective"]), np.inf)
+    k = int(np.argmin(obj))
+    assert np.isfinite(obj[k]), "no feasible grid cell"
+    starts = np.stack([pl.seed_variables(scene), Z_GOOD, Z[k], 0.5 * (lo + hi)])
+    starts[3, 3:] = Z_GOOD[3:]
+    run = pl.make_optimiser(robot, scene, BRANCH, free=pl.EFFECTIVE, steps=40, learning_rate=0.05)
+    res = run(starts)
+    hist = np.asarray(res["history"])  # (steps, S)
+    assert np.all(np.asarray(res["objective"]) < hist[0] - 1e-6), (res["objective"], hist[0])
+    best = np.asarray(res["z"])
+    m = {k2: np.asarray(v) for k2, v in evaluator(best).items()}
+    assert m["feasible"].any(), m["margins"]
+    i = int(np.argmin(np.where(m["feasible"], m["objective"], np.inf)))
+    print("optimiser", m["objective"][i], best[i], "grid", obj[k], Z[k])
+    assert m["objective"][i] <= obj[k] + 1e-9, (m["objective"][i], obj[k])
+    # the free variables stay inside the bounds, the others keep their start values
+    assert np.all(best >= lo - 1e-12) and np.all(best <= hi + 1e-12)
+    np.testing.assert_array_equal(best[:, ~pl.EFFECTIVE], starts[:, ~pl.EFFECTIVE])
+    # vs the seed's manual placement (base at the origin, door 0.40 m away)
+    seed = {k2: np.asarray(v)[0] for k2, v in evaluator(starts[:1]).items()}
+    print("seed", seed["manipulability"], seed["peak_velocity"], seed["feasible"])
+    both = (m["manipulability"][i] > seed["manipulability"]) and (
+        m["peak_velocity"][i] < seed["peak_velocity"]
+    )
+    if not both:
+        print(
+            "the optimum does not beat the seed on both metrics: the objective trades them "
+            f"(w_m = w_v = 1); optimum m = {m['manipulability'][i]:.4f}, "
+            f"v = {m['peak_velocity'][i]:.4f}; seed m = {seed['manipulability']:.4f}, "
+            f"v = {seed['peak_velocity']:.4f}, feasible = {bool(seed['feasible'])}"
+        )
+    assert m["objective"][i] < seed["objective"], (m["objective"][i], seed["objective"])
+
+
+_SHARDED_SCRIPT = textwrap.dedent(
+    """
+    import json, os
+    import jax
+    jax.config.update("jax_enable_x64", True)
+    import numpy as np
+    from jaxkin import placement as pl, scene as sc
+    scene = sc.default_scene()
+    robot = sc.robot_for(scene)
+    ev = pl.make_evaluator(robot, scene, pl.DEFAULT_BRANCH)
+    Z = pl.grid(scene, (3, 3, 1, 1))
+    sharded = pl.sweep(ev, Z, chunk_size=1)
+    plain = jax.jit(ev)(Z)
+    diff = max(float(np.abs(np.asarray(plain[k], float) - np.asarray(sharded[k], float)).max())
+               for k in pl.SWEEP_FIELDS)
+    print(json.dumps(dict(devices=len(jax.devices()), diff=diff, n=len(sharded["objective"]))))
+    """
+)
+
+
+def test_sharded_sweep_equals_unsharded_on_4_cpu_devices():
+    env = dict(os.environ)
+    env["XLA_FLAGS"] = "--xla_force_host_platform_device_count=4"
+    env["JAX_PLATFORMS"] = "cpu"
+    out = subprocess.run(
+        [sys.executable, "-c", _SHARDED_SCRIPT],
+        env=env,
+        capture_output=True,
+        text=True,
+        timeout=300,
+        check=False,
+    )
+    assert out.returncode == 0, out.stderr[-3000:]
+    res = json.loads(out.stdout.strip().splitlines()[-1])
+    assert res["devices"] == 4 and res["n"] == 9, res
+    assert res["diff"] <= 1e-12, res
