@@ -416,6 +416,27 @@ def test_joint_sweep_wrist_and_elbow_fractions_equal_the_exact_measure():
     np.testing.assert_allclose(out["fraction"][1], exact, atol=1e-12)
 
 
+def test_joint_sweep_float32_matches_float64():
+    shape, thr = (6, 10, 8, 12), (0.07, 0.33)  # thresholds off the cell boundaries
+    a = sg.joint_sweep(jk.ur5e(), shape, thr)
+    b = sg.joint_sweep(jk.ur5e(), shape, thr, dtype=np.float32)
+    np.testing.assert_allclose(b["fraction"], a["fraction"], atol=2 / np.prod(shape))
+    np.testing.assert_allclose(b["min_distance"], a["min_distance"], rtol=1e-4, atol=1e-5)
+
+
+def test_cartesian_sweep_float32_matches_float64():
+    robot = jk.ur5e()
+    p = np.random.default_rng(23).uniform(-0.9, 0.9, (64, 3))
+    a = sg.cartesian_sweep(robot, p, R_DOOR, chunk_size=16)
+    b = sg.cartesian_sweep(robot, p.astype(np.float32), R_DOOR, chunk_size=16)
+    assert b.distance.dtype == np.float32
+    same = a.n_branches == b.n_branches
+    assert np.mean(same) >= 0.95, np.mean(same)  # cells on the reach boundary may differ
+    both = same & (a.n_branches > 0)
+    np.testing.assert_allclose(b.distance[both], a.distance[both], atol=1e-3)
+    np.testing.assert_allclose(b.yoshikawa[both], a.yoshikawa[both], atol=1e-5)
+
+
 _SWEEP_SCRIPT = textwrap.dedent(
     """
     import jax
