@@ -369,11 +369,6 @@ def _kinematics(robot: Robot, q: jax.Array, T_world_base: jax.Array):
     return T_tool, J_v, jnp.stack([origins, ends], axis=-2)
 
 
-def stack_robots(*robots: Robot) -> Robot:
-    """Robots with the same static fields stacked along a new leading axis (for ``vmap``)."""
-    return jax.tree_util.tree_map(lambda *x: jnp.stack(x), *robots)
-
-
 def _check(value, limit, margin, passed):
     return dict(value=value, limit=limit, margin=margin, passed=passed)
 
@@ -384,8 +379,7 @@ def verify(scene: Scene, p: Plan, robots: Robot, *, law: str | None = None, p_id
     Args:
         scene: the scene the plan was made for (``law`` as in :func:`plan`).
         p: the plan.
-        robots: :func:`stack_robots` ``(robot with the scene payload, robot with the rated
-            payload)`` — one vmapped inverse-dynamics pass serves both payloads.
+        robots: ``(robot with the scene payload, robot with the rated payload)``.
         p_ideal: optional ``(T, 3)`` ideal nozzle positions on the fine grid (default from
             ``law``; :func:`plan_and_verify` passes them to vmap over laws).
     Returns:
@@ -397,12 +391,13 @@ def verify(scene: Scene, p: Plan, robots: Robot, *, law: str | None = None, p_id
         and ``t_via`` at the via-points); ``checks`` a dict name →
         ``{value, limit, margin, passed}`` of scalars (margin > 0 ⇔ pass).
     """
-    robot = jax.tree_util.tree_map(lambda x: x[0], robots)
+    robot, robot_rated = robots
     dtype = robot.dtype
     t = task.fine_times(scene).astype(dtype)
     spray = (t >= 0.0) & (t <= scene.T)
     T_world_base = task.base_pose(scene).astype(dtype)
-    q, qd, qdd, qddd = joint_state(p, t)
+    # the barrier keeps XLA from fusing (and re-evaluating) the spline inside every consumer
+    q, qd, qdd, qddd = jax.lax.optimization_barrier(joint_state(p, t))
 
     T_tool, J_v, seg = _kinematics(robot, q, T_world_base)
     p_noz = T_tool[:, :3, 3]
@@ -421,9 +416,9 @@ def verify(scene: Scene, p: Plan, robots: Robot, *, law: str | None = None, p_id
     speed = jnp.linalg.norm(v_rel, axis=-1)
     path_dist = task.distance_to_perimeter(scene, local[:, jnp.array([0, 2])])
 
-    # RNEA: the motion with both payloads (one vmapped pass); static torques at the via-points
-    tau_both = jax.vmap(lambda r: inverse_dynamics(r, q, qd, qdd, T_world_base))(robots)
-    tau, tau_rated = tau_both[0], tau_both[1]
+    # RNEA: the motion with both payloads; static torques at the via-points
+    tau = inverse_dynamics(robot, q, qd, qdd, T_world_base)
+    tau_rated = inverse_dynamics(robot_rated, q, qd, qdd, T_world_base)
     zeros = jnp.zeros_like(p.q_via)
     tau_static = inverse_dynamics(robot, p.q_via, zeros, zeros, T_world_base)
 
@@ -538,7 +533,7 @@ def plan_and_verify(scene: Scene, robot: Robot, robot_rated: Robot):
     t_fine = task.fine_times(scene).astype(robot.dtype)
     targets = jnp.stack([task.tool_targets(scene, t_via, law=law) for law in laws])
     ideal = jnp.stack([task.nozzle_position(scene, t_fine, law=law) for law in laws])
-    robots = stack_robots(robot, robot_rated)
+    robots = (robot, robot_rated)
     plans = jax.vmap(lambda tg: plan_from_targets(scene, robot, tg))(targets)
     metrics, checks = jax.vmap(lambda p, pi: verify(scene, p, robots, p_ideal=pi))(plans, ideal)
 

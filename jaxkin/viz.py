@@ -335,22 +335,20 @@ def animate(scene, chain_t, t_frames, p_nozzle_t, door_origin, path: Path, fps: 
         return robot_line, door_line, paint_line, title
 
     anim = FuncAnimation(fig, update, frames=len(t_frames), blit=False)
-    anim.save(path, writer=PillowWriter(fps=fps), dpi=72)
+    anim.save(path, writer=PillowWriter(fps=fps), dpi=60)
     plt.close(fig)
     return Path(path)
 
 
-def paint_figures(scene, robot, out: dict, fig_dir: Path, *, gif: bool = True, task=None) -> list:
+def paint_figures(
+    scene, robot, out: dict, extras: dict, fig_dir: Path, *, gif: bool = True, task=None
+) -> list:
     """Draw every figure of the painting study into ``fig_dir``; returns the written paths.
 
-    ``out`` is :func:`jaxkin.paint.plan_and_verify`'s result (host arrays).
+    ``out`` is :func:`jaxkin.paint.plan_and_verify`'s result and ``extras`` the study's
+    figure arrays (``ws_x``, ``ws_z``, ``ws_count`` reachable-workspace grid; ``chain``
+    ``(F, 8, 3)`` robot points at ``chain_t``, the first 3 the snapshots), as host arrays.
     """
-    import jax
-    import jax.numpy as jnp
-
-    from jaxkin import ik as ik_mod
-    from jaxkin import kinematics
-
     fig_dir = Path(fig_dir)
     _, m, _ = out["plan"]
     _, mb, _ = out["baseline"]
@@ -364,21 +362,12 @@ def paint_figures(scene, robot, out: dict, fig_dir: Path, *, gif: bool = True, t
         save(fig_placement(scene, m, reach, float(robot.d[3])), fig_dir / "paint_placement.png")
     )
     written.append(save(fig_path(scene, m, door_origin), fig_dir / "paint_path3d.png"))
-
-    # reachable workspace in the nozzle plane: closed-form IK on a grid (one batched call)
-    gx = np.linspace(-0.6, 0.6, 61)
-    gz = np.linspace(-0.5, 0.6, 56)
-    X, Z = np.meshgrid(gx, gz)
-    T = np.broadcast_to(np.eye(4), X.shape + (4, 4)).copy()
-    T[..., :3, :3] = np.asarray(task.tool_rotation(scene))
-    T[..., 0, 3] = X
-    T[..., 1, 3] = float(scene.door_y - scene.standoff_nominal)
-    T[..., 2, 3] = Z
-    Tb = np.asarray(task.base_pose(scene))
-    _, valid = jax.jit(ik_mod.ik_analytic)(robot, jnp.asarray(T), jnp.asarray(Tb))
-    n_sol = np.asarray(valid).sum(-1)
-    written.append(save(fig_workspace(scene, X, Z, n_sol, m), fig_dir / "paint_workspace.png"))
-
+    written.append(
+        save(
+            fig_workspace(scene, extras["ws_x"], extras["ws_z"], extras["ws_count"], m),
+            fig_dir / "paint_workspace.png",
+        )
+    )
     written.append(
         save(fig_joints(scene, m, mb, np.asarray(robot.q_max)), fig_dir / "paint_joints.png")
     )
@@ -396,19 +385,10 @@ def paint_figures(scene, robot, out: dict, fig_dir: Path, *, gif: bool = True, t
             fig_dir / "paint_nozzle_door.png",
         )
     )
-
-    # robot chains (frames 0..6 + nozzle) at the snapshot and animation times
-    t = np.asarray(m["t"])
-    q = np.asarray(m["q"])
-    n_frames = 48
-    idx_anim = np.linspace(0, len(t) - 1, n_frames).round().astype(int)
-    idx_snap = np.array([np.argmin(np.abs(t - x)) for x in (0.0, scene.T / 2, scene.T)])
-    idx = np.concatenate([idx_snap, idx_anim])
-    frames = np.asarray(kinematics.fk_frames(robot, jnp.asarray(q[idx]), jnp.asarray(Tb)))
-    chain = np.concatenate([frames[:, :, :3, 3], np.asarray(m["p_nozzle"])[idx][:, None]], axis=1)
+    chain, chain_t = np.asarray(extras["chain"]), np.asarray(extras["chain_t"])
     written.append(
         save(
-            fig_robot_snapshots(scene, chain[:3], t[idx_snap], door_origin),
+            fig_robot_snapshots(scene, chain[:3], chain_t[:3], door_origin),
             fig_dir / "paint_robot.png",
         )
     )
@@ -417,8 +397,8 @@ def paint_figures(scene, robot, out: dict, fig_dir: Path, *, gif: bool = True, t
             animate(
                 scene,
                 chain[3:],
-                t[idx_anim],
-                np.asarray(m["p_nozzle"])[idx_anim],
+                chain_t[3:],
+                chain[3:, -1],
                 door_origin,
                 fig_dir / "paint_animation.gif",
             )

@@ -244,11 +244,94 @@ def _markdown(report: dict, table: str) -> str:
         f"- whole command so far (cold, fresh process): {t.get('total_s', float('nan')):.2f} s",
         f"- compile (lower + XLA, cache {'on' if t['cache_dir'] else 'off'}): "
         f"{t['compile_s']:.2f} s",
-        f"- plan + verify after compilation (both laws, min of {t['repeats']}): "
-        f"{1e3 * t['plan_verify_s']:.2f} ms",
+        f"- plan + verify after compilation (both laws and the export samples, min of "
+        f"{t['repeats']}): {1e3 * t['plan_verify_s']:.2f} ms wall, "
+        f"{1e3 * t['plan_verify_cpu_s']:.2f} ms CPU "
+        f"(load average {t['load_average']} on {t['cpu_count']} cores)",
         "",
     ]
     return "\n".join(lines)
+
+
+# ---------------------------------------------------------------------------------------
+# the computation (one jitted call): plan + verify both laws, export samples, figure arrays
+# ---------------------------------------------------------------------------------------
+
+N_FRAMES = 36  # animation frames
+
+
+def compute(scene, robot, robot_rated):
+    """Everything the study needs from JAX, as one function to jit (one compilation).
+
+    Returns ``(out, extras)``: ``out`` from :func:`jaxkin.paint.plan_and_verify`; ``extras``
+    the joint samples at the via-point rate over the whole motion (``t_csv``, ``q_csv``,
+    ``qd_csv``, ``qdd_csv``), the robot chain points (frames 0..6 + nozzle) at the snapshot and
+    animation times, and the reachable-workspace grid in the nozzle plane.
+    """
+    import jax
+    import jax.numpy as jnp
+
+    from jaxkin import paint, task
+    from jaxkin.kinematics import fk_frames
+
+    out = paint.plan_and_verify(scene, robot, robot_rated)
+    p_plan, m, _ = out["plan"]
+    dtype = robot.dtype
+    n_lead = int(round(scene.lead / scene.dt))
+    t_csv = jnp.arange(-n_lead, scene.n_intervals + n_lead + 1, dtype=dtype) * scene.dt
+    q_csv, qd_csv, qdd_csv, _ = paint.joint_state(p_plan, t_csv)
+
+    t = m["t"]
+    n = t.shape[0]
+    with jax.ensure_compile_time_eval():
+        t_fine = np.asarray(task.fine_times(scene))
+    idx_snap = [int(np.argmin(np.abs(t_fine - x))) for x in (0.0, scene.T / 2, scene.T)]
+    idx = np.concatenate([idx_snap, np.linspace(0, n - 1, N_FRAMES).round().astype(int)])
+    T_world_base = task.base_pose(scene).astype(dtype)
+    frames = fk_frames(robot, m["q"][idx], T_world_base)
+    chain = jnp.concatenate([frames[:, :, :3, 3], m["p_nozzle"][idx][:, None]], axis=1)
+
+    extras = dict(
+        t_csv=t_csv,
+        q_csv=q_csv,
+        qd_csv=qd_csv,
+        qdd_csv=qdd_csv,
+        chain=chain,
+        chain_t=t[idx],
+    )
+    return out, extras
+
+
+def workspace(scene, robot):
+    """Reachable nozzle positions in the nozzle plane (axis perpendicular to the door).
+
+    Closed-form IK on a 61 × 56 grid of world (x, z) at ``y = door_y − stand-off`` in one
+    batched call. Returns ``(X, Z, count)`` with ``count`` the number of valid solutions.
+    """
+    import jax.numpy as jnp
+
+    from jaxkin import task
+    from jaxkin.ik import ik_analytic
+
+    dtype = robot.dtype
+    T_world_base = task.base_pose(scene).astype(dtype)
+    gx = np.linspace(-0.6, 0.6, 61)
+    gz = np.linspace(-0.5, 0.6, 56)
+    X, Z = np.meshgrid(gx, gz)
+    p = jnp.stack(
+        [jnp.asarray(X), jnp.full(X.shape, scene.door_y - scene.standoff_nominal), jnp.asarray(Z)],
+        axis=-1,
+    ).astype(dtype)
+    R = jnp.broadcast_to(task.tool_rotation(scene).astype(dtype), X.shape + (3, 3))
+    T = jnp.concatenate(
+        [
+            jnp.concatenate([R, p[..., None]], axis=-1),
+            jnp.broadcast_to(jnp.array([[0.0, 0.0, 0.0, 1.0]], dtype), X.shape + (1, 4)),
+        ],
+        axis=-2,
+    )
+    _, valid = ik_analytic(robot, T, T_world_base)
+    return jnp.asarray(X), jnp.asarray(Z), jnp.sum(valid, axis=-1)
 
 
 # ---------------------------------------------------------------------------------------
@@ -279,30 +362,27 @@ def main(argv: list[str] | None = None) -> int:
 
     robot = robot_for(scene)
     rated = robot_for(scene, payload_kg=scene.rated_payload_kg)
-    fn = jax.jit(paint.plan_and_verify)
+    fn = jax.jit(compute)
     t0 = time.perf_counter()
     compiled = fn.lower(scene, robot, rated).compile()
     compile_s = time.perf_counter() - t0
     log(f"compiled plan + verify in {compile_s:.2f} s")
     out = jax.block_until_ready(compiled(scene, robot, rated))
-    runs = []
+    runs, cpus = [], []
     for _ in range(max(1, args.repeats)):
-        t0 = time.perf_counter()
+        t0, c0 = time.perf_counter(), time.process_time()
         jax.block_until_ready(compiled(scene, robot, rated))
         runs.append(time.perf_counter() - t0)
-    run_s = min(runs)
-    log(f"plan + verify (both laws): {1e3 * run_s:.2f} ms (min of {len(runs)})")
-    out = jax.device_get(out)
-
-    # joint samples at the via-point rate over the whole motion, for the CSV and URScript
-    dt = scene.dt
-    n_lead = int(round(scene.lead / dt))
-    k = np.arange(-n_lead, scene.n_intervals + n_lead + 1)
-    t_csv = k * dt
-    p_plan = out["plan"][0]
-    q, qd, qdd, _ = (
-        np.asarray(x) for x in jax.jit(paint.joint_state)(p_plan, jax.numpy.asarray(t_csv))
+        cpus.append(time.process_time() - c0)
+    run_s, cpu_s = min(runs), min(cpus)
+    log(
+        f"plan + verify (both laws, with export samples): {1e3 * run_s:.2f} ms wall, "
+        f"{1e3 * cpu_s:.2f} ms CPU (min of {len(runs)})"
     )
+    out, extras = jax.device_get(out)
+    dt = scene.dt
+    t_csv = np.asarray(extras["t_csv"])
+    q, qd, qdd = (np.asarray(extras[k]) for k in ("q_csv", "qd_csv", "qdd_csv"))
     spray = (t_csv >= -1e-12) & (t_csv <= scene.T + 1e-12)
 
     rows = {key: check_rows(out[key][2]) for key in ("plan", "baseline")}
@@ -344,6 +424,9 @@ def main(argv: list[str] | None = None) -> int:
         timing=dict(
             compile_s=compile_s,
             plan_verify_s=run_s,
+            plan_verify_cpu_s=cpu_s,
+            load_average=list(os.getloadavg()) if hasattr(os, "getloadavg") else None,
+            cpu_count=os.cpu_count(),
             repeats=len(runs),
             cache_dir=str(cache) if cache else None,
         ),
@@ -376,7 +459,11 @@ def main(argv: list[str] | None = None) -> int:
         from jaxkin import viz
 
         fig_dir.mkdir(parents=True, exist_ok=True)
-        written = viz.paint_figures(scene, robot, out, fig_dir, gif=not args.no_gif, task=task)
+        X, Z, count = jax.device_get(jax.jit(workspace)(scene, robot))
+        extras.update(ws_x=X, ws_z=Z, ws_count=count)
+        written = viz.paint_figures(
+            scene, robot, out, extras, fig_dir, gif=not args.no_gif, task=task
+        )
         log(f"wrote {len(written)} figures to {fig_dir}/")
 
     report["timing"]["total_s"] = _process_age()
