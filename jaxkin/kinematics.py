@@ -6,10 +6,27 @@ dimensions, and an optional base pose ``T_world_base`` of shape ``(4, 4)`` or br
 ``None``). They are pure, so ``jit``, ``vmap`` and ``grad`` compose with them; jit the
 outermost computation.
 
-Implementation: the DH chain is composed in struct-of-arrays form (each rotation column and
-translation a triple of ``(...,)`` arrays, each ``sin``/``cos`` evaluated once), which XLA fuses
-into one elementwise loop; the special structure of a DH step (``Rz·Tz·Tx·Rx``) means each
-link costs a handful of multiply–adds instead of a 4×4 matrix product.
+Implementation (what makes it fast on XLA's CPU backend; ``jaxkin bench`` measures it):
+
+* The DH chain is composed in struct-of-arrays form: each rotation column and the origin are
+  triples of ``(...,)`` arrays, so a DH step (``Rz·Tz·Tx·Rx``) costs a handful of
+  multiply–adds instead of a 4×4 matrix product. Structural constants — the identity base,
+  the UR family's α ∈ {0, ±π/2} and its zero link lengths — are Python numbers folded at trace
+  time, so no arithmetic and no array is spent on a zero or a one.
+* ``sin``/``cos`` of each joint angle come once from :func:`jaxkin._fastmath.sincos`, a
+  polynomial in plain ``jnp`` arithmetic (XLA's own ``sin``/``cos`` are scalar library calls,
+  about 5 ns each, and are re-evaluated in every fused consumer).
+* For the UR family the Jacobian uses the closed-form planar structure of joints 2–4
+  (cylindrical coordinates about joint 1); the tool point is materialised once.
+* Results are assembled row by row (XLA writes each row of a ``(..., 4, 4)`` in its own
+  vectorised loop; one long concatenation along the last axis is several times slower), and
+  batches of more than a few ten thousand configurations are evaluated in cache-sized chunks,
+  so those row passes stay in the cache and the result goes to memory once.
+* ``manipulability(measure="yoshikawa")`` is ``|det J|`` in the UR closed form.
+
+For family ``"ur"`` the structural constants are taken from the family, not from the traced
+``robot.alpha``: gradients with respect to ``alpha`` (or the zero ``a``/``d`` entries) are not
+propagated there — use ``family="generic"`` to differentiate the geometry itself.
 """
 
 from __future__ import annotations

@@ -61,18 +61,28 @@ PEERS = ("numpy", "pinocchio", "rtb", "pytorch_kinematics", "jaik")
 # ---------------------------------------------------------------------------------------
 
 
-def _min_time(fn: Callable[[], object], repeats: int, budget_s: float = 20.0) -> float:
+def _min_time(fn: Callable[[], object], repeats: int, budget_s: float = 10.0) -> float:
     """Minimum wall time of ``fn()`` over ``repeats`` calls (after one warm-up), seconds."""
+    return _min_times(fn, repeats, budget_s)[0]
+
+
+def _min_times(fn: Callable[[], object], repeats: int, budget_s: float = 10.0):
+    """``(min wall, min process CPU)`` seconds of ``fn()`` over ``repeats`` calls after a warm-up.
+
+    The process CPU time counts every thread of the process (XLA may split a loop over two);
+    on a shared machine it shows how much of the wall time was waiting for a core.
+    """
     fn()
-    best = float("inf")
+    best_wall = best_cpu = float("inf")
     start = time.perf_counter()
     for _ in range(repeats):
-        t = time.perf_counter()
+        t, c = time.perf_counter(), time.process_time()
         fn()
-        best = min(best, time.perf_counter() - t)
+        best_wall = min(best_wall, time.perf_counter() - t)
+        best_cpu = min(best_cpu, time.process_time() - c)
         if time.perf_counter() - start > budget_s:
             break
-    return best
+    return best_wall, best_cpu
 
 
 def _repeats(n: int) -> int:
@@ -353,8 +363,8 @@ def _peer_limits(peer: str, op: str, quick: bool) -> int:
         return 200 if quick else 2_000
     if peer == "rtb":
         return 2_000_000 if op == "fk" else (100 if quick else 500)
-    if peer == "pytorch_kinematics" and op != "fk":
-        return 100_000
+    if peer == "pytorch_kinematics":  # its per-item time grows with the batch; keep runs short
+        return 10_000
     return 10**9
 
 
@@ -415,8 +425,8 @@ def run(sizes, quick: bool, peers=PEERS, log=print) -> dict:
                 t0 = time.perf_counter()
                 ref = f(robot, q).block_until_ready()  # trace, compile, run
                 first_s = time.perf_counter() - t0
-                run_s = _min_time(
-                    lambda f=f, q=q, r=robot: f(r, q).block_until_ready(), _repeats(n)
+                run_s, cpu_s = _min_times(
+                    lambda f=f, q=q, r=robot: f(r, q).block_until_ready(), _repeats(n), 20.0
                 )
                 compile_s = max(first_s - run_s, 0.0)
                 row = {
@@ -424,6 +434,7 @@ def run(sizes, quick: bool, peers=PEERS, log=print) -> dict:
                     "n": n,
                     "dtype": dtype,
                     "jaxkin_ns": run_s / n * 1e9,
+                    "jaxkin_cpu_ns": cpu_s / n * 1e9,
                     "jaxkin_call_us": run_s * 1e6,
                     "jaxkin_compile_s": compile_s,
                     "peers": {},
