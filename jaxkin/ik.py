@@ -93,6 +93,23 @@ def _base_target(robot: Robot, T_target, T_world_base) -> jax.Array:
     return _mm(T, lie.pose_inverse(robot.T_flange_tool))
 
 
+def _check_robot(robot) -> None:
+    """Cheap per-call check: a :class:`Robot` with the expected field shapes. Its values were
+    validated when it was built (:func:`jaxkin.robot.make_robot`, ``Robot.replace``); a Robot
+    assembled by hand with ``Robot(...)`` is validated in full."""
+    if not isinstance(robot, Robot):
+        raise ValueError(f"expected a jaxkin Robot, got {type(robot).__name__}")
+    if id(robot) not in _VALIDATED:
+        validate_robot(robot)
+        if all(not isinstance(x, jax.core.Tracer) for x in jax.tree_util.tree_leaves(robot)):
+            _VALIDATED[id(robot)] = robot  # keeps it alive, so the id cannot be reused
+            if len(_VALIDATED) > 64:
+                _VALIDATED.pop(next(iter(_VALIDATED)))
+
+
+_VALIDATED: dict[int, Robot] = {}
+
+
 def _require_ur(robot: Robot, what: str) -> None:
     if robot.family != "ur":
         raise ValueError(
@@ -244,7 +261,7 @@ def ik_analytic(
         joint limits and reproduces the target within ``tol`` (False for unreachable or NaN
         targets).
     """
-    validate_robot(robot)
+    _check_robot(robot)
     _require_ur(robot, "ik_analytic")
     T_target = _check_target(T_target)
     dtype = T_target.dtype
@@ -257,8 +274,9 @@ def ik_analytic(
     return _ik_analytic_jit(robot, T_target, T_world_base, near, jnp.asarray(tol, dtype))
 
 
-@jax.jit
-def _ik_analytic_jit(robot, T_target, T_world_base, q_near, tol):
+def _analytic_core(robot, T_target, T_world_base, q_near, tol):
+    """``(q (..., 8, 6), valid (..., 8), miss (..., 8))`` — miss: round-trip position +
+    rotation error of each branch [m + rad], ``inf`` where not finite."""
     T06 = _base_target(robot, T_target, T_world_base)
     theta, ok = _ur_solutions(robot, T06)
     q = theta - robot.theta_offset
@@ -275,7 +293,13 @@ def _ik_analytic_jit(robot, T_target, T_world_base, q_near, tol):
     # ‖R_fk − R_target‖_F = 2·√2·|sin(angle/2)| ≈ √2·angle for small errors
     rot_err = jnp.sqrt(jnp.sum((T_fk[..., :3, :3] - T_tb[..., :3, :3]) ** 2, axis=(-2, -1)) / 2)
     good = (pos_err <= tol) & (rot_err <= tol)
-    return q, ok & in_limits & good
+    miss = pos_err + rot_err
+    return q, ok & in_limits & good, jnp.where(jnp.isfinite(miss), miss, jnp.inf)
+
+
+@jax.jit
+def _ik_analytic_jit(robot, T_target, T_world_base, q_near, tol):
+    return _analytic_core(robot, T_target, T_world_base, q_near, tol)[:2]
 
 
 def branch_index(robot: Robot, q) -> jax.Array:
@@ -284,7 +308,7 @@ def branch_index(robot: Robot, q) -> jax.Array:
     Returns ``(...,)`` int32, consistent with :func:`ik_analytic`'s ordering (away from the
     branch boundaries — shoulder, wrist and elbow singularities — where two branches meet).
     """
-    validate_robot(robot)
+    _check_robot(robot)
     _require_ur(robot, "branch_index")
     q = jnp.asarray(q)
     robot = robot.astype(q.dtype) if robot.dtype != q.dtype else robot
@@ -734,7 +758,7 @@ def ik(
         ValueError: bad shapes or dtypes, an unknown mode, a concrete ``T_target`` whose
             rotation block is not a rotation, or ``q0=None`` for a non-UR robot.
     """
-    validate_robot(robot)
+    _check_robot(robot)
     if mode not in _MODES:
         raise ValueError(f"mode must be one of {_MODES}, got {mode!r}")
     if not isinstance(config, IKConfig):
@@ -772,12 +796,11 @@ def ik(
 def _best_analytic(robot, T_target, T_world_base, q_ref):
     """The closed-form solution closest to ``q_ref`` (default: the middle of the limits), valid
     ones first; for a target without a valid one, the branch whose round trip is closest."""
-    q_all, valid = ik_analytic(robot, T_target, T_world_base, q_near=q_ref)
+    tol = jnp.asarray(float(jnp.finfo(T_target.dtype).eps) ** 0.5, T_target.dtype)
+    q_all, valid, miss = _analytic_core(robot, T_target, T_world_base, q_ref, tol)
     ref = 0.5 * (robot.q_min + robot.q_max) if q_ref is None else q_ref[..., None, :]
     dist = jnp.sum((q_all - ref) ** 2, axis=-1)
-    T_w = fk(robot, q_all, None if T_world_base is None else T_world_base[..., None, :, :])
-    miss = jnp.sum((T_w - T_target[..., None, :, :]) ** 2, axis=(-2, -1))
-    score = jnp.where(valid, dist, 1e20 + jnp.where(jnp.isfinite(miss), miss, 1e20))
+    score = jnp.where(valid, dist, 1e20 + jnp.minimum(miss, 1e20))
     k = jnp.argmin(score, axis=-1)
     return jnp.take_along_axis(q_all, k[..., None, None], axis=-2)[..., 0, :]
 
@@ -949,7 +972,7 @@ def ik_path(
     Returns:
         :class:`PathResult`. Differentiable like :func:`ik` (the branch choice is discrete).
     """
-    validate_robot(robot)
+    _check_robot(robot)
     T_targets = _check_target(T_targets, "T_targets")
     if T_targets.ndim != 3:
         raise ValueError(f"T_targets must have shape (N, 4, 4), got {tuple(T_targets.shape)}")
@@ -961,8 +984,32 @@ def ik_path(
             raise ValueError(f"q_start must have shape ({N_JOINTS},), got {q_start.shape}")
     if branch is not None and not (isinstance(branch, int) and 0 <= branch < 8):
         raise ValueError(f"branch must be an int in 0..7, got {branch!r}")
+    if robot.family != "ur" and q_start is None:
+        raise ValueError("ik_path needs q_start for a non-UR robot (no closed-form seeds)")
+    if mode not in _MODES:
+        raise ValueError(f"mode must be one of {_MODES}, got {mode!r}")
+    if T_world_base is not None:
+        T_world_base = _check_target(T_world_base, "T_world_base").astype(dtype)
+    if q_ref is not None:
+        q_ref = jnp.asarray(q_ref, dtype)
+    return _ik_path_jit(
+        robot,
+        T_targets,
+        T_world_base,
+        q_start,
+        config,
+        q_ref,
+        jnp.asarray(spin_weight, dtype),
+        mode,
+        branch,
+    )
+
+
+@functools.partial(jax.jit, static_argnames=("mode", "branch"))
+def _ik_path_jit(robot, T_targets, T_world_base, q_start, config, q_ref, spin_weight, mode, branch):
     if robot.family == "ur":
-        q_all, valid = ik_analytic(robot, T_targets, T_world_base)
+        tol = jnp.asarray(float(jnp.finfo(T_targets.dtype).eps) ** 0.5, T_targets.dtype)
+        q_all, valid, _ = _analytic_core(robot, T_targets, T_world_base, None, tol)
         near = 0.5 * (robot.q_min + robot.q_max) if q_start is None else q_start
         paths = jax.vmap(_unwrap_path, (1, None, None, None))(
             q_all, near, robot.q_min, robot.q_max
@@ -980,21 +1027,9 @@ def ik_path(
             k = jnp.argmin(score).astype(jnp.int32)
         seed = paths[k]
     else:
-        if q_start is None:
-            raise ValueError("ik_path needs q_start for a non-UR robot (no closed-form seeds)")
         seed = jnp.broadcast_to(q_start, T_targets.shape[:-2] + (N_JOINTS,))
         k = jnp.asarray(-1, jnp.int32)
-    res = ik(
-        robot,
-        T_targets,
-        seed,
-        T_world_base=T_world_base,
-        config=config,
-        mode=mode,
-        q_ref=q_ref,
-        spin_weight=spin_weight,
-        seeds=False,
-    )
+    res = _ik_jit(robot, T_targets, seed, T_world_base, config, q_ref, spin_weight, mode, False)
     # ik stays next to its seeds; the unwrapping only matters for the joint-step report
     max_step = jnp.max(jnp.abs(jnp.diff(res.q, axis=0)))
     return PathResult(
