@@ -55,6 +55,7 @@ from jaxkin.ik import ik_analytic
 from jaxkin.kinematics import fk_frames
 from jaxkin.robot import Robot
 from jaxkin.scene import Scene
+from jaxkin.singularity import family_distances
 
 #: names and units of the checks, in report order
 CHECKS = (
@@ -226,7 +227,9 @@ def _unwrap(q: jax.Array) -> jax.Array:
     return jnp.concatenate([q[:1], q[:1] + jnp.cumsum(dq, axis=0)], axis=0)
 
 
-def solve_via_points(scene: Scene, robot: Robot, targets: jax.Array, T_world_base: jax.Array):
+def solve_via_points(
+    scene: Scene, robot: Robot, targets: jax.Array, T_world_base: jax.Array, hold_spin: bool = False
+):
     """IK for every via-point in one batched call, on one branch.
 
     All 8 closed-form branches are solved at every via-point at once; the branch kept is, in
@@ -239,9 +242,11 @@ def solve_via_points(scene: Scene, robot: Robot, targets: jax.Array, T_world_bas
         robot: the arm (UR family).
         targets: ``(N, 4, 4)`` tool targets in the world.
         T_world_base: ``(4, 4)`` base pose.
+        hold_spin: static; with the nozzle on the flange axis (:func:`is_axial_tool`) the free
+            spin about the nozzle is joint 6 exactly, and True holds it at its start value;
+            otherwise the spin of the targets (tool x along world x) is kept.
     Returns:
-        ``(q (N, 6), valid (N,), branch ())``. With the nozzle on the flange axis the free spin
-        is joint 6, held at its start value.
+        ``(q (N, 6), valid (N,), branch ())``.
     """
     q_all, valid_all = ik_analytic(robot, targets, T_world_base)  # (N, 8, 6), (N, 8)
     w, e, s = singularity_factors(robot, q_all)
@@ -268,7 +273,7 @@ def solve_via_points(scene: Scene, robot: Robot, targets: jax.Array, T_world_bas
     branch = jnp.argmax(key)
     q = _unwrap(q_all[:, branch, :])
     valid = valid_all[:, branch]
-    if _axial(scene):
+    if hold_spin:
         q = q.at[:, 5].set(q[0, 5])
     return q, valid, branch
 
@@ -278,18 +283,24 @@ def solve_via_points(scene: Scene, robot: Robot, targets: jax.Array, T_world_bas
 # ---------------------------------------------------------------------------------------
 
 
-def _axial(scene: Scene) -> bool:
-    off = scene.nozzle_offset_m
-    if isinstance(off, jax.core.Tracer):
+def is_axial_tool(robot: Robot) -> bool:
+    """True when the tool point lies on the flange z-axis and the tool z-axis is the flange's
+    (then the free spin about the nozzle is joint 6 exactly). Needs a concrete robot (call it
+    outside ``jit`` and pass the result as the static ``hold_spin``); False when traced."""
+    T = robot.T_flange_tool
+    if isinstance(T, jax.core.Tracer):
         return False
-    return bool(np.allclose(np.asarray(off)[:2], 0.0, atol=1e-12))
+    T = np.asarray(T, np.float64)
+    return bool(np.allclose(T[:2, 3], 0.0, atol=1e-12) and np.allclose(T[:3, 2], [0, 0, 1]))
 
 
-def plan_from_targets(scene: Scene, robot: Robot, targets: jax.Array) -> Plan:
+def plan_from_targets(
+    scene: Scene, robot: Robot, targets: jax.Array, hold_spin: bool = False
+) -> Plan:
     """Plan through given via-point targets ``(N, 4, 4)`` (see :func:`plan`); vmappable."""
     t_via = task.via_times(scene).astype(robot.dtype)
     T_world_base = task.base_pose(scene).astype(robot.dtype)
-    q_via, valid, branch = solve_via_points(scene, robot, targets, T_world_base)
+    q_via, valid, branch = solve_via_points(scene, robot, targets, T_world_base, hold_spin)
     h = scene.dt
     d0 = _one_sided_slope(q_via, h)
     d1 = -_one_sided_slope(q_via[::-1], h)
@@ -314,20 +325,23 @@ def plan_from_targets(scene: Scene, robot: Robot, targets: jax.Array) -> Plan:
     )
 
 
-def plan(scene: Scene, robot: Robot, *, law: str | None = None, x0=None) -> Plan:
+def plan(
+    scene: Scene, robot: Robot, *, law: str | None = None, x0=None, hold_spin: bool = False
+) -> Plan:
     """Plan the painting motion for ``scene`` (see the module docstring).
 
     Args:
         scene: the scene; ``law`` overrides its timing law ("corner" | "constant").
         robot: the arm with the sprayer tool (e.g. :func:`jaxkin.scene.robot_for`).
         x0: door offset [m] (default the scene's), may be traced.
+        hold_spin: static, see :func:`solve_via_points`.
     Returns:
         A :class:`Plan`. Never raises for an unreachable scene: ``valid`` says which via-points
         had no solution (their joint values are then finite stand-ins).
     """
     t_via = task.via_times(scene).astype(robot.dtype)
     targets = task.tool_targets(scene, t_via, x0=x0, law=law)
-    return plan_from_targets(scene, robot, targets)
+    return plan_from_targets(scene, robot, targets, hold_spin)
 
 
 def joint_state(p: Plan, t: jax.Array):
@@ -426,6 +440,7 @@ def verify(scene: Scene, p: Plan, robots: Robot, *, law: str | None = None, p_id
     door_clear = jnp.min(scene.door_y - seg[..., 1], axis=-1) - radii
     floor_clear = jnp.min(seg[..., 2] - scene.floor_z, axis=-1) - radii
     wrist, elbow, shoulder = singularity_factors(robot, q)
+    family_dist = family_distances(robot, q)  # (T, 3) joint-space distances [rad]
 
     big = jnp.asarray(jnp.inf, dtype)
 
@@ -510,6 +525,7 @@ def verify(scene: Scene, p: Plan, robots: Robot, *, law: str | None = None, p_id
         elbow=elbow,
         shoulder=shoulder,
         static_peak=jnp.max(jnp.abs(tau_static), axis=0),
+        family_dist_min=jnp.min(family_dist, axis=0),
         path_error_max=spray_max(path_dist),
         speed_share=share,
         nominal_speed=jnp.asarray(nominal, dtype),
@@ -517,13 +533,14 @@ def verify(scene: Scene, p: Plan, robots: Robot, *, law: str | None = None, p_id
     return metrics, checks
 
 
-def plan_and_verify(scene: Scene, robot: Robot, robot_rated: Robot):
+def plan_and_verify(scene: Scene, robot: Robot, robot_rated: Robot, hold_spin: bool = False):
     """The study's whole computation: plan and verify the scene's law and the seed's baseline.
 
     Both timing laws go through the same pipeline as one batched (vmapped) computation.
 
     Args:
         scene: the scene; robot / robot_rated: the arm with the scene's / the rated payload.
+        hold_spin: static, see :func:`solve_via_points`.
     Returns:
         ``{"plan": (Plan, metrics, checks), "baseline": (Plan, metrics, checks)}`` — the
         baseline is the seed's constant-speed law. Jit this.
@@ -534,7 +551,7 @@ def plan_and_verify(scene: Scene, robot: Robot, robot_rated: Robot):
     targets = jnp.stack([task.tool_targets(scene, t_via, law=law) for law in laws])
     ideal = jnp.stack([task.nozzle_position(scene, t_fine, law=law) for law in laws])
     robots = (robot, robot_rated)
-    plans = jax.vmap(lambda tg: plan_from_targets(scene, robot, tg))(targets)
+    plans = jax.vmap(lambda tg: plan_from_targets(scene, robot, tg, hold_spin))(targets)
     metrics, checks = jax.vmap(lambda p, pi: verify(scene, p, robots, p_ideal=pi))(plans, ideal)
 
     def pick(k):

@@ -237,7 +237,12 @@ def _markdown(report: dict, table: str) -> str:
         f"±{100 * s['speed_band']:.0f} % (seed timing: "
         f"{100 * report['baseline']['speed_share']:.1f} %). "
         f"Largest geometric distance of the nozzle from the triangle: "
-        f"{1e3 * report['plan']['path_error_max_m']:.4g} mm.",
+        f"{1e3 * report['plan']['path_error_max_m']:.4g} mm. Closest joint-space approach to "
+        "each singularity family along the path (jaxkin.singularity.family_distances): "
+        + ", ".join(
+            f"{k} {v:.3f} rad" for k, v in report["plan"]["singularity_joint_distance_rad"].items()
+        )
+        + ".",
         "",
         "## Timing",
         "",
@@ -260,7 +265,7 @@ def _markdown(report: dict, table: str) -> str:
 N_FRAMES = 36  # animation frames
 
 
-def compute(scene, robot, robot_rated):
+def compute(scene, robot, robot_rated, hold_spin: bool = False):
     """Everything the study needs from JAX, as one function to jit (one compilation).
 
     Returns ``(out, extras)``: ``out`` from :func:`jaxkin.paint.plan_and_verify`; ``extras``
@@ -274,7 +279,7 @@ def compute(scene, robot, robot_rated):
     from jaxkin import paint, task
     from jaxkin.kinematics import fk_frames
 
-    out = paint.plan_and_verify(scene, robot, robot_rated)
+    out = paint.plan_and_verify(scene, robot, robot_rated, hold_spin)
     p_plan, m, _ = out["plan"]
     dtype = robot.dtype
     n_lead = int(round(scene.lead / scene.dt))
@@ -362,9 +367,10 @@ def main(argv: list[str] | None = None) -> int:
 
     robot = robot_for(scene)
     rated = robot_for(scene, payload_kg=scene.rated_payload_kg)
-    fn = jax.jit(compute)
+    fn = jax.jit(compute, static_argnames="hold_spin")
     t0 = time.perf_counter()
-    compiled = fn.lower(scene, robot, rated).compile()
+    hold_spin = paint.is_axial_tool(robot)
+    compiled = fn.lower(scene, robot, rated, hold_spin=hold_spin).compile()
     compile_s = time.perf_counter() - t0
     log(f"compiled plan + verify in {compile_s:.2f} s")
     out = jax.block_until_ready(compiled(scene, robot, rated))
@@ -412,6 +418,9 @@ def main(argv: list[str] | None = None) -> int:
                 wrist=float(np.min(m["wrist"])),
                 elbow=float(np.min(m["elbow"])),
                 shoulder_m=float(np.min(m["shoulder"])),
+            ),
+            singularity_joint_distance_rad=dict(
+                zip(("wrist", "elbow", "shoulder"), _to_py(m["family_dist_min"]), strict=True)
             ),
         )
 
