@@ -135,14 +135,14 @@ class Weights:
 def bounds(scene: Scene) -> tuple[np.ndarray, np.ndarray]:
     """Box bounds ``(lo (7,), hi (7,))`` of the decision variables, from the scene.
 
-    Base x ±0.6 m around the scene's base; base y from ``door_y − 1.0`` to
+    Base x ±0.6 m around the scene's base; base y from ``door_y − 1.2`` (beyond reach) to
     ``door_y − 0.15`` m (the base column clear of the door); base z from 0.1 m above the floor
     to 0.4 m; yaw and spin ±π; the door offset within ``±0.45`` m of the seed's centred
     ``−v·T/2``; the stand-off inside the scene's band.
     """
     bx = float(np.asarray(scene.base_xyz)[0])
     x0c = -scene.direction * float(scene.conveyor_speed) * scene.T / 2
-    lo = [bx - 0.6, scene.door_y - 1.0, scene.floor_z + 0.1, -math.pi, x0c - 0.45]
+    lo = [bx - 0.6, scene.door_y - 1.2, scene.floor_z + 0.1, -math.pi, x0c - 0.45]
     hi = [bx + 0.6, scene.door_y - 0.15, 0.4, math.pi, x0c + 0.45]
     lo += [scene.standoff_min, -math.pi]
     hi += [scene.standoff_max, math.pi]
@@ -570,6 +570,8 @@ def make_optimiser(
     learning_rate: float = 0.02,
     lo=None,
     hi=None,
+    progress=None,
+    progress_every: int = 20,
 ):
     """Build ``run(z_starts (S, 7), weights) -> dict``: projected Adam from ``S`` starts at once.
 
@@ -582,6 +584,10 @@ def make_optimiser(
 
     ``weights`` is a :class:`Weights` whose leaves are scalars or ``(S,)`` arrays (one weight
     set per start, e.g. for a Pareto sweep).
+
+    ``progress``, if given, is a host function ``progress(step, objective)`` called through
+    ``jax.debug.callback`` every ``progress_every`` steps for each start (the library does no
+    I/O itself; the study prints a progress line from it).
 
     Returns (from ``run``):
         ``z (S, 7)`` the best iterate of each start (lowest smooth objective), ``objective
@@ -611,9 +617,15 @@ def make_optimiser(
     def one_start(z0, w):
         u0 = jnp.clip((z0 - lo) / span, 0.0, 1.0)
 
-        def step(carry, _):
+        def step(carry, i):
             u, state, best_u, best_f = carry
             f, g = value_and_grad(u, z0, w)
+            if progress is not None:
+                jax.lax.cond(
+                    i % int(progress_every) == 0,
+                    lambda: jax.debug.callback(progress, i, f),
+                    lambda: None,
+                )
             g = jnp.where(jnp.isfinite(g) & free, g, 0.0)
             better = jnp.isfinite(f) & (f < best_f)
             best_u = jnp.where(better, u, best_u)
@@ -623,7 +635,8 @@ def make_optimiser(
             return (u, state, best_u, best_f), (f, to_z(u, z0))
 
         init = (u0, opt.init(u0), u0, jnp.asarray(jnp.inf, u0.dtype))
-        (u, _, best_u, best_f), (hist, path) = jax.lax.scan(step, init, None, length=int(steps))
+        steps_ = jnp.arange(int(steps))
+        (u, _, best_u, best_f), (hist, path) = jax.lax.scan(step, init, steps_)
         f_last = loss(u, z0, w)  # the final iterate may be the best
         better = jnp.isfinite(f_last) & (f_last < best_f)
         best_u = jnp.where(better, u, best_u)

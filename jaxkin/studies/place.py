@@ -1,0 +1,532 @@
+"""``jaxkin place``: optimise the robot base placement and the door offset, check it by a sweep.
+
+Steps (each result saved before it is plotted):
+
+1. the seed's manual placement (base at the origin, door 0.40 m away, ``x0 = −v·T/2``) and its
+   exact metrics;
+2. multi-start projected Adam (:func:`jaxkin.placement.make_optimiser`) over base x, y, z and the
+   stand-off (base yaw and tool spin are pure joint-1 / joint-6 offsets for the UR and only
+   ``x − x0`` matters along the conveyor, so those stay at the seed's values): starts = the seed
+   plus the best cells of a small random screen; compile time and run time reported apart;
+3. the exhaustive sweep (:func:`jaxkin.placement.sweep`, sharded over all local devices) on a
+   regular grid over base x, y, z and the stand-off (100 000 candidates by default), its time
+   and throughput in via-point IK solves per second, and whether the optimiser matched the
+   best grid cell;
+4. the Pareto front between manipulability margin and peak joint-velocity ratio (weights
+   swept, all runs in one vmapped call);
+5. report JSON + Markdown in ``results/``, figures (heatmaps with the optimiser's path,
+   convergence, Pareto front) in ``figures/``.
+
+``run(quick)`` returns benchmark rows for ``jaxkin bench``.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import math
+import os
+import platform
+import sys
+import time
+
+import numpy as np
+
+FIG_DIR = "figures"
+RESULTS_DIR = "results"
+
+
+def _parser() -> argparse.ArgumentParser:
+    p = argparse.ArgumentParser(prog="jaxkin place", description=__doc__.split("\n")[0])
+    p.add_argument("--quick", action="store_true", help="small grid and few steps (a smoke run)")
+    p.add_argument("--config", help="scene TOML file (default: the shipped scene)")
+    p.add_argument("--steps", type=int, default=None, help="Adam steps per start (default 150)")
+    p.add_argument("--starts", type=int, default=None, help="number of starts (default 8)")
+    p.add_argument("--lr", type=float, default=0.03, help="initial learning rate (box units)")
+    p.add_argument(
+        "--grid",
+        type=int,
+        nargs=4,
+        default=None,
+        metavar=("NX", "NY", "NZ", "NS"),
+        help="sweep grid over base x, y, z and stand-off (default 40 25 10 10 = 100 000)",
+    )
+    p.add_argument("--chunk", type=int, default=1000, help="sweep candidates per device per step")
+    p.add_argument("--branch", type=int, default=None, help="closed-form branch 0..7")
+    p.add_argument("--no-sweep", action="store_true", help="skip the exhaustive sweep")
+    p.add_argument("--no-pareto", action="store_true", help="skip the Pareto front")
+    p.add_argument("--out", default=RESULTS_DIR, help="report directory")
+    p.add_argument("--figures", default=FIG_DIR, help="figure directory")
+    return p
+
+
+def _timed(fn, *args, repeats: int = 1):
+    """(result, first-call seconds, min over ``repeats`` further calls)."""
+    import jax
+
+    t = time.perf_counter()
+    out = jax.block_until_ready(fn(*args))
+    first = time.perf_counter() - t
+    runs = []
+    for _ in range(repeats):
+        t = time.perf_counter()
+        out = jax.block_until_ready(fn(*args))
+        runs.append(time.perf_counter() - t)
+    return out, first, min(runs) if runs else first
+
+
+def _np(tree):
+    import jax
+
+    return jax.tree_util.tree_map(lambda x: np.asarray(x), tree)
+
+
+def _as_metrics(m: dict, names) -> dict:
+    out = {k: float(np.asarray(m[k])) for k in ("manipulability", "peak_velocity", "objective")}
+    out["feasible"] = bool(np.asarray(m["feasible"]))
+    out["margins"] = {n: float(v) for n, v in zip(names, np.asarray(m["margins"]), strict=True)}
+    return out
+
+
+def _z_dict(z, names) -> dict:
+    return {n: float(v) for n, v in zip(names, np.asarray(z), strict=True)}
+
+
+class _Progress:
+    """Progress line printed from inside the jitted optimiser (``jax.debug.callback``)."""
+
+    def __init__(self, steps: int, n_starts: int):
+        self.steps, self.n_starts = steps, n_starts
+        self.best = {}
+        self.t0 = time.perf_counter()
+        self.quiet = False
+
+    def __call__(self, step, f):
+        if self.quiet:
+            return
+        step = int(step)
+        self.best[step] = min(self.best.get(step, math.inf), float(f))
+        print(
+            f"\r  step {step:4d}/{self.steps}  best objective {self.best[step]: .5f}  "
+            f"({time.perf_counter() - self.t0:5.1f} s)",
+            end="",
+            flush=True,
+        )
+
+
+def compute(args) -> dict:
+    """Run the study; returns the raw results (also the arrays the figures need)."""
+    import jax
+
+    jax.config.update("jax_enable_x64", True)
+    import jax.numpy as jnp
+
+    from jaxkin import placement as pl
+    from jaxkin import scene as sc
+    from jaxkin.ik import BRANCH_LABELS
+
+    quick = args.quick
+    scene = sc.load_scene_file(args.config) if args.config else sc.default_scene()
+    robot = sc.robot_for(scene)
+    branch = pl.DEFAULT_BRANCH if args.branch is None else int(args.branch)
+    steps = args.steps or (40 if quick else 150)
+    n_starts = args.starts or (4 if quick else 8)
+    grid_shape = tuple(args.grid) if args.grid else ((6, 5, 3, 2) if quick else (40, 25, 10, 10))
+    lo, hi = pl.bounds(scene)
+    names = pl.VARIABLES
+    free = pl.EFFECTIVE
+    n_via = scene.n_samples
+    res: dict = dict(
+        scene=sc.scene_to_dict(scene),
+        branch=dict(index=branch, label=BRANCH_LABELS[branch]),
+        variables=list(names),
+        free=[n for n, f in zip(names, free, strict=True) if f],
+        bounds=dict(lo=lo.tolist(), hi=hi.tolist()),
+        temperatures=pl.TEMPERATURES,
+        margin_scales=dict(zip(pl.MARGINS, pl.MARGIN_SCALES.tolist(), strict=True)),
+        weights=dict(manipulability=1.0, velocity=1.0, penalty=100.0),
+        environment=dict(
+            jax=jax.__version__,
+            python=platform.python_version(),
+            devices=[str(d) for d in jax.local_devices()],
+            n_devices=jax.local_device_count(),
+            cpu_count=os.cpu_count(),
+            load_average=list(os.getloadavg()) if hasattr(os, "getloadavg") else None,
+        ),
+    )
+
+    evaluator = pl.make_evaluator(robot, scene, branch)
+    eval_jit = jax.jit(evaluator)
+
+    def evaluate(Z):
+        return _np(eval_jit(jnp.asarray(Z)))
+
+    # 1. the seed
+    z_seed = pl.seed_variables(scene)
+    m_seed = pl.metrics(robot, scene, jnp.asarray(z_seed), branch)
+    seed = _as_metrics({**_np(m_seed), "objective": pl.exact_objective(m_seed)}, pl.MARGINS)
+    res["seed"] = dict(z=_z_dict(z_seed, names), **seed)
+    print(f"seed placement: {seed}")
+
+    # 2. the optimiser: screen, starts, run (compile, then the timed run)
+    rng = np.random.default_rng(0)
+    n_screen = 64 if quick else 256
+    screen = lo + (hi - lo) * rng.uniform(size=(n_screen, pl.N_VARS))
+    screen[:, ~free] = z_seed[~free]
+    t = time.perf_counter()
+    s_out = evaluate(screen)
+    t_screen_first = time.perf_counter() - t
+    t = time.perf_counter()
+    s_out = evaluate(screen)
+    t_screen = time.perf_counter() - t
+    order = np.argsort(np.where(s_out["feasible"], s_out["objective"], np.inf))
+    starts = np.concatenate([z_seed[None], screen[order[: n_starts - 1]]])
+    progress = _Progress(steps, n_starts)
+    run = pl.make_optimiser(
+        robot, scene, branch, free=free, steps=steps, learning_rate=args.lr, progress=progress
+    )
+    print(f"optimiser: {n_starts} starts x {steps} Adam steps (compiling...)")
+    t = time.perf_counter()
+    opt = _np(run(starts))
+    t_opt_first = time.perf_counter() - t
+    print()
+    progress.quiet = True  # the same compiled run, timed without printing
+    t_opt = min(_timed(lambda s: run(s)["z"], starts, repeats=2)[1:])
+    m_opt = evaluate(opt["z"])
+    k = int(np.argmin(np.where(m_opt["feasible"], m_opt["objective"], np.inf)))
+    z_best = opt["z"][k]
+    m_best = pl.metrics(robot, scene, jnp.asarray(z_best), branch)
+    best = _as_metrics({**_np(m_best), "objective": pl.exact_objective(m_best)}, pl.MARGINS)
+    gaps = dict(
+        manipulability=float(m_best["manipulability"] - m_best["manipulability_smooth"]),
+        peak_velocity=float(m_best["peak_velocity_smooth"] - m_best["peak_velocity"]),
+        margins={
+            n: float(a - b)
+            for n, a, b in zip(
+                pl.MARGINS,
+                np.asarray(m_best["margins"]),
+                np.asarray(m_best["margins_smooth"]),
+                strict=True,
+            )
+        },
+        objective=float(pl.objective(robot, scene, jnp.asarray(z_best), branch))
+        - best["objective"],
+    )
+    res["optimiser"] = dict(
+        steps=steps,
+        starts=n_starts,
+        learning_rate=args.lr,
+        schedule="cosine decay to 5 %",
+        screen=dict(candidates=n_screen, seconds=t_screen, first_call_seconds=t_screen_first),
+        compile_and_first_run_seconds=t_opt_first,
+        run_seconds=t_opt,
+        total_seconds_after_compile=t_opt + t_screen,
+        start_z=starts.tolist(),
+        final_z=opt["z"].tolist(),
+        final_objective_exact=m_opt["objective"].tolist(),
+        final_feasible=m_opt["feasible"].tolist(),
+        best_start=k,
+        best=dict(z=_z_dict(z_best, names), **best),
+        smooth_gap=gaps,
+        improvement=dict(
+            manipulability_ratio=best["manipulability"] / max(seed["manipulability"], 1e-12),
+            peak_velocity_ratio=best["peak_velocity"] / seed["peak_velocity"],
+            objective_delta=best["objective"] - seed["objective"],
+        ),
+    )
+    res["_history"] = opt["history"]
+    res["_path"] = opt["path"]
+    print(f"optimum (start {k}): {best}")
+    print(f"optimisation: {t_opt:.2f} s after compilation (+ screen {t_screen:.2f} s)")
+
+    # 3. the sweep
+    if not args.no_sweep:
+        Z = pl.grid(scene, grid_shape)
+        n = len(Z)
+        chunk = max(1, min(args.chunk, math.ceil(n / jax.local_device_count())))
+        warm = pl.grid(scene, grid_shape)[: chunk * jax.local_device_count()]
+        t = time.perf_counter()
+        pl.sweep(evaluator, warm, chunk_size=chunk)
+        t_warm = time.perf_counter() - t
+        print(f"sweep: {n} candidates x {n_via} via-points (chunk {chunk} per device)...")
+        t = time.perf_counter()
+        sw = pl.sweep(evaluator, Z, chunk_size=chunk)
+        t_sweep = time.perf_counter() - t
+        feas = sw["feasible"]
+        obj = np.where(feas, sw["objective"], np.inf)
+        g = int(np.argmin(obj))
+        res["sweep"] = dict(
+            grid_shape=list(grid_shape),
+            grid_variables=["x", "y", "z", "standoff"],
+            candidates=n,
+            via_points=n_via,
+            chunk_per_device=chunk,
+            compile_and_first_chunk_seconds=t_warm,
+            seconds=t_sweep,
+            ik_solves_per_second=n * n_via / t_sweep,
+            feasible_share=float(np.mean(feas)),
+            best=dict(
+                index=g,
+                z=_z_dict(Z[g], names),
+                objective=float(sw["objective"][g]),
+                manipulability=float(sw["manipulability"][g]),
+                peak_velocity=float(sw["peak_velocity"][g]),
+            ),
+            resolution={
+                nm: float((hi[i] - lo[i]) / max(c - 1, 1))
+                for nm, i, c in zip(
+                    ("x", "y", "z", "standoff"), (0, 1, 2, 5), grid_shape, strict=True
+                )
+            },
+            optimiser_at_least_as_good=bool(best["objective"] <= float(sw["objective"][g]) + 1e-9),
+            optimiser_faster=bool(t_opt + t_screen < t_sweep),
+        )
+        res["_sweep"] = dict(Z=Z, **sw)
+        print(
+            f"sweep: {t_sweep:.1f} s, {n * n_via / t_sweep:,.0f} IK solves/s, best grid "
+            f"objective {float(sw['objective'][g]):.4f} vs optimiser {best['objective']:.4f}"
+        )
+
+    # 4. Pareto front: weights swept, every (weight, start) pair in one vmapped run
+    if not args.no_pareto:
+        # one weight per start (the same batch size: no recompilation), all from the optimum
+        alphas = np.linspace(0.05, 0.95, n_starts)
+        Zs = np.repeat(z_best[None], n_starts, 0)
+        w = pl.Weights(manipulability=2 * (1 - alphas), velocity=2 * alphas, penalty=100.0)
+        t = time.perf_counter()
+        par = _np(run(Zs, w))
+        t_par = time.perf_counter() - t
+        pm = evaluate(par["z"])
+        front = []
+        for j, al in enumerate(alphas):
+            front.append(
+                dict(
+                    alpha=float(al),
+                    feasible=bool(pm["feasible"][j]),
+                    manipulability=float(pm["manipulability"][j]),
+                    peak_velocity=float(pm["peak_velocity"][j]),
+                    z=_z_dict(par["z"][j], names),
+                )
+            )
+        res["pareto"] = dict(
+            objective="2·(1−α)·(−margin) + 2·α·peak_ratio + penalty",
+            seconds=t_par,
+            front=front,
+        )
+    return res
+
+
+# ---------------------------------------------------------------------------------------
+# figures and report
+# ---------------------------------------------------------------------------------------
+
+
+def _figures(res: dict, fig_dir: str) -> list[str]:
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    os.makedirs(fig_dir, exist_ok=True)
+    paths = []
+    # convergence
+    hist = res["_history"]  # (steps, S)
+    fig, ax = plt.subplots(figsize=(5.5, 3.4), dpi=110)
+    for s in range(hist.shape[1]):
+        ax.plot(hist[:, s], lw=1.2, label="seed start" if s == 0 else None)
+    ax.axhline(res["seed"]["objective"], color="k", ls=":", lw=1, label="seed (exact)")
+    if "sweep" in res:
+        ax.axhline(res["sweep"]["best"]["objective"], color="r", ls="--", lw=1,
+                   label="best grid cell (exact)")  # fmt: skip
+    ax.set_xlabel("Adam step")
+    ax.set_ylabel("smooth objective")
+    lo = np.nanmin(hist[np.isfinite(hist)])
+    ax.set_ylim(lo - 0.05, max(0.6, res["seed"]["objective"] + 0.1))
+    ax.set_title(f"placement optimiser: {hist.shape[1]} starts")
+    ax.legend(fontsize=7)
+    fig.tight_layout()
+    p = os.path.join(fig_dir, "placement_convergence.png")
+    fig.savefig(p)
+    plt.close(fig)
+    paths.append(p)
+
+    if "_sweep" in res:
+        sw = res["_sweep"]
+        shape = tuple(res["sweep"]["grid_shape"])
+        Z = sw["Z"].reshape(shape + (-1,))
+        man = sw["manipulability"].reshape(shape)
+        vel = sw["peak_velocity"].reshape(shape)
+        feas = sw["feasible"].reshape(shape)
+        xs, ys = Z[:, 0, 0, 0, 0], Z[0, :, 0, 0, 1]
+        zs = Z[0, 0, :, 0, 2]
+        best = res["optimiser"]["best"]["z"]
+        k_s = int(np.argmin(np.abs(Z[0, 0, 0, :, 5] - best["standoff"])))
+        k_z = sorted({0, int(np.argmin(np.abs(zs - best["z"]))), len(zs) - 1})
+        path = res["_path"][:, res["optimiser"]["best_start"], :]  # (steps, 7)
+        fig, axes = plt.subplots(2, len(k_z), figsize=(3.6 * len(k_z), 6.4), dpi=110,
+                                 squeeze=False)  # fmt: skip
+        for col, kz in enumerate(k_z):
+            for row, (data, label, cmap) in enumerate(
+                [(man, "manipulability margin", "viridis"), (vel, "peak |q̇|/q̇max", "magma_r")]
+            ):
+                ax = axes[row, col]
+                d = np.where(feas[:, :, kz, k_s], data[:, :, kz, k_s], np.nan)
+                im = ax.pcolormesh(xs, ys, d.T, cmap=cmap, shading="nearest")
+                fig.colorbar(im, ax=ax, shrink=0.8, label=label)
+                ax.plot(path[:, 0], path[:, 1], "w-", lw=1.2)
+                ax.plot(path[0, 0], path[0, 1], "wo", ms=4)
+                ax.plot(best["x"], best["y"], "r*", ms=10)
+                ax.plot(res["seed"]["z"]["x"], res["seed"]["z"]["y"], "cs", ms=5)
+                ax.set_title(f"base z = {zs[kz]:+.2f} m, stand-off {Z[0, 0, 0, k_s, 5]:.3f} m",
+                             fontsize=8)  # fmt: skip
+                ax.set_xlabel("base x [m]")
+                ax.set_ylabel("base y [m]")
+        fig.suptitle(
+            "sweep (blank = infeasible); white: optimiser path of the best start, "
+            "red star: optimum, cyan: seed",
+            fontsize=8,
+        )
+        fig.tight_layout()
+        p = os.path.join(fig_dir, "placement_heatmaps.png")
+        fig.savefig(p)
+        plt.close(fig)
+        paths.append(p)
+
+    if "pareto" in res:
+        fig, ax = plt.subplots(figsize=(5, 3.6), dpi=110)
+        if "_sweep" in res:
+            sw = res["_sweep"]
+            f = sw["feasible"]
+            ax.scatter(sw["peak_velocity"][f], sw["manipulability"][f], s=1, c="0.8",
+                       label="feasible grid cells", rasterized=True)  # fmt: skip
+        fr = [r for r in res["pareto"]["front"] if r["feasible"]]
+        ax.plot([r["peak_velocity"] for r in fr], [r["manipulability"] for r in fr], "o-",
+                color="C0", label="optimiser, weights swept")  # fmt: skip
+        ax.plot(res["seed"]["peak_velocity"], res["seed"]["manipulability"], "ks", label="seed")
+        b = res["optimiser"]["best"]
+        ax.plot(b["peak_velocity"], b["manipulability"], "r*", ms=10, label="optimum (w=1:1)")
+        ax.set_xlabel("peak joint-velocity ratio (lower is better)")
+        ax.set_ylabel("manipulability margin (higher is better)")
+        ax.legend(fontsize=7)
+        ax.set_title("trade-off: singularity margin vs joint speed", fontsize=9)
+        fig.tight_layout()
+        p = os.path.join(fig_dir, "placement_pareto.png")
+        fig.savefig(p)
+        plt.close(fig)
+        paths.append(p)
+    return paths
+
+
+def _markdown(res: dict) -> str:
+    s, o = res["seed"], res["optimiser"]
+    b = o["best"]
+    lines = [
+        "# Placement study (`jaxkin place`)",
+        "",
+        f"Branch: {res['branch']['label']}; free variables: {', '.join(res['free'])}.",
+        "",
+        "| | base x [m] | base y [m] | base z [m] | stand-off [m] | manipulability margin "
+        "| peak q̇/q̇max | objective | feasible |",
+        "| --- | --- | --- | --- | --- | --- | --- | --- | --- |",
+    ]
+    for name, r in (("seed (manual)", s), ("optimised", b)):
+        z = r["z"]
+        lines.append(
+            f"| {name} | {z['x']:+.3f} | {z['y']:+.3f} | {z['z']:+.3f} | {z['standoff']:.3f} "
+            f"| {r['manipulability']:.3f} | {r['peak_velocity']:.3f} | {r['objective']:+.4f} "
+            f"| {r['feasible']} |"
+        )
+    lines += [
+        "",
+        f"Optimiser: {o['starts']} starts × {o['steps']} Adam steps, "
+        f"{o['run_seconds']:.2f} s after compilation (+ {o['screen']['seconds']:.2f} s screen of "
+        f"{o['screen']['candidates']} candidates; compile + first run "
+        f"{o['compile_and_first_run_seconds']:.1f} s).",
+        "Smooth-surrogate gap at the optimum: manipulability "
+        f"{o['smooth_gap']['manipulability']:.4f}, "
+        f"peak velocity {o['smooth_gap']['peak_velocity']:.4f}, objective "
+        f"{o['smooth_gap']['objective']:.4f}.",
+    ]
+    if "sweep" in res:
+        w = res["sweep"]
+        lines += [
+            "",
+            f"Sweep: {w['candidates']:,} candidates × {w['via_points']} via-points in "
+            f"{w['seconds']:.1f} s ({w['ik_solves_per_second']:,.0f} via-point IK solves/s, "
+            f"with all metrics), {100 * w['feasible_share']:.1f} % feasible; best grid cell "
+            f"objective {w['best']['objective']:+.4f} (optimiser {b['objective']:+.4f}: "
+            f"at least as good = {w['optimiser_at_least_as_good']}, faster = "
+            f"{w['optimiser_faster']}).",
+        ]
+    if "pareto" in res:
+        lines += ["", "Pareto front (α: weight on the peak velocity):", "",
+                  "| α | manipulability margin | peak q̇/q̇max | feasible |",
+                  "| --- | --- | --- | --- |"]  # fmt: skip
+        for r in res["pareto"]["front"]:
+            lines.append(
+                f"| {r['alpha']:.2f} | {r['manipulability']:.3f} | {r['peak_velocity']:.3f} "
+                f"| {r['feasible']} |"
+            )
+    env = res["environment"]
+    lines += ["", f"Environment: jax {env['jax']}, {env['n_devices']} device(s) {env['devices']}, "
+              f"load average {env['load_average']}."]  # fmt: skip
+    return "\n".join(lines) + "\n"
+
+
+def _json_ready(res: dict) -> dict:
+    return {k: v for k, v in res.items() if not k.startswith("_")}
+
+
+def main(argv=None) -> int:
+    """Entry point of ``jaxkin place``; returns the exit code."""
+    args = _parser().parse_args(argv)
+    try:
+        res = compute(args)
+    except ValueError as exc:  # invalid scene / options
+        print(f"jaxkin place: {exc}", file=sys.stderr)
+        return 2
+    os.makedirs(args.out, exist_ok=True)
+    suffix = "_quick" if args.quick else ""
+    jpath = os.path.join(args.out, f"placement{suffix}.json")
+    with open(jpath, "w", encoding="utf-8") as fh:
+        json.dump(_json_ready(res), fh, indent=1)
+    if "_sweep" in res:
+        sw = res["_sweep"]
+        np.savez_compressed(
+            os.path.join(args.out, f"placement_sweep{suffix}.npz"),
+            **{k: np.asarray(v) for k, v in sw.items()},
+        )
+    mpath = os.path.join(args.out, f"placement{suffix}.md")
+    with open(mpath, "w", encoding="utf-8") as fh:
+        fh.write(_markdown(res))
+    figs = _figures(res, args.figures)
+    print(f"wrote {jpath}, {mpath}, " + ", ".join(figs))
+    return 0
+
+
+def run(quick: bool = False) -> list[dict]:
+    """Benchmark rows for ``jaxkin bench``: optimisation and sweep times, sweep throughput."""
+    argv = ["--quick"] if quick else []
+    args = _parser().parse_args(argv + ["--no-pareto"])
+    res = compute(args)
+    o = res["optimiser"]
+    rows = [
+        dict(
+            name="placement optimisation (all starts, after compilation)",
+            seconds=o["run_seconds"] + o["screen"]["seconds"],
+            compile_seconds=o["compile_and_first_run_seconds"],
+            starts=o["starts"],
+            steps=o["steps"],
+        )
+    ]
+    if "sweep" in res:
+        w = res["sweep"]
+        rows.append(
+            dict(
+                name=f"placement sweep ({w['candidates']} x {w['via_points']} via-points)",
+                seconds=w["seconds"],
+                compile_seconds=w["compile_and_first_chunk_seconds"],
+                ik_solves_per_second=w["ik_solves_per_second"],
+            )
+        )
+    return rows
