@@ -577,6 +577,11 @@ def time_scaling_eval(profile: SpeedProfile, t) -> tuple[jax.Array, ...]:
         ``(s, ṡ, s̈, s⃛)``, each ``S`` [m, m/s, m/s², m/s³].
     """
     t = _as_float(t, "t", profile.cruise_speed.dtype)
+    return _scaling_eval(profile, t)
+
+
+@jax.jit
+def _scaling_eval(profile: SpeedProfile, t):
     V = profile.cruise_speed
     s, sd, sdd, sddd = _unit_s(t, profile.corner_t, profile.min_speed_ratio, profile.half_width)
     return V * s, V * sd, V * sdd, V * sddd

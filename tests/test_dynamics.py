@@ -337,8 +337,14 @@ def test_jit_matches_eager_and_robot_is_traceable():
     eager = inverse_dynamics(robot, q, qd, qdd, _T_world_base())
     jitted = jax.jit(inverse_dynamics)(robot, q, qd, qdd, _T_world_base())
     assert float(jnp.max(jnp.abs(eager - jitted))) < 1e-12
-    M = jax.jit(mass_matrix)(robot, q)
-    assert M.shape == (5, 6, 6)
+    # a stack of robots (two payloads) through vmap, as the painting study does
+    robots = jax.tree_util.tree_map(
+        lambda *x: jnp.stack(x), robot, robot.replace(payload_mass=5.0, dtype=robot.dtype)
+    )
+    both = jax.vmap(lambda r: inverse_dynamics(r, q, qd, qdd, _T_world_base()))(robots)
+    assert float(jnp.max(jnp.abs(both[0] - eager))) < 1e-12
+    rated = inverse_dynamics(robot.replace(payload_mass=5.0), q, qd, qdd, _T_world_base())
+    assert float(jnp.max(jnp.abs(both[1] - rated))) < 1e-12
 
 
 def test_float32_close_to_float64():
@@ -365,16 +371,20 @@ def test_gradients_check_grads_and_placement_gradient():
     robot = _ur5e_loaded()
     q, qd, qdd = (jnp.asarray(x[0]) for x in _samples(1, seed=12))
 
+    T_wb = _T_world_base()
+
+    @jax.jit
     def f(q, qd, qdd):
-        return inverse_dynamics(robot, q, qd, qdd, _T_world_base())
+        return inverse_dynamics(robot, q, qd, qdd, T_wb)
 
     check_grads(f, (q, qd, qdd), order=1, modes=("fwd", "rev"), atol=1e-6, rtol=1e-6)
 
     # gradient of a torque with respect to the base tilt, against central differences
+    @jax.jit
     def tau_of_tilt(angle):
         return gravity_torques(robot, q, make_pose(rot_x(angle), jnp.zeros(3)))[1]
 
-    g = jax.grad(tau_of_tilt)(0.2)
+    g = jax.jit(jax.grad(tau_of_tilt))(0.2)
     h = 1e-6
     fd = (tau_of_tilt(0.2 + h) - tau_of_tilt(0.2 - h)) / (2 * h)
     assert abs(float(g - fd)) < 1e-6 * max(1.0, abs(float(fd)))

@@ -249,13 +249,13 @@ def test_corner_slowdown_covers_path_in_time_and_dips_at_corners():
     assert abs(float(prof.cruise_speed) - L_PATH / (T_PAINT - (1 - f) * w * 0.75 * 2)) < 1e-12
     # derivatives agree with autodiff of s(t) and with finite differences
     ts = jnp.array([0.3, 0.9, 1.1, 2.05, 2.7])
-    ds = jax.vmap(jax.jacfwd(lambda x: time_scaling_eval(prof, x)[0]))(ts)
-    dds = jax.vmap(jax.jacfwd(lambda x: time_scaling_eval(prof, x)[1]))(ts)
-    ddds = jax.vmap(jax.jacfwd(lambda x: time_scaling_eval(prof, x)[2]))(ts)
+    # d/dt of (s, ṡ, s̈) by autodiff must be (ṡ, s̈, s⃛)
+    d_auto = jax.jit(jax.vmap(jax.jacfwd(lambda x: jnp.stack(time_scaling_eval(prof, x)[:3]))))
     _, sd_t, sdd_t, sddd_t = time_scaling_eval(prof, ts)
-    assert float(jnp.max(jnp.abs(ds - sd_t))) < 1e-13
-    assert float(jnp.max(jnp.abs(dds - sdd_t))) < 1e-12
-    assert float(jnp.max(jnp.abs(ddds - sddd_t))) < 1e-11
+    d = d_auto(ts)
+    assert float(jnp.max(jnp.abs(d[:, 0] - sd_t))) < 1e-13
+    assert float(jnp.max(jnp.abs(d[:, 1] - sdd_t))) < 1e-12
+    assert float(jnp.max(jnp.abs(d[:, 2] - sddd_t))) < 1e-11
     # jerk is continuous: no jump larger than its slope times the step on the fine grid
     assert float(jnp.max(jnp.abs(jnp.diff(sddd)))) < 0.05 * float(jnp.max(jnp.abs(sddd)))
 
@@ -283,20 +283,20 @@ def test_corner_slowdown_end_corners_and_overlap_flag():
 
 
 def test_corner_slowdown_gradients_are_implicit_and_jittable():
-    def cruise(f, w):
-        return corner_slowdown(L_PATH, T_PAINT, CORNERS, f, w).cruise_speed
+    def solution(fw):  # (V, t_c1, t_c2) as a function of (f, w)
+        prof = corner_slowdown(L_PATH, T_PAINT, CORNERS, fw[0], fw[1])
+        return jnp.concatenate([prof.cruise_speed[None], prof.corner_t])
 
-    def corner_time(f, w):
-        return corner_slowdown(L_PATH, T_PAINT, CORNERS, f, w).corner_t[1]
-
-    for fn in (cruise, corner_time):
-        g = jax.grad(fn, argnums=(0, 1))(0.3, 0.2)
-        h = 1e-6
-        fd_f = (fn(0.3 + h, 0.2) - fn(0.3 - h, 0.2)) / (2 * h)
-        fd_w = (fn(0.3, 0.2 + h) - fn(0.3, 0.2 - h)) / (2 * h)
-        assert abs(float(g[0] - fd_f)) < 1e-7 and abs(float(g[1] - fd_w)) < 1e-7
+    fw = jnp.array([0.3, 0.2])
+    jac = jax.jacrev(solution)(fw)  # (3, 2), through the implicit final Newton step
+    h = 1e-6
+    for j in range(2):
+        e = jnp.zeros(2).at[j].set(h)
+        fd = (solution(fw + e) - solution(fw - e)) / (2 * h)
+        err = float(jnp.max(jnp.abs(jac[:, j] - fd)))
+        assert err < 1e-7, f"d(V, t_c)/d{'fw'[j]}: |autodiff − FD| = {err:.2e}"
     jitted = jax.jit(lambda f: corner_slowdown(L_PATH, T_PAINT, CORNERS, f, 0.2))(0.3)
-    assert abs(float(jitted.cruise_speed) - float(cruise(0.3, 0.2))) < 1e-14
+    assert abs(float(jitted.cruise_speed) - float(solution(fw)[0])) < 1e-14
 
 
 def test_corner_slowdown_float32():
