@@ -184,6 +184,18 @@ def _base_frame(T_world_base):
     return tuple(tuple(T_world_base[..., r, k] for r in range(3)) for k in range(4))
 
 
+def _joint_sincos(robot: Robot, q: jax.Array):
+    """``sin θ_i``, ``cos θ_i`` as two lists of six ``(...,)`` arrays, ``θ = q + θ_offset``.
+
+    Evaluated on the joint-major ``(6, ...)`` layout, so each joint's values are contiguous:
+    XLA then vectorises every fusion that reads one of them (in the Jacobian, strided
+    ``q[..., i]`` slices made it re-derive single columns in scalar loops). The FK chain keeps
+    the ``(..., 6)`` layout, which measured as fast or faster there.
+    """
+    s, c = sincos(jnp.moveaxis(q + robot.theta_offset, -1, 0))
+    return [s[i] for i in range(N_JOINTS)], [c[i] for i in range(N_JOINTS)]
+
+
 def _dh_frames(robot: Robot, q: jax.Array, T_world_base):
     """World frames 0..6 (base, then after each joint) as struct-of-arrays tuples.
 
@@ -268,10 +280,7 @@ def _ur_jacobian_rows(robot: Robot, q: jax.Array, T_world_base):
     ``θ234``. Each column then costs a few products. The tool point ``P`` (used by all six
     linear columns) is materialised once; XLA would otherwise re-derive it in every row.
     """
-    s, c = sincos(q + robot.theta_offset)
-    s1, c1 = s[..., 0], c[..., 0]
-    s2, c2, s3, c3, s4, c4 = s[..., 1], c[..., 1], s[..., 2], c[..., 2], s[..., 3], c[..., 3]
-    s5, c5, s6, c6 = s[..., 4], c[..., 4], s[..., 5], c[..., 5]
+    (s1, s2, s3, s4, s5, s6), (c1, c2, c3, c4, c5, c6) = _joint_sincos(robot, q)
     s23, c23 = s2 * c3 + c2 * s3, c2 * c3 - s2 * s3
     s234, c234 = s23 * c4 + c23 * s4, c23 * c4 - s23 * s4
     d1, a2, a3, d4, d5, d6 = robot.d[0], robot.a[1], robot.a[2], robot.d[3], robot.d[4], robot.d[5]

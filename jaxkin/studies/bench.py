@@ -369,7 +369,31 @@ def _peer_limits(peer: str, op: str, quick: bool) -> int:
 
 
 def run(sizes, quick: bool, peers=PEERS, log=print) -> dict:
-    """Time every (op, N, dtype) for jaxkin and the peers; returns the JSON-ready report."""
+    """Time every (op, N, dtype) for jaxkin and the peers; returns the JSON-ready report.
+
+    PyTorch runs on one thread here (restored afterwards): with its default two OpenMP
+    threads on this two-core machine shared with other work, its batched calls were 10–100×
+    slower and erratic (spinning threads waiting for a core).
+    """
+    torch_threads = None
+    if "pytorch_kinematics" in peers:
+        try:
+            import torch
+
+            torch_threads = torch.get_num_threads()
+            torch.set_num_threads(1)
+        except ImportError:
+            pass
+    try:
+        report = _run(sizes, quick, peers, log)
+    finally:
+        if torch_threads is not None:
+            torch.set_num_threads(torch_threads)
+    report["torch_threads"] = 1 if torch_threads is not None else None
+    return report
+
+
+def _run(sizes, quick: bool, peers, log) -> dict:
     import jax
 
     jax.config.update("jax_enable_x64", True)
