@@ -401,6 +401,7 @@ def verify(scene: Scene, p: Plan, robots: Robot, *, law: str | None = None, p_id
         (``q``, ``qd``, ``qdd``, ``qddd``, ``tau``, ``tau_rated``, ``tau_static``,
         ``p_nozzle``, ``p_ideal``, ``err`` [m], ``standoff`` [m], ``angle`` [rad],
         ``speed`` [m/s] door-relative, ``door_clear``/``floor_clear`` ``(T, 7)`` [m],
+        ``chain`` ``(T, 8, 3)`` the frame origins 0..6 and the nozzle [m],
         singularity factors ``wrist``/``elbow``/``shoulder``, ``spray`` bool; ``tau_static``
         and ``t_via`` at the via-points); ``checks`` a dict name →
         ``{value, limit, margin, passed}`` of scalars (margin > 0 ⇔ pass).
@@ -430,11 +431,18 @@ def verify(scene: Scene, p: Plan, robots: Robot, *, law: str | None = None, p_id
     speed = jnp.linalg.norm(v_rel, axis=-1)
     path_dist = task.distance_to_perimeter(scene, local[:, jnp.array([0, 2])])
 
-    # RNEA: the motion with both payloads; static torques at the via-points
-    tau = inverse_dynamics(robot, q, qd, qdd, T_world_base)
+    # RNEA: the motion with both payloads; the static (seed's) torques at the via-points ride
+    # along in the first call (one RNEA graph per payload keeps compilation short)
+    n_fine, zeros = q.shape[0], jnp.zeros_like(p.q_via)
+    tau_all = inverse_dynamics(
+        robot,
+        jnp.concatenate([q, p.q_via]),
+        jnp.concatenate([qd, zeros]),
+        jnp.concatenate([qdd, zeros]),
+        T_world_base,
+    )
+    tau, tau_static = tau_all[:n_fine], tau_all[n_fine:]
     tau_rated = inverse_dynamics(robot_rated, q, qd, qdd, T_world_base)
-    zeros = jnp.zeros_like(p.q_via)
-    tau_static = inverse_dynamics(robot, p.q_via, zeros, zeros, T_world_base)
 
     radii = jnp.asarray(scene.link_radii, dtype)
     door_clear = jnp.min(scene.door_y - seg[..., 1], axis=-1) - radii
@@ -524,6 +532,7 @@ def verify(scene: Scene, p: Plan, robots: Robot, *, law: str | None = None, p_id
         wrist=wrist,
         elbow=elbow,
         shoulder=shoulder,
+        chain=jnp.concatenate([seg[:, :, 0], seg[:, 6:, 1]], axis=1),  # frames 0..6 + nozzle
         static_peak=jnp.max(jnp.abs(tau_static), axis=0),
         family_dist_min=jnp.min(family_dist, axis=0),
         path_error_max=spray_max(path_dist),

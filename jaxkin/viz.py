@@ -335,7 +335,7 @@ def animate(scene, chain_t, t_frames, p_nozzle_t, door_origin, path: Path, fps: 
         return robot_line, door_line, paint_line, title
 
     anim = FuncAnimation(fig, update, frames=len(t_frames), blit=False)
-    anim.save(path, writer=PillowWriter(fps=fps), dpi=60)
+    anim.save(path, writer=PillowWriter(fps=fps), dpi=90)
     plt.close(fig)
     return Path(path)
 

@@ -246,9 +246,10 @@ def _markdown(report: dict, table: str) -> str:
         "",
         "## Timing",
         "",
-        f"- whole command so far (cold, fresh process): {t.get('total_s', float('nan')):.2f} s",
-        f"- compile (lower + XLA, cache {'on' if t['cache_dir'] else 'off'}): "
-        f"{t['compile_s']:.2f} s",
+        f"- whole command so far (fresh process): {t.get('total_s', float('nan')):.2f} s "
+        f"({t.get('total_cpu_s', float('nan')):.2f} s CPU)",
+        f"- compile (trace, lower, XLA; persistent cache {'on' if t['cache_dir'] else 'off'}): "
+        f"{t['compile_s']:.2f} s ({t['compile_cpu_s']:.2f} s CPU)",
         f"- plan + verify after compilation (both laws and the export samples, min of "
         f"{t['repeats']}): {1e3 * t['plan_verify_s']:.2f} ms wall, "
         f"{1e3 * t['plan_verify_cpu_s']:.2f} ms CPU "
@@ -277,7 +278,6 @@ def compute(scene, robot, robot_rated, hold_spin: bool = False):
     import jax.numpy as jnp
 
     from jaxkin import paint, task
-    from jaxkin.kinematics import fk_frames
 
     out = paint.plan_and_verify(scene, robot, robot_rated, hold_spin)
     p_plan, m, _ = out["plan"]
@@ -292,9 +292,7 @@ def compute(scene, robot, robot_rated, hold_spin: bool = False):
         t_fine = np.asarray(task.fine_times(scene))
     idx_snap = [int(np.argmin(np.abs(t_fine - x))) for x in (0.0, scene.T / 2, scene.T)]
     idx = np.concatenate([idx_snap, np.linspace(0, n - 1, N_FRAMES).round().astype(int)])
-    T_world_base = task.base_pose(scene).astype(dtype)
-    frames = fk_frames(robot, m["q"][idx], T_world_base)
-    chain = jnp.concatenate([frames[:, :, :3, 3], m["p_nozzle"][idx][:, None]], axis=1)
+    chain = m["chain"][idx]
 
     extras = dict(
         t_csv=t_csv,
@@ -369,10 +367,14 @@ def main(argv: list[str] | None = None) -> int:
     rated = robot_for(scene, payload_kg=scene.rated_payload_kg)
     fn = jax.jit(compute, static_argnames="hold_spin")
     t0 = time.perf_counter()
+    c0 = time.process_time()
     hold_spin = paint.is_axial_tool(robot)
-    compiled = fn.lower(scene, robot, rated, hold_spin=hold_spin).compile()
-    compile_s = time.perf_counter() - t0
-    log(f"compiled plan + verify in {compile_s:.2f} s")
+    # skipping LLVM's expensive passes saves ~20 % of the compile time at no measurable run cost
+    compiled = fn.lower(scene, robot, rated, hold_spin=hold_spin).compile(
+        compiler_options={"xla_llvm_disable_expensive_passes": True}
+    )
+    compile_s, compile_cpu_s = time.perf_counter() - t0, time.process_time() - c0
+    log(f"compiled plan + verify in {compile_s:.2f} s ({compile_cpu_s:.2f} s CPU)")
     out = jax.block_until_ready(compiled(scene, robot, rated))
     runs, cpus = [], []
     for _ in range(max(1, args.repeats)):
@@ -432,6 +434,7 @@ def main(argv: list[str] | None = None) -> int:
         baseline=summary("baseline"),
         timing=dict(
             compile_s=compile_s,
+            compile_cpu_s=compile_cpu_s,
             plan_verify_s=run_s,
             plan_verify_cpu_s=cpu_s,
             load_average=list(os.getloadavg()) if hasattr(os, "getloadavg") else None,
@@ -476,12 +479,16 @@ def main(argv: list[str] | None = None) -> int:
         log(f"wrote {len(written)} figures to {fig_dir}/")
 
     report["timing"]["total_s"] = _process_age()
+    report["timing"]["total_cpu_s"] = time.process_time()
     (out_dir / "paint_report.json").write_text(json.dumps(report, indent=2))
     (out_dir / "paint_report.md").write_text(_markdown(report, table))
     log(f"wrote {out_dir}/paint_report.md and paint_report.json")
+    load = report["timing"]["load_average"]
     print(
-        f"timing: whole command {report['timing']['total_s']:.2f} s (cold start to here), "
-        f"compile {compile_s:.2f} s, plan + verify {1e3 * run_s:.2f} ms"
+        f"timing: whole command {report['timing']['total_s']:.2f} s "
+        f"({report['timing']['total_cpu_s']:.2f} s CPU) from process start, compile "
+        f"{compile_s:.2f} s ({compile_cpu_s:.2f} s CPU), plan + verify {1e3 * run_s:.2f} ms "
+        f"({1e3 * cpu_s:.2f} ms CPU); load average {load[0] if load else 'n/a'}"
     )
     if feasible:
         print("result: FEASIBLE — every gating check passes")
