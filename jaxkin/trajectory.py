@@ -29,7 +29,7 @@ from jax.lax.linalg import tridiagonal_solve
 
 from jaxkin.dynamics import GRAVITY, inverse_dynamics
 from jaxkin.kinematics import check_q
-from jaxkin.robot import N_JOINTS, Robot, validate_robot
+from jaxkin.robot import Robot, validate_robot
 
 _BCS = ("clamped", "natural", "not-a-knot", "periodic")
 
@@ -182,7 +182,8 @@ def ppoly_concat(*pieces: PPoly) -> PPoly:
     for a, b in zip(pieces[:-1], pieces[1:], strict=True):
         if _concrete(a.breaks, b.breaks):
             gap = abs(float(a.breaks[-1]) - float(b.breaks[0]))
-            tol = 1e-9 * max(1.0, abs(float(b.breaks[0])))
+            eps = float(jnp.finfo(jnp.result_type(a.breaks, b.breaks)).eps)
+            tol = 16 * eps * max(1.0, abs(float(b.breaks[0])))
             if gap > tol:
                 raise ValueError(
                     f"pieces must join: t_end {float(a.breaks[-1])} != next t_start "
@@ -723,7 +724,6 @@ def limit_margins(
 
 
 __all__ = [
-    "N_JOINTS",
     "PPoly",
     "SpeedProfile",
     "constant_speed",
