@@ -38,7 +38,7 @@ def _dtype(*xs):
     """The dtype of the first floating array among ``xs`` (else JAX's default float)."""
     for x in xs:
         if hasattr(x, "dtype") and hasattr(x, "shape") and jnp.issubdtype(x.dtype, jnp.floating):
-            return x.dtype
+            return jax.dtypes.canonicalize_dtype(x.dtype)  # float64 → float32 without x64
     return jnp.zeros(()).dtype
 
 

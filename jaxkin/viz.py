@@ -79,7 +79,7 @@ def _set_equal_3d(ax, pts: np.ndarray):
     ax.set_xlim(c[0] - r, c[0] + r)
     ax.set_ylim(c[1] - r, c[1] + r)
     ax.set_zlim(c[2] - r, c[2] + r)
-    ax.set_box_aspect((1, 1, 1))
+    ax.set_box_aspect((1, 1, 1), zoom=0.85)
 
 
 # ---------------------------------------------------------------------------------------
@@ -282,18 +282,22 @@ def fig_nozzle_door(scene, m, vertices, door_origin) -> plt.Figure:
 def fig_robot_snapshots(scene, chain, times, door_origin) -> plt.Figure:
     """The robot at start / middle / end of the spray window with the door."""
     fig = new_figure(12, 4.4)
-    pts_all = np.concatenate([c.reshape(-1, 3) for c in chain] + [np.zeros((1, 3))])
+    doors = [_door_corners(scene, float(door_origin(tt)[0])) for tt in times]
+    pts_all = np.concatenate([c.reshape(-1, 3) for c in chain] + doors)  # same box for all
     for k, (pts, tt, title) in enumerate(
         zip(chain, times, ("start", "middle", "end"), strict=True)
     ):
         ax = fig.add_subplot(1, 3, k + 1, projection="3d")
-        d = _door_corners(scene, float(door_origin(tt)[0]))
+        d = doors[k]
         ax.plot(d[:, 0], d[:, 1], d[:, 2], color="C1", lw=1.5, label="door")
-        draw_robot(ax, pts)
+        draw_robot(ax, pts, label="UR5e (frames 0–6, nozzle)")
+        ax.plot(*pts[-1], "r*", ms=8, label="nozzle")
         fz = float(scene.floor_z)
         ax.plot([-0.6, 0.6, 0.6, -0.6, -0.6], [-0.4, -0.4, 0.6, 0.6, -0.4], [fz] * 5, "0.6", lw=1)
-        _set_equal_3d(ax, np.vstack([pts_all, d]))
+        _set_equal_3d(ax, pts_all)
         ax.set_title(f"{title} (t = {tt:.2f} s)")
+        if k == 0:
+            ax.legend(fontsize=7, loc="upper left")
         ax.set_xlabel("x [m]")
         ax.set_ylabel("y [m]")
         ax.set_zlabel("z [m]")
