@@ -5,11 +5,12 @@
 1. **via-points** — the tool targets of :func:`jaxkin.task.tool_targets` at ``t_k = k·dt``
    (301 by default) under the scene's timing law;
 2. **IK, one batched call** — the UR closed form (:func:`jaxkin.ik.ik_analytic`) for every
-   via-point and all 8 branches at once; one branch is kept for the whole path (the one valid
-   at every via-point with the largest worst-case distance to the singularity families), angles
-   unwrapped. The task fixes only 5 constraints (nozzle position and axis): with the nozzle on
-   the flange axis the free spin about the nozzle is exactly joint 6, so it is held constant
-   (no joint-6 motion at all); for an off-axis nozzle the spin stays the target's;
+   via-point and all 8 branches at once; one branch is kept for the whole path (valid at the
+   most via-points, clear of door and floor, then farthest from the singularity families in
+   the worst case), angles unwrapped. The task fixes only 5 constraints (nozzle position and
+   axis): with the nozzle on the flange axis the free spin about the nozzle is exactly joint 6,
+   so ``hold_spin`` holds it constant (no joint-6 motion at all); otherwise the spin stays the
+   targets' (tool x along world x);
 3. **spray window** ``[0, T]`` — a clamped cubic spline in joint space through the via-points
    (end slopes from 4th-order one-sided differences of the via-points);
 4. **lead-in / lead-out** ``[−lead, 0]`` and ``[T, T + lead]`` — quintic Hermite segments from
@@ -22,22 +23,24 @@ included) and returns every metric as arrays plus a table of checks (value, limi
 pass). Everything is jittable: :func:`plan_and_verify` runs both laws — the corner-aware one
 and the seed's constant-speed baseline — as one batched computation.
 
-Checks (margin > 0 ⇔ pass; ``during`` says over which part of the motion):
+Checks (margin ≥ 0 ⇔ pass; the part of the motion each covers is in parentheses):
 
 * ``ik`` — every via-point has a valid closed-form solution on the chosen branch;
 * ``tracking`` — nozzle position error vs the ideal moving triangle [m] (spray window);
 * ``standoff`` — nozzle distance to the door inside the band [m] (spray window);
 * ``nozzle_angle`` — angle between nozzle axis and the door's inward normal [rad] (spray);
-* ``q_limits``, ``qd_limits`` [rad, rad/s]; ``qdd_limits``, ``qddd_limits`` (engineering
-  limits: UR publishes none) — whole motion;
+* ``q_limits``, ``qd_limits`` [rad, rad/s]; ``qdd_limits``, ``qddd_limits`` against the
+  scene's engineering limits (UR publishes none) — whole motion;
 * ``torque`` — RNEA torques with the scene payload vs 150 / 28 N·m (whole motion);
   ``torque_rated`` the same with the rated payload;
 * ``door_clearance``, ``floor_clearance`` — every link as a capsule (segment between DH frame
   origins, plus the sprayer body flange → nozzle) against the door plane and the floor, minus
   the safety margin [m] (whole motion);
 * ``wrist``, ``elbow``, ``shoulder`` — the factors of det J along the path vs thresholds;
-* ``paint_speed`` — share of the spray window within ±band of the nominal speed (report only
-  unless ``min_speed_share`` > 0).
+* ``paint_speed`` — share of the spray window within ±band of the nominal speed, against
+  ``min_speed_share``.
+
+Only ``torque_rated`` is reported without deciding feasibility (:data:`GATING`).
 """
 
 from __future__ import annotations
