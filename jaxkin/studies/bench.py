@@ -579,19 +579,20 @@ def targets(report: dict) -> list[dict]:
         if r is not None:
             got = r["jaxkin_ns"]
             out.append(dict(target=f"{op} {dtype} N=1e6 ≤ {limit:g} ns", got=got, met=got <= limit))
-    r = next(
-        (x for x in report["rows"] if (x["op"], x["n"]) == ("fk", 301) and x["dtype"] == "float64"),
-        None,
-    )
-    if r is not None:
-        got = r["jaxkin_call_us"]
-        out.append(
-            dict(
-                target=f"fk N=301 one call ≤ {TARGET_N301_FK_US:g} µs (float64)",
-                got=got,
-                met=got <= TARGET_N301_FK_US,
-            )
+    for dtype in DTYPES:
+        r = next(
+            (x for x in report["rows"] if (x["op"], x["n"], x["dtype"]) == ("fk", 301, dtype)),
+            None,
         )
+        if r is not None:
+            got = r["jaxkin_call_us"]
+            out.append(
+                dict(
+                    target=f"fk {dtype} N=301 one call ≤ {TARGET_N301_FK_US:g} µs",
+                    got=got,
+                    met=got <= TARGET_N301_FK_US,
+                )
+            )
     return out
 
 
