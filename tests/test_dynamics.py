@@ -367,27 +367,21 @@ def test_float32_close_to_float64():
     assert inverse_dynamics(_ur5e_loaded(), q.astype(np.float32), qd, qdd).dtype == jnp.float32
 
 
-def test_gradients_check_grads_and_placement_gradient():
+def test_gradients_check_grads_including_base_pose():
+    """Forward and reverse derivatives against finite differences, with respect to q, q̇, q̈
+    and the base pose (whose rotation turns gravity: the placement optimiser's gradient)."""
     robot = _ur5e_loaded()
     q, qd, qdd = (jnp.asarray(x[0]) for x in _samples(1, seed=12))
-
     T_wb = _T_world_base()
 
     @jax.jit
-    def f(q, qd, qdd):
-        return inverse_dynamics(robot, q, qd, qdd, T_wb)
+    def f(q, qd, qdd, T):
+        return inverse_dynamics(robot, q, qd, qdd, T)
 
-    check_grads(f, (q, qd, qdd), order=1, modes=("fwd", "rev"), atol=1e-6, rtol=1e-6)
-
-    # gradient of a torque with respect to the base tilt, against central differences
-    @jax.jit
-    def tau_of_tilt(angle):
-        return gravity_torques(robot, q, make_pose(rot_x(angle), jnp.zeros(3)))[1]
-
-    g = jax.jit(jax.grad(tau_of_tilt))(0.2)
-    h = 1e-6
-    fd = (tau_of_tilt(0.2 + h) - tau_of_tilt(0.2 - h)) / (2 * h)
-    assert abs(float(g - fd)) < 1e-6 * max(1.0, abs(float(fd)))
+    check_grads(f, (q, qd, qdd, T_wb), order=1, modes=("fwd", "rev"), atol=1e-6, rtol=1e-6)
+    # the base tilt matters: d τ₂ / d(tilt about x) is not zero at this pose
+    dT = jax.jacfwd(f, argnums=3)(q, qd, qdd, T_wb)
+    assert float(jnp.max(jnp.abs(dT[:, :3, :3]))) > 1.0
 
 
 def test_bad_inputs_raise_named_errors():
