@@ -518,7 +518,11 @@ def _fmt_ns(ns: float) -> str:
 
 
 def markdown_table(report: dict) -> str:
-    """The results as a Markdown table: per-item times [ns] and each peer's ratio to jaxkin."""
+    """The results as a Markdown table: per-item times [ns] and each peer's ratio to jaxkin.
+
+    ``(CPU)`` is jaxkin's process CPU time per item (all threads): far below the wall time
+    when the run waited for a core on a shared machine.
+    """
     peers = [p for p in PEERS if any(p in r["peers"] for r in report["rows"])]
     names = {
         "numpy": "NumPy (vectorised)",
@@ -527,7 +531,8 @@ def markdown_table(report: dict) -> str:
         "pytorch_kinematics": "pytorch_kinematics",
         "jaik": "jaik",
     }
-    head = ["op", "N", "dtype", "jaxkin [ns/config]", "compile [s]"] + [names[p] for p in peers]
+    head = ["op", "N", "dtype", "jaxkin [ns/config]", "(CPU)", "compile [s]"]
+    head += [names[p] for p in peers]
     lines = ["| " + " | ".join(head) + " |", "|" + "---|" * len(head)]
     for r in report["rows"]:
         cells = [
@@ -535,6 +540,7 @@ def markdown_table(report: dict) -> str:
             f"{r['n']:,}",
             r["dtype"].replace("float", "f"),
             _fmt_ns(r["jaxkin_ns"]),
+            _fmt_ns(r["jaxkin_cpu_ns"]) if "jaxkin_cpu_ns" in r else "—",
             f"{r['jaxkin_compile_s']:.2f}",
         ]
         for p in peers:
@@ -563,9 +569,12 @@ def ik_table(rows: list[dict]) -> str:
 
 
 def _cell(v) -> str:
+    if v is None or (isinstance(v, float) and v != v):
+        return "—"
     if isinstance(v, float):
         return f"{v:.3g}"
-    return str(v).replace("|", "/")
+    text = str(v).replace("|", "/")
+    return text if len(text) <= 90 else text[:87] + "..."
 
 
 def targets(report: dict) -> list[dict]:
