@@ -12,8 +12,10 @@
    so ``hold_spin`` holds it constant (no joint-6 motion at all); otherwise the spin stays the
    targets' (tool x along world x);
 3. **spray window** ``[0, T]`` — a clamped cubic spline in joint space through the via-points
-   (end slopes from 4th-order one-sided differences of the via-points);
-4. **lead-in / lead-out** ``[−lead, 0]`` and ``[T, T + lead]`` — quintic Hermite segments from
+   (:func:`jaxkin.trajectory.cubic_spline`; end slopes from 4th-order one-sided differences of
+   the via-points);
+4. **lead-in / lead-out** ``[−lead, 0]`` and ``[T, T + lead]`` — quintic Hermite segments
+   (:func:`jaxkin.trajectory.hermite_quintic`) from
    rest to the spline's position, velocity and acceleration at ``t = 0`` (and back to rest after
    ``T``), so the arm reaches the moving start point with the right velocity before the spray
    opens and the nozzle tracks the moving triangle during the whole window.
@@ -59,6 +61,14 @@ from jaxkin.kinematics import fk_frames
 from jaxkin.robot import Robot
 from jaxkin.scene import Scene
 from jaxkin.singularity import family_distances
+from jaxkin.trajectory import (
+    PPoly,
+    cubic_spline,
+    hermite_quintic,
+    ppoly_concat,
+    ppoly_derivatives,
+    ppoly_eval,
+)
 
 #: names and units of the checks, in report order
 CHECKS = (
@@ -107,9 +117,9 @@ class Plan:
     Attributes:
         t_via: ``(N,)`` via-point times [s] (``N = T/dt + 1``).
         q_via: ``(N, 6)`` joint angles at the via-points [rad].
-        M: ``(N, 6)`` second derivatives of the cubic spline at the knots [rad/s²].
-        lead_in: ``(6, 6)`` quintic coefficients (power of the normalised time, joint) on
-            ``[−lead, 0]``; ``lead_out`` the same on ``[T, T + lead]``.
+        traj: the whole joint trajectory as one :class:`jaxkin.trajectory.PPoly` on
+            ``[−lead, T + lead]``: quintic lead-in, the clamped cubic spline through the
+            via-points, quintic lead-out.
         valid: ``(N,)`` the via-point's IK solution is valid on the chosen branch.
         branch: ``()`` int, index into :data:`jaxkin.ik.BRANCH_LABELS`.
         targets: ``(N, 4, 4)`` the via-point tool targets in the world.
@@ -118,9 +128,7 @@ class Plan:
 
     t_via: jax.Array
     q_via: jax.Array
-    M: jax.Array
-    lead_in: jax.Array
-    lead_out: jax.Array
+    traj: PPoly
     valid: jax.Array
     branch: jax.Array
     targets: jax.Array
@@ -129,72 +137,8 @@ class Plan:
 
 
 # ---------------------------------------------------------------------------------------
-# splines (uniform knots) and quintic segments
+# splines: jaxkin.trajectory
 # ---------------------------------------------------------------------------------------
-
-
-def clamped_spline_moments(y: jax.Array, h: float, d0: jax.Array, d1: jax.Array) -> jax.Array:
-    """Second derivatives ``M (N, k)`` of the clamped cubic spline through ``y (N, k)``.
-
-    Uniform knot spacing ``h`` [s]; ``d0``, ``d1`` ``(k,)`` the end slopes. Solves the
-    tridiagonal system ``M_{i−1} + 4M_i + M_{i+1} = 6Δ²y_i/h²`` with the clamped end rows.
-    """
-    n = y.shape[0]
-    dtype = y.dtype
-    rhs_mid = 6.0 * (y[2:] - 2.0 * y[1:-1] + y[:-2]) / h**2
-    rhs0 = 6.0 / h * ((y[1] - y[0]) / h - d0)
-    rhs1 = 6.0 / h * (d1 - (y[-1] - y[-2]) / h)
-    rhs = jnp.concatenate([rhs0[None], rhs_mid, rhs1[None]], axis=0)
-    diag = jnp.full((n,), 4.0, dtype).at[0].set(2.0).at[-1].set(2.0)
-    lower = jnp.ones((n,), dtype).at[0].set(0.0)
-    upper = jnp.ones((n,), dtype).at[-1].set(0.0)
-    return jax.lax.linalg.tridiagonal_solve(lower, diag, upper, rhs)
-
-
-def spline_eval(y: jax.Array, M: jax.Array, h: float, t: jax.Array):
-    """Value, 1st, 2nd, 3rd derivative of the spline (knots ``k·h``) at ``t (T,)`` → 4 × ``(T, k)``.
-
-    ``t`` is clipped to the knot range.
-    """
-    n = y.shape[0]
-    t = jnp.clip(t, 0.0, (n - 1) * h)
-    i = jnp.clip(jnp.floor(t / h).astype(jnp.int32), 0, n - 2)
-    tau = (t - i * h)[:, None]
-    a, b = h - tau, tau
-    Mi, Mj, yi, yj = M[i], M[i + 1], y[i], y[i + 1]
-    ci = yi / h - Mi * h / 6.0
-    cj = yj / h - Mj * h / 6.0
-    q = Mi * a**3 / (6 * h) + Mj * b**3 / (6 * h) + ci * a + cj * b
-    qd = -Mi * a**2 / (2 * h) + Mj * b**2 / (2 * h) - ci + cj
-    qdd = (Mi * a + Mj * b) / h
-    qddd = (Mj - Mi) / h + 0.0 * tau
-    return q, qd, qdd, qddd
-
-
-def quintic_coefficients(p0, v0, a0, p1, v1, a1, duration) -> jax.Array:
-    """Quintic Hermite ``p(s) = Σ c_k s^k``, ``s = τ/duration ∈ [0, 1]``, matching value,
-    velocity and acceleration at both ends. Inputs ``(k,)`` [rad, rad/s, rad/s²]; returns
-    ``(6, k)`` coefficients (in units of rad, the time scale folded in)."""
-    D = duration
-    v0, v1 = v0 * D, v1 * D
-    a0, a1 = a0 * D * D, a1 * D * D
-    dp = p1 - p0
-    c3 = 10 * dp - 6 * v0 - 4 * v1 - 1.5 * a0 + 0.5 * a1
-    c4 = -15 * dp + 8 * v0 + 7 * v1 + 1.5 * a0 - a1
-    c5 = 6 * dp - 3 * v0 - 3 * v1 - 0.5 * a0 + 0.5 * a1
-    return jnp.stack([p0, v0, 0.5 * a0, c3, c4, c5])
-
-
-def quintic_eval(c: jax.Array, duration: float, tau: jax.Array):
-    """Value and three time derivatives of :func:`quintic_coefficients` at ``tau (T,)`` [s]."""
-    D = duration
-    s = jnp.clip(tau / D, 0.0, 1.0)[:, None]
-    powers = [s**k for k in range(6)]
-    q = sum(c[k] * powers[k] for k in range(6))
-    qd = sum(k * c[k] * powers[k - 1] for k in range(1, 6)) / D
-    qdd = sum(k * (k - 1) * c[k] * powers[k - 2] for k in range(2, 6)) / D**2
-    qddd = sum(k * (k - 1) * (k - 2) * c[k] * powers[k - 3] for k in range(3, 6)) / D**3
-    return q, qd, qdd, qddd
 
 
 def _one_sided_slope(y: jax.Array, h: float) -> jax.Array:
@@ -307,19 +251,20 @@ def plan_from_targets(
     h = scene.dt
     d0 = _one_sided_slope(q_via, h)
     d1 = -_one_sided_slope(q_via[::-1], h)
-    M = clamped_spline_moments(q_via, h, d0, d1)
+    spray = cubic_spline(t_via, q_via, "clamped", d0, d1)
+    a0 = ppoly_eval(spray, t_via[:1], 2)[0]
+    a1 = ppoly_eval(spray, t_via[-1:], 2)[0]
     D = scene.lead
     zero = jnp.zeros_like(d0)
     q_rest_in = q_via[0] - d0 * D / 2
     q_rest_out = q_via[-1] + d1 * D / 2
-    lead_in = quintic_coefficients(q_rest_in, zero, zero, q_via[0], d0, M[0], D)
-    lead_out = quintic_coefficients(q_via[-1], d1, M[-1], q_rest_out, zero, zero, D)
+    lead_in = hermite_quintic(-D, 0.0, q_rest_in, zero, zero, q_via[0], d0, a0)
+    lead_out = hermite_quintic(scene.T, scene.T + D, q_via[-1], d1, a1, q_rest_out, zero, zero)
+    traj = ppoly_concat(lead_in, spray, lead_out)
     return Plan(
         t_via=t_via,
         q_via=q_via,
-        M=M,
-        lead_in=lead_in,
-        lead_out=lead_out,
+        traj=traj,
         valid=valid,
         branch=branch,
         targets=targets,
@@ -353,19 +298,11 @@ def joint_state(p: Plan, t: jax.Array):
     Before ``−lead`` and after ``T + lead`` the arm is at rest at the segment's end.
     Returns four ``(T, 6)`` arrays [rad, rad/s, rad/s², rad/s³].
     """
-    h = p.t_via[1] - p.t_via[0]
-    spray = spline_eval(p.q_via, p.M, h, t)
-    lead_in = quintic_eval(p.lead_in, p.lead, t + p.lead)
-    lead_out = quintic_eval(p.lead_out, p.lead, t - p.T)
-    before = (t < 0.0)[:, None]
-    after = (t > p.T)[:, None]
-    out = []
-    for k in range(4):
-        x = jnp.where(before, lead_in[k], jnp.where(after, lead_out[k], spray[k]))
-        if k > 0:  # at rest outside the planned interval
-            x = jnp.where(((t < -p.lead) | (t > p.T + p.lead))[:, None], 0.0, x)
-        out.append(x)
-    return tuple(out)
+    lo, hi = -p.lead, p.T + p.lead
+    tc = jnp.clip(t, lo, hi)
+    q, qd, qdd, qddd = ppoly_derivatives(p.traj, tc, 3)
+    outside = ((t < lo) | (t > hi))[:, None]
+    return q, *(jnp.where(outside, 0.0, x) for x in (qd, qdd, qddd))
 
 
 # ---------------------------------------------------------------------------------------

@@ -10,11 +10,9 @@ import csv
 import json
 import re
 
-import jax.numpy as jnp
 import numpy as np
 import pytest
 from helpers import fk_numpy
-from scipy.interpolate import CubicSpline
 
 from jaxkin import paint
 from jaxkin.scene import default_scene, robot_for
@@ -185,35 +183,3 @@ def test_invalid_config_gives_the_named_error_and_exit_2(tmp_path, capsys):
     assert rc == 2
     err = capsys.readouterr().err
     assert "conveyor.speed_mps" in err and "[0, 2]" in err
-
-
-@pytest.mark.parametrize("dtype", [jnp.float32, jnp.float64])
-def test_clamped_spline_matches_scipy(dtype):
-    rng = np.random.default_rng(1)
-    h = 0.01
-    y = np.cumsum(rng.normal(size=(40, 3)), axis=0) * 0.01
-    d0, d1 = rng.normal(size=3), rng.normal(size=3)
-    M = paint.clamped_spline_moments(
-        jnp.asarray(y, dtype), h, jnp.asarray(d0, dtype), jnp.asarray(d1, dtype)
-    )
-    t = np.linspace(0, 0.39, 157)
-    q, qd, qdd, qddd = paint.spline_eval(jnp.asarray(y, dtype), M, h, jnp.asarray(t, dtype))
-    ref = CubicSpline(np.arange(40) * h, y, bc_type=((1, d0), (1, d1)))
-    tol = 1e-4 if dtype == jnp.float32 else 1e-10
-    for k, x in enumerate((q, qd, qdd)):
-        scale = max(1.0, np.abs(ref(t, k)).max())
-        assert np.abs(np.asarray(x, float) - ref(t, k)).max() <= tol * scale * 100, k
-    assert q.dtype == dtype
-
-
-def test_quintic_matches_boundary_conditions():
-    rng = np.random.default_rng(2)
-    p0, v0, a0, p1, v1, a1 = rng.normal(size=(6, 6))
-    D = 0.7
-    c = paint.quintic_coefficients(*(jnp.asarray(x) for x in (p0, v0, a0, p1, v1, a1)), D)
-    q, qd, qdd, _ = paint.quintic_eval(c, D, jnp.array([0.0, D]))
-    for x, ref in ((q, (p0, p1)), (qd, (v0, v1)), (qdd, (a0, a1))):
-        assert np.allclose(np.asarray(x), np.stack(ref), atol=1e-10)
-    tt = np.linspace(0, D, 11)
-    ref = _hermite_quintic(0.0, D, p0, v0, a0, p1, v1, a1, tt)
-    assert np.allclose(np.asarray(paint.quintic_eval(c, D, jnp.asarray(tt))[0]), ref, atol=1e-10)
