@@ -73,13 +73,17 @@ def _errors(T_fk: np.ndarray, T: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     return pos, rot
 
 
-def _time(fn, repeats: int) -> float:
-    """Minimum wall time [s] of ``fn()`` over ``repeats`` calls (``fn`` must block)."""
-    best = math.inf
-    for _ in range(repeats):
+def _time(fn, repeats: int, budget_s: float = 15.0) -> float:
+    """Minimum wall time [s] of ``fn()`` over ``repeats`` calls (``fn`` must block); stops
+    early once ``budget_s`` has been spent (at least two calls)."""
+    best, spent = math.inf, 0.0
+    for i in range(repeats):
         t0 = time.perf_counter()
         fn()
-        best = min(best, time.perf_counter() - t0)
+        dt = time.perf_counter() - t0
+        best, spent = min(best, dt), spent + dt
+        if spent > budget_s and i >= 1:
+            break
     return best
 
 
@@ -279,9 +283,9 @@ def _rtb_rows(T: np.ndarray, q_start: np.ndarray, quick: bool) -> list[dict]:
 
         def solve(tol=tol):
             q = np.empty((len(T), 6))
-            prev = q_start
+            prev = np.array(q_start, dtype=np.float64)  # RTB's binding rejects read-only arrays
             for k, Tk in enumerate(T):
-                sol = ets.ik_LM(Tk, q0=prev, tol=tol, joint_limits=1)  # int: RTB 1.5 binding
+                sol = ets.ik_LM(Tk, q0=prev, tol=tol, joint_limits=1)  # an int for its binding
                 q[k] = sol[0]
                 prev = q[k]
             return q
