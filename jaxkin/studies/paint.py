@@ -369,10 +369,7 @@ def main(argv: list[str] | None = None) -> int:
     t0 = time.perf_counter()
     c0 = time.process_time()
     hold_spin = paint.is_axial_tool(robot)
-    # skipping LLVM's expensive passes saves ~20 % of the compile time at no measurable run cost
-    compiled = fn.lower(scene, robot, rated, hold_spin=hold_spin).compile(
-        compiler_options={"xla_llvm_disable_expensive_passes": True}
-    )
+    compiled = fn.lower(scene, robot, rated, hold_spin=hold_spin).compile()
     compile_s, compile_cpu_s = time.perf_counter() - t0, time.process_time() - c0
     log(f"compiled plan + verify in {compile_s:.2f} s ({compile_cpu_s:.2f} s CPU)")
     out = jax.block_until_ready(compiled(scene, robot, rated))
