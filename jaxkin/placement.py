@@ -14,6 +14,10 @@ One placement is a vector ``z`` of :data:`N_VARS` = 7 numbers, in the order of
                     is axisymmetric, so this is free; ``0``: tool x along world x)
 ==========  =====  ===============================================================
 
+For a UR arm, base yaw and tool spin are pure offsets of joints 1 and 6 (they rotate the target
+about the base axis and the nozzle axis), so every metric except the joint-limit margin is
+invariant to them, and along the conveyor only ``x − x0`` matters: :data:`EFFECTIVE` (base x,
+y, z and the stand-off) are the variables that change the motion.
 A boolean ``free`` mask chooses which of them an optimiser moves (the others keep the seed's
 values); bounds come from the scene (:func:`bounds`).
 

@@ -361,7 +361,8 @@ def _figures(res: dict, fig_dir: str) -> list[str]:
         zs = Z[0, 0, :, 0, 2]
         best = res["optimiser"]["best"]["z"]
         k_s = int(np.argmin(np.abs(Z[0, 0, 0, :, 5] - best["standoff"])))
-        k_z = sorted({0, int(np.argmin(np.abs(zs - best["z"]))), len(zs) - 1})
+        kb = int(np.argmin(np.abs(zs - best["z"])))
+        k_z = sorted({max(kb - 2, 0), kb, min(kb + 2, len(zs) - 1)})
         path = res["_path"][:, res["optimiser"]["best_start"], :]  # (steps, 7)
         fig, axes = plt.subplots(2, len(k_z), figsize=(3.6 * len(k_z), 6.4), dpi=110,
                                  squeeze=False)  # fmt: skip
@@ -494,6 +495,8 @@ def main(argv=None) -> int:
         sw = res["_sweep"]
         np.savez_compressed(
             os.path.join(args.out, f"placement_sweep{suffix}.npz"),
+            history=res["_history"],
+            path=res["_path"],
             **{k: np.asarray(v) for k, v in sw.items()},
         )
     mpath = os.path.join(args.out, f"placement{suffix}.md")
