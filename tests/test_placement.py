@@ -31,7 +31,7 @@ def setup():
     return scene, robot
 
 
-N_EVAL = 32  # every evaluator call is padded to this batch: one compilation for the module
+N_EVAL = 48  # every evaluator call is padded to this batch: one compilation for the module
 
 
 @pytest.fixture(scope="module")
@@ -157,7 +157,10 @@ def test_objective_gradient_matches_central_differences(setup):
 def test_optimiser_decreases_objective_and_beats_the_small_grid(setup, evaluator):
     scene, robot = setup
     lo, hi = pl.bounds(scene)
-    Z = pl.grid(scene, (4, 4, 2, 1))  # x, y, z (stand-off at its band's centre)
+    # a small grid over x, y, z (stand-off at its band's centre) around the feasible region
+    g_lo, g_hi = lo.copy(), hi.copy()
+    g_lo[:3], g_hi[:3] = (-0.3, -0.6, -0.3), (0.3, -0.35, -0.1)
+    Z = pl.grid(scene, (4, 4, 3, 1), lo=g_lo, hi=g_hi)
     out = evaluator(Z)
     obj = np.where(np.asarray(out["feasible"]), np.asarray(out["objective"]), np.inf)
     k = int(np.argmin(obj))
