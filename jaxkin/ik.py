@@ -28,6 +28,30 @@ from jaxkin.kinematics import fk, fk_and_jacobian
 from jaxkin.robot import N_JOINTS, Robot, validate_robot
 
 _TWO_PI = 2.0 * math.pi
+# XLA:CPU compile options for the solver's jits: LLVM's expensive passes cost seconds of compile
+# time on these large fused elementwise graphs and buy no measurable run time here
+_COMPILER_OPTIONS = {"xla_llvm_disable_expensive_passes": True}
+
+
+def _jit(static_argnames=()):
+    """``jax.jit`` with :data:`_COMPILER_OPTIONS` when called at top level; inside another
+    trace (a user's ``jit``/``grad``/``vmap``), where compiler options are not allowed, the
+    plain ``jax.jit``."""
+
+    def wrap(fun):
+        plain = jax.jit(fun, static_argnames=static_argnames)
+        fast = jax.jit(fun, static_argnames=static_argnames, compiler_options=_COMPILER_OPTIONS)
+
+        @functools.wraps(fun)
+        def call(*args, **kwargs):
+            leaves = jax.tree_util.tree_leaves((args, kwargs))
+            traced = any(isinstance(x, jax.core.Tracer) for x in leaves)
+            return (plain if traced else fast)(*args, **kwargs)
+
+        return call
+
+    return wrap
+
 
 # ---------------------------------------------------------------------------------------
 # small helpers
@@ -297,7 +321,7 @@ def _analytic_core(robot, T_target, T_world_base, q_near, tol):
     return q, ok & in_limits & good, jnp.where(jnp.isfinite(miss), miss, jnp.inf)
 
 
-@jax.jit
+@_jit()
 def _ik_analytic_jit(robot, T_target, T_world_base, q_near, tol):
     return _analytic_core(robot, T_target, T_world_base, q_near, tol)[:2]
 
@@ -805,7 +829,7 @@ def _best_analytic(robot, T_target, T_world_base, q_ref):
     return jnp.take_along_axis(q_all, k[..., None, None], axis=-2)[..., 0, :]
 
 
-@functools.partial(jax.jit, static_argnames=("mode", "seeds"))
+@_jit(static_argnames=("mode", "seeds"))
 def _ik_jit(robot, T_target, q0, T_world_base, config, q_ref, spin_weight, mode, seeds):
     dtype = T_target.dtype
     if q0 is None:
@@ -1005,7 +1029,7 @@ def ik_path(
     )
 
 
-@functools.partial(jax.jit, static_argnames=("mode", "branch"))
+@_jit(static_argnames=("mode", "branch"))
 def _ik_path_jit(robot, T_targets, T_world_base, q_start, config, q_ref, spin_weight, mode, branch):
     if robot.family == "ur":
         tol = jnp.asarray(float(jnp.finfo(T_targets.dtype).eps) ** 0.5, T_targets.dtype)
