@@ -55,6 +55,14 @@ def _parser() -> argparse.ArgumentParser:
     p.add_argument("--branch", type=int, default=None, help="closed-form branch 0..7")
     p.add_argument("--no-sweep", action="store_true", help="skip the exhaustive sweep")
     p.add_argument("--no-pareto", action="store_true", help="skip the Pareto front")
+    p.add_argument(
+        "--speeds",
+        type=float,
+        nargs="+",
+        default=None,
+        help="only the conveyor-speed study: is there a feasible placement at each speed [m/s]?",
+    )
+    p.add_argument("--candidates", type=int, default=4000, help="candidates per speed")
     p.add_argument("--out", default=RESULTS_DIR, help="report directory")
     p.add_argument("--figures", default=FIG_DIR, help="figure directory")
     return p
@@ -478,9 +486,79 @@ def _json_ready(res: dict) -> dict:
     return {k: v for k, v in res.items() if not k.startswith("_")}
 
 
+def speed_study(args) -> dict:
+    """For each conveyor speed, the share of random placements (base x, y, z, stand-off and the
+    door offset around ``−v·T/2``) that are feasible, and the best one's metrics.
+
+    The scene's speed is a pytree leaf, so one compiled function (vmapped over speed and
+    candidate) serves every speed. A speed with no feasible sample is *probably* infeasible (a
+    random search, not a proof); the largest speed with one is a lower bound of the limit.
+    """
+    import jax
+
+    jax.config.update("jax_enable_x64", True)
+    import jax.numpy as jnp
+
+    from jaxkin import placement as pl
+    from jaxkin import scene as sc
+
+    scene = sc.load_scene_file(args.config) if args.config else sc.default_scene()
+    robot = sc.robot_for(scene)
+    branch = pl.DEFAULT_BRANCH if args.branch is None else int(args.branch)
+    lo, hi = pl.bounds(scene)
+    rng = np.random.default_rng(1)
+    n = int(args.candidates)
+    u = rng.uniform(size=(n, pl.N_VARS))
+
+    def one(v, u_row):
+        sc_v = scene.replace(conveyor_speed=v)
+        z = jnp.asarray(lo) + (jnp.asarray(hi) - jnp.asarray(lo)) * u_row
+        x0 = -scene.direction * v * scene.T / 2 + (u_row[4] - 0.5) * 0.9
+        z = z.at[3].set(0.0).at[4].set(x0).at[6].set(0.0)
+        m = pl.metrics(robot, sc_v, z, branch, implicit=False)
+        return z, m["feasible"], m["manipulability"], m["peak_velocity"], m["margins"]
+
+    fn = jax.jit(jax.vmap(one, in_axes=(None, 0)))
+    rows = []
+    for v in args.speeds:
+        t = time.perf_counter()
+        z, feas, man, vel, mar = (np.asarray(x) for x in fn(jnp.asarray(float(v)), u))
+        row = dict(speed=float(v), feasible_share=float(feas.mean()), seconds=0.0)
+        if feas.any():
+            score = np.where(feas, -man + vel, np.inf)
+            k = int(np.argmin(score))
+            row.update(z=_z_dict(z[k], pl.VARIABLES), manipulability=float(man[k]),
+                       peak_velocity=float(vel[k]))  # fmt: skip
+        else:
+            worst = np.min(mar, axis=0)
+            row["best_margins"] = dict(zip(pl.MARGINS, np.max(mar, axis=0).tolist(), strict=True))
+            row["limiting"] = pl.MARGINS[int(np.argmax(np.mean(mar < 0, axis=0)))]
+            del worst
+        row["seconds"] = time.perf_counter() - t
+        rows.append(row)
+        print(f"speed {v:.3f} m/s: {100 * row['feasible_share']:.2f} % of {n} feasible")
+    ok = [r["speed"] for r in rows if r["feasible_share"] > 0]
+    return dict(
+        candidates=n,
+        T=scene.T,
+        rows=rows,
+        fastest_feasible_speed=max(ok) if ok else None,
+        note="random search (lower bound on the speed limit); branch " + str(branch),
+    )
+
+
 def main(argv=None) -> int:
     """Entry point of ``jaxkin place``; returns the exit code."""
     args = _parser().parse_args(argv)
+    if args.speeds:
+        res = speed_study(args)
+        os.makedirs(args.out, exist_ok=True)
+        path = os.path.join(args.out, "placement_speed.json")
+        with open(path, "w", encoding="utf-8") as fh:
+            json.dump(res, fh, indent=1)
+        print(f"fastest speed with a feasible sample: {res['fastest_feasible_speed']}; "
+              f"wrote {path}")  # fmt: skip
+        return 0
     try:
         res = compute(args)
     except ValueError as exc:  # invalid scene / options
