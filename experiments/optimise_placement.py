@@ -7,8 +7,10 @@ Writes ``results/placement.{json,md}`` and ``figures/placement_*.png``.
 """
 
 import sys
-
-from jaxkin.studies.place import main
+from pathlib import Path
 
 if __name__ == "__main__":
+    sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
+    from jaxkin.studies.place import main
+
     raise SystemExit(main(sys.argv[1:]))

@@ -11,8 +11,10 @@ Same program as ``jaxkin place --no-pareto``.
 """
 
 import sys
-
-from jaxkin.studies.place import main
+from pathlib import Path
 
 if __name__ == "__main__":
+    sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
+    from jaxkin.studies.place import main
+
     raise SystemExit(main(["--no-pareto", *sys.argv[1:]]))
