@@ -339,14 +339,24 @@ def _chunk_size(q: jax.Array, out_elems: int) -> int:
     return int(min(max(2 ** int(np.log2(_CHUNK_BYTES / per_item)), 1024), 32768))
 
 
+def _divisor_near(n: int, B: int) -> int | None:
+    """A divisor of ``n`` within a factor 2 of ``B``, the closest to it (``None`` if none)."""
+    for delta in range(B // 2 + 1):
+        for d in (B - delta, B + delta):
+            if B // 2 <= d <= 2 * B and n % d == 0:
+                return d
+    return None
+
+
 def _map_chunks(kernel, q: jax.Array, T_world_base, tails):
     """``kernel(q, T_world_base) -> tuple of (*batch, *tail)`` over cache-sized chunks.
 
     XLA's CPU backend writes a ``(N, 4, 4)`` result row by row (one loop per matrix row).
     For large ``N`` every row pass streams through the whole output in memory; in chunks of
     a few thousand configurations the passes stay in the cache and the result is written to
-    memory once. Chunk ``i`` covers ``[min(i·B, N − B), … + B)``: the last one overlaps its
-    predecessor and rewrites identical values, so ``N`` need not be a multiple of ``B``.
+    memory once. When ``N`` has a divisor near ``B`` the chunks are a ``lax.map``; otherwise
+    chunk ``i`` covers ``[min(i·B, N − B), … + B)`` of a zero-initialised result: the last one
+    overlaps its predecessor and rewrites identical values.
     Small batches, batched base poses and traced shapes under ``vmap`` go straight through.
     """
     batch = q.shape[:-1]
@@ -356,6 +366,12 @@ def _map_chunks(kernel, q: jax.Array, T_world_base, tails):
     if n < 4 * B or batched_base:
         return kernel(q, T_world_base)
     q2 = q.reshape(n, q.shape[-1])
+    exact = _divisor_near(n, B)
+    if exact is not None:  # lax.map writes its stacked output without initialising it first
+        parts = jax.lax.map(
+            lambda x: kernel(x, T_world_base), q2.reshape(n // exact, exact, q.shape[-1])
+        )
+        return tuple(o.reshape(batch + o.shape[2:]) for o in parts)
 
     def body(i, outs):
         start = jnp.minimum(i * B, n - B)

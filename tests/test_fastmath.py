@@ -95,23 +95,34 @@ def test_vmap_matches_batch():
 # its predecessor); the result must not depend on it.
 
 
+def _batch_sizes(B: int):
+    """One size handled by ``lax.map`` (a divisor near ``B``) and one by the overlapping loop."""
+    from jaxkin.kinematics import _divisor_near
+
+    ragged = next(n for n in range(4 * B + 1, 6 * B) if _divisor_near(n, B) is None)
+    assert _divisor_near(5 * B, B) == B
+    return [5 * B, ragged]
+
+
 @pytest.mark.parametrize("dtype", [jnp.float64, jnp.float32])
 def test_chunked_large_batches_match_per_configuration(dtype):
     import jaxkin as jk
     from jaxkin.kinematics import _chunk_size
 
     robot = jk.ur5e(T_flange_tool=np.diag([1.0, -1.0, -1.0, 1.0])).astype(dtype)
-    q0 = jnp.zeros((1, 6), dtype)
-    n = 4 * _chunk_size(q0, 16) + 123  # chunked for FK and Jacobian, with a ragged tail
-    q = jnp.asarray(np.random.default_rng(3).uniform(-np.pi, np.pi, (n, 6)), dtype)
     tol = 1e-14 if dtype == jnp.float64 else 2e-6
-    for f in (jk.fk, jk.jacobian):
-        whole = jax.jit(f)(robot, q)
-        single = jax.jit(jax.vmap(lambda x, f=f: f(robot, x)))(q)  # unbatched inside: no chunks
-        assert whole.dtype == dtype
-        err = float(jnp.max(jnp.abs(whole - single)))
-        assert err <= tol, f"{f.__name__}: chunked differs by {err:.3g}"
-    T, J = jk.fk_and_jacobian(robot, q.reshape(1, n, 6))
+    rng = np.random.default_rng(3)
+    for f, elems in ((jk.fk, 16), (jk.jacobian, 36)):
+        for n in _batch_sizes(_chunk_size(jnp.zeros((1, 6), dtype), elems)):
+            q = jnp.asarray(rng.uniform(-np.pi, np.pi, (n, 6)), dtype)
+            whole = jax.jit(f)(robot, q)
+            single = jax.jit(jax.vmap(lambda x, f=f: f(robot, x)))(q)  # unbatched: no chunks
+            assert whole.dtype == dtype
+            err = float(jnp.max(jnp.abs(whole - single)))
+            assert err <= tol, f"{f.__name__}, N={n}: chunked differs by {err:.3g}"
+    n = _batch_sizes(_chunk_size(jnp.zeros((1, 6), dtype), 36))[1]
+    q = jnp.asarray(rng.uniform(-np.pi, np.pi, (1, n, 6)), dtype)
+    T, J = jk.fk_and_jacobian(robot, q)
     assert T.shape == (1, n, 4, 4) and J.shape == (1, n, 6, 6)
-    np.testing.assert_allclose(T[0, -5:], jk.fk(robot, q[-5:]), atol=tol)
-    np.testing.assert_allclose(J[0, :5], jk.jacobian(robot, q[:5]), atol=tol)
+    np.testing.assert_allclose(T[0, -5:], jk.fk(robot, q[0, -5:]), atol=tol)
+    np.testing.assert_allclose(J[0, :5], jk.jacobian(robot, q[0, :5]), atol=tol)
