@@ -62,7 +62,15 @@ def _parser() -> argparse.ArgumentParser:
         default=None,
         help="only the conveyor-speed study: is there a feasible placement at each speed [m/s]?",
     )
-    p.add_argument("--candidates", type=int, default=4000, help="candidates per speed")
+    p.add_argument(
+        "--times",
+        type=float,
+        nargs="+",
+        default=None,
+        help="only the painting-time study at the scene's speed: painting times T [s] "
+        "(multiples of 3·dt)",
+    )
+    p.add_argument("--candidates", type=int, default=4000, help="candidates per speed / time")
     p.add_argument("--out", default=RESULTS_DIR, help="report directory")
     p.add_argument("--figures", default=FIG_DIR, help="figure directory")
     return p
@@ -487,8 +495,9 @@ def _json_ready(res: dict) -> dict:
 
 
 def speed_study(args) -> dict:
-    """For each conveyor speed, the share of random placements (base x, y, z, stand-off and the
-    door offset around ``−v·T/2``) that are feasible, and the best one's metrics.
+    """For each conveyor speed (or, with ``--times``, each painting time T), the share of
+    random placements (base x, y, z, stand-off and the door offset around ``−v·T/2``) that are
+    feasible, and the best one's metrics.
 
     The scene's speed is a pytree leaf, so one compiled function (vmapped over speed and
     candidate) serves every speed. A speed with no feasible sample is *probably* infeasible (a
@@ -519,11 +528,27 @@ def speed_study(args) -> dict:
         return z, m["feasible"], m["manipulability"], m["peak_velocity"], m["margins"]
 
     fn = jax.jit(jax.vmap(one, in_axes=(None, 0)))
+    if args.times:
+        # T fixes the number of via-points (a static shape): one compilation per time
+        cfg = sc.default_config() if not args.config else None
+        if cfg is None:
+            raise ValueError("--times works with the default scene only")
+        values = args.times
+    else:
+        values = args.speeds
     rows = []
-    for v in args.speeds:
+    for v in values:
         t = time.perf_counter()
-        z, feas, man, vel, mar = (np.asarray(x) for x in fn(jnp.asarray(float(v)), u))
-        row = dict(speed=float(v), feasible_share=float(feas.mean()), seconds=0.0)
+        if args.times:
+            cfg["timing"]["T_s"] = float(v)
+            scene = sc.scene_from_dict(cfg)
+            fn = jax.jit(jax.vmap(one, in_axes=(None, 0)))
+            speed = float(scene.conveyor_speed)
+        else:
+            speed = float(v)
+        z, feas, man, vel, mar = (np.asarray(x) for x in fn(jnp.asarray(speed), u))
+        key = "T" if args.times else "speed"
+        row = {key: float(v), "feasible_share": float(feas.mean()), "seconds": 0.0}
         if feas.any():
             score = np.where(feas, -man + vel, np.inf)
             k = int(np.argmin(score))
@@ -536,28 +561,34 @@ def speed_study(args) -> dict:
             del worst
         row["seconds"] = time.perf_counter() - t
         rows.append(row)
-        print(f"speed {v:.3f} m/s: {100 * row['feasible_share']:.2f} % of {n} feasible")
-    ok = [r["speed"] for r in rows if r["feasible_share"] > 0]
-    return dict(
-        candidates=n,
-        T=scene.T,
-        rows=rows,
-        fastest_feasible_speed=max(ok) if ok else None,
-        note="random search (lower bound on the speed limit); branch " + str(branch),
-    )
+        print(f"{key} {v:.3f}: {100 * row['feasible_share']:.2f} % of {n} feasible")
+    ok = [r[key] for r in rows if r["feasible_share"] > 0]
+    out = dict(candidates=n, rows=rows, branch=branch)
+    if args.times:
+        out.update(speed=float(scene.conveyor_speed), shortest_feasible_T=min(ok) if ok else None)
+        out["note"] = "random search (an upper bound of the shortest painting time)"
+    else:
+        out.update(T=scene.T, fastest_feasible_speed=max(ok) if ok else None)
+        out["note"] = "random search (a lower bound of the speed limit)"
+    return out
 
 
 def main(argv=None) -> int:
     """Entry point of ``jaxkin place``; returns the exit code."""
     args = _parser().parse_args(argv)
-    if args.speeds:
-        res = speed_study(args)
+    if args.speeds or args.times:
+        try:
+            res = speed_study(args)
+        except ValueError as exc:
+            print(f"jaxkin place: {exc}", file=sys.stderr)
+            return 2
         os.makedirs(args.out, exist_ok=True)
-        path = os.path.join(args.out, "placement_speed.json")
+        name = "placement_time.json" if args.times else "placement_speed.json"
+        path = os.path.join(args.out, name)
         with open(path, "w", encoding="utf-8") as fh:
             json.dump(res, fh, indent=1)
-        print(f"fastest speed with a feasible sample: {res['fastest_feasible_speed']}; "
-              f"wrote {path}")  # fmt: skip
+        best = res.get("shortest_feasible_T", res.get("fastest_feasible_speed"))
+        print(f"limit found: {best}; wrote {path}")
         return 0
     try:
         res = compute(args)
