@@ -298,9 +298,9 @@ def ik_analytic(
     return _ik_analytic_jit(robot, T_target, T_world_base, near, jnp.asarray(tol, dtype))
 
 
-def _analytic_core(robot, T_target, T_world_base, q_near, tol):
-    """``(q (..., 8, 6), valid (..., 8), miss (..., 8))`` — miss: round-trip position +
-    rotation error of each branch [m + rad], ``inf`` where not finite."""
+def _analytic_core(robot, T_target, T_world_base, q_near, tol, verify: bool = True):
+    """``(q (..., 8, 6), valid (..., 8))``. ``verify`` adds the FK round trip to the validity
+    test (without it: the geometric existence conditions and the joint limits only)."""
     T06 = _base_target(robot, T_target, T_world_base)
     theta, ok = _ur_solutions(robot, T06)
     q = theta - robot.theta_offset
@@ -311,19 +311,20 @@ def _analytic_core(robot, T_target, T_world_base, q_near, tol):
     q = _wrap_into_limits(q, near, robot.q_min, robot.q_max)
     q = jnp.where(jnp.isfinite(q), q, 0.0)
     in_limits = jnp.all((q >= robot.q_min) & (q <= robot.q_max), axis=-1)
-    T_fk = fk(robot, q)  # flange + tool; compare in the base frame
-    T_tb = _mm(T06, robot.T_flange_tool)[..., None, :, :]
-    pos_err = jnp.linalg.norm(T_fk[..., :3, 3] - T_tb[..., :3, 3], axis=-1)
-    # ‖R_fk − R_target‖_F = 2·√2·|sin(angle/2)| ≈ √2·angle for small errors
-    rot_err = jnp.sqrt(jnp.sum((T_fk[..., :3, :3] - T_tb[..., :3, :3]) ** 2, axis=(-2, -1)) / 2)
-    good = (pos_err <= tol) & (rot_err <= tol)
-    miss = pos_err + rot_err
-    return q, ok & in_limits & good, jnp.where(jnp.isfinite(miss), miss, jnp.inf)
+    valid = ok & in_limits
+    if verify:
+        T_fk = fk(robot, q)  # flange + tool; compare in the base frame
+        T_tb = _mm(T06, robot.T_flange_tool)[..., None, :, :]
+        pos_err = jnp.linalg.norm(T_fk[..., :3, 3] - T_tb[..., :3, 3], axis=-1)
+        # ‖R_fk − R_target‖_F = 2·√2·|sin(angle/2)| ≈ √2·angle for small errors
+        d2 = jnp.sum((T_fk[..., :3, :3] - T_tb[..., :3, :3]) ** 2, axis=(-2, -1))
+        valid = valid & (pos_err <= tol) & (jnp.sqrt(d2 / 2) <= tol)
+    return q, valid
 
 
 @_jit()
 def _ik_analytic_jit(robot, T_target, T_world_base, q_near, tol):
-    return _analytic_core(robot, T_target, T_world_base, q_near, tol)[:2]
+    return _analytic_core(robot, T_target, T_world_base, q_near, tol)
 
 
 def branch_index(robot: Robot, q) -> jax.Array:
@@ -818,13 +819,12 @@ def ik(
 
 
 def _best_analytic(robot, T_target, T_world_base, q_ref):
-    """The closed-form solution closest to ``q_ref`` (default: the middle of the limits), valid
-    ones first; for a target without a valid one, the branch whose round trip is closest."""
-    tol = jnp.asarray(float(jnp.finfo(T_target.dtype).eps) ** 0.5, T_target.dtype)
-    q_all, valid, miss = _analytic_core(robot, T_target, T_world_base, q_ref, tol)
+    """The closed-form solution closest to ``q_ref`` (default: the middle of the limits) among
+    those that exist (no FK round trip here: LM verifies); any branch if none exists."""
+    q_all, valid = _analytic_core(robot, T_target, T_world_base, q_ref, 0.0, verify=False)
     ref = 0.5 * (robot.q_min + robot.q_max) if q_ref is None else q_ref[..., None, :]
     dist = jnp.sum((q_all - ref) ** 2, axis=-1)
-    score = jnp.where(valid, dist, 1e20 + jnp.minimum(miss, 1e20))
+    score = jnp.where(valid, dist, 1e20 + dist)
     k = jnp.argmin(score, axis=-1)
     return jnp.take_along_axis(q_all, k[..., None, None], axis=-2)[..., 0, :]
 
@@ -1032,8 +1032,7 @@ def ik_path(
 @_jit(static_argnames=("mode", "branch"))
 def _ik_path_jit(robot, T_targets, T_world_base, q_start, config, q_ref, spin_weight, mode, branch):
     if robot.family == "ur":
-        tol = jnp.asarray(float(jnp.finfo(T_targets.dtype).eps) ** 0.5, T_targets.dtype)
-        q_all, valid, _ = _analytic_core(robot, T_targets, T_world_base, None, tol)
+        q_all, valid = _analytic_core(robot, T_targets, T_world_base, None, 0.0, verify=False)
         near = 0.5 * (robot.q_min + robot.q_max) if q_start is None else q_start
         paths = jax.vmap(_unwrap_path, (1, None, None, None))(
             q_all, near, robot.q_min, robot.q_max
