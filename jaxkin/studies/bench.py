@@ -86,7 +86,8 @@ def _min_times(fn: Callable[[], object], repeats: int, budget_s: float = 10.0):
 
 
 def _repeats(n: int) -> int:
-    return 200 if n <= 1_000 else 30 if n <= 20_000 else 5
+    # many repeats: on a shared machine the minimum needs a call that ran undisturbed
+    return 2_000 if n <= 1_000 else 100 if n <= 20_000 else 10
 
 
 # ---------------------------------------------------------------------------------------
