@@ -1,14 +1,17 @@
 """Benchmark FK, Jacobian and manipulability against the peer libraries (``jaxkin bench``).
 
-Usage: ``python experiments/bench_kinematics.py [--quick] [--sizes N ...] [--peers ...]``;
-writes ``results/bench_kinematics.json`` and prints the Markdown table.
+    python experiments/bench_kinematics.py            # N = 301, 10 000, 1 000 000; float32/64
+    python experiments/bench_kinematics.py --quick    # a small smoke run
+
+Writes ``results/bench_kinematics.json`` and prints the Markdown table
+(see :mod:`jaxkin.studies.bench`).
 """
 
-from __future__ import annotations
-
 import sys
-
-from jaxkin.studies.bench import main
+from pathlib import Path
 
 if __name__ == "__main__":
+    sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
+    from jaxkin.studies.bench import main
+
     raise SystemExit(main(sys.argv[1:]))
