@@ -587,7 +587,8 @@ def make_optimiser(
     is a ``lax.scan``; the starts are vmapped and the whole run is one jitted function.
 
     ``weights`` is a :class:`Weights` whose leaves are scalars or ``(S,)`` arrays (one weight
-    set per start, e.g. for a Pareto sweep).
+    set per start, e.g. for a Pareto sweep). The starts are sharded over every local device
+    (or ``devices``) with :func:`jaxkin.sharding.sharded_map`; results are NumPy arrays.
 
     ``progress``, if given, is a host function ``progress(step, objective)`` called through
     ``jax.debug.callback`` every ``progress_every`` steps for each start (the library does no
@@ -649,17 +650,18 @@ def make_optimiser(
 
     batched = jax.jit(jax.vmap(one_start))
 
-    def run(z_starts, weights: Weights = Weights()):
+    def run(z_starts, weights: Weights = Weights(), *, devices=None):
         z_starts = check_variables(z_starts, "z_starts")
         if z_starts.ndim != 2:
             raise ValueError(f"z_starts must have shape (S, {N_VARS}), got {z_starts.shape}")
         S = z_starts.shape[0]
         w = jax.tree_util.tree_map(
-            lambda x: jnp.broadcast_to(jnp.asarray(x, z_starts.dtype), (S,)), weights
+            lambda x: np.broadcast_to(np.asarray(x, z_starts.dtype), (S,)), weights
         )
-        out = batched(z_starts, w)
-        out["history"] = jnp.swapaxes(out["history"], 0, 1)
-        out["path"] = jnp.swapaxes(out["path"], 0, 1)
+        # the starts are independent: shard them over every local device
+        out = sharded_map(batched, np.asarray(z_starts), w, devices=devices)
+        out["history"] = np.swapaxes(out["history"], 0, 1)
+        out["path"] = np.swapaxes(out["path"], 0, 1)
         return out
 
     run.batched = batched

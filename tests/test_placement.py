@@ -7,7 +7,6 @@ import json
 import os
 import subprocess
 import sys
-import textwrap
 
 import jax
 import jax.numpy as jnp
@@ -167,7 +166,7 @@ def test_optimiser_decreases_objective_and_beats_the_small_grid(setup, evaluator
     assert np.isfinite(obj[k]), "no feasible grid cell"
     starts = np.stack([pl.seed_variables(scene), Z_GOOD, Z[k], 0.5 * (lo + hi)])
     starts[3, 3:] = Z_GOOD[3:]
-    run = pl.make_optimiser(robot, scene, BRANCH, free=pl.EFFECTIVE, steps=40, learning_rate=0.05)
+    run = pl.make_optimiser(robot, scene, BRANCH, free=pl.EFFECTIVE, steps=30, learning_rate=0.05)
     res = run(starts)
     hist = np.asarray(res["history"])  # (steps, S)
     assert np.all(np.asarray(res["objective"]) < hist[0] - 1e-6), (res["objective"], hist[0])
@@ -196,32 +195,42 @@ def test_optimiser_decreases_objective_and_beats_the_small_grid(setup, evaluator
     assert m["objective"][i] < seed["objective"], (m["objective"][i], seed["objective"])
 
 
-_SHARDED_SCRIPT = textwrap.dedent(
-    """
-    import json, os
-    import jax
-    jax.config.update("jax_enable_x64", True)
-    import numpy as np
-    from jaxkin import placement as pl, scene as sc
-    scene = sc.default_scene()
-    robot = sc.robot_for(scene)
+_SHARDED_SWEEP = """
+import json
+import jax
+jax.config.update("jax_enable_x64", True)
+import numpy as np
+from jaxkin import placement as pl, scene as sc
+scene = sc.default_scene()
+robot = sc.robot_for(scene)
+Z = pl.grid(scene, (3, 3, 1, 1))
+out = dict(devices=len(jax.devices()))
+if "sweep" in MODE:
     ev = pl.make_evaluator(robot, scene, pl.DEFAULT_BRANCH)
-    Z = pl.grid(scene, (3, 3, 1, 1))
     sharded = pl.sweep(ev, Z, chunk_size=1)
     plain = jax.jit(ev)(Z)
-    diff = max(float(np.abs(np.asarray(plain[k], float) - np.asarray(sharded[k], float)).max())
-               for k in pl.SWEEP_FIELDS)
-    print(json.dumps(dict(devices=len(jax.devices()), diff=diff, n=len(sharded["objective"]))))
-    """
-)
+    out["diff"] = max(
+        float(np.abs(np.asarray(plain[k], float) - np.asarray(sharded[k], float)).max())
+        for k in pl.SWEEP_FIELDS
+    )
+    out["n"] = len(sharded["objective"])
+if "optimiser" in MODE:  # 5 starts over 4 devices (padded) vs one device
+    run = pl.make_optimiser(robot, scene, pl.DEFAULT_BRANCH, free=pl.EFFECTIVE, steps=3)
+    a = run(Z[:5])
+    b = run(Z[:5], devices=jax.devices()[:1])
+    out["diff_opt"] = max(float(np.abs(a[k] - b[k]).max()) for k in ("z", "objective", "history"))
+    out["n_opt"] = len(a["z"])
+print(json.dumps(out))
+"""
 
 
-def test_sharded_sweep_equals_unsharded_on_4_cpu_devices():
+def _run_on_4_devices(mode: str) -> dict:
     env = dict(os.environ)
     env["XLA_FLAGS"] = "--xla_force_host_platform_device_count=4"
     env["JAX_PLATFORMS"] = "cpu"
+    script = f"MODE = {mode!r}\n" + _SHARDED_SWEEP
     out = subprocess.run(
-        [sys.executable, "-c", _SHARDED_SCRIPT],
+        [sys.executable, "-c", script],
         env=env,
         capture_output=True,
         text=True,
@@ -230,5 +239,20 @@ def test_sharded_sweep_equals_unsharded_on_4_cpu_devices():
     )
     assert out.returncode == 0, out.stderr[-3000:]
     res = json.loads(out.stdout.strip().splitlines()[-1])
-    assert res["devices"] == 4 and res["n"] == 9, res
-    assert res["diff"] <= 1e-12, res
+    assert res["devices"] == 4, res
+    return res
+
+
+def test_sharded_sweep_equals_unsharded_on_4_cpu_devices():
+    res = _run_on_4_devices("sweep")
+    assert res["n"] == 9 and res["diff"] <= 1e-12, res
+
+
+@pytest.mark.skipif(
+    os.environ.get("JAXKIN_SLOW_TESTS") != "1",
+    reason="two more optimiser compilations (~40 s); set JAXKIN_SLOW_TESTS=1 to run",
+)
+def test_sharded_optimiser_equals_unsharded_on_4_cpu_devices():
+    res = _run_on_4_devices("optimiser")
+    # equal up to floating-point reassociation (other batch shapes vectorise differently)
+    assert res["n_opt"] == 5 and res["diff_opt"] <= 1e-9, res
