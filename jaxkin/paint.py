@@ -48,19 +48,17 @@ Only ``torque_rated`` is reported without deciding feasibility (:data:`GATING`).
 from __future__ import annotations
 
 import dataclasses
-import math
 
 import jax
 import jax.numpy as jnp
 import numpy as np
 
-from jaxkin import task
+from jaxkin import singularity, task
 from jaxkin.dynamics import inverse_dynamics
 from jaxkin.ik import ik_analytic
 from jaxkin.kinematics import fk_frames
 from jaxkin.robot import Robot
 from jaxkin.scene import Scene
-from jaxkin.singularity import family_distances
 from jaxkin.trajectory import (
     PPoly,
     cubic_spline,
@@ -68,6 +66,7 @@ from jaxkin.trajectory import (
     ppoly_concat,
     ppoly_derivatives,
     ppoly_eval,
+    unwrap_joints,
 )
 
 #: names and units of the checks, in report order
@@ -154,24 +153,11 @@ def _one_sided_slope(y: jax.Array, h: float) -> jax.Array:
 def singularity_factors(robot: Robot, q: jax.Array):
     """``(|sin θ5|, |sin θ3|, |a2 cos θ2 + a3 cos θ23 + d5 sin θ234|)``, each ``(...,)``.
 
-    The three factors of the UR closed-form ``det J`` (see :mod:`jaxkin.singularity`): the wrist,
-    elbow and shoulder families are where they vanish; the last is in metres.
+    The magnitudes of :func:`jaxkin.singularity.singularity_factors` (the three factors of
+    the UR closed-form ``det J``): the wrist, elbow and shoulder families are where they
+    vanish; the last is in metres.
     """
-    th = q + robot.theta_offset
-    t2, t3, t4, t5 = th[..., 1], th[..., 2], th[..., 3], th[..., 4]
-    shoulder = (
-        robot.a[1] * jnp.cos(t2)
-        + robot.a[2] * jnp.cos(t2 + t3)
-        + robot.d[4] * jnp.sin(t2 + t3 + t4)
-    )
-    return jnp.abs(jnp.sin(t5)), jnp.abs(jnp.sin(t3)), jnp.abs(shoulder)
-
-
-def _unwrap(q: jax.Array) -> jax.Array:
-    """Remove 2π jumps between consecutive via-points (axis 0)."""
-    dq = jnp.diff(q, axis=0)
-    dq = (dq + math.pi) % (2 * math.pi) - math.pi
-    return jnp.concatenate([q[:1], q[:1] + jnp.cumsum(dq, axis=0)], axis=0)
+    return tuple(jnp.abs(f) for f in singularity.singularity_factors(robot, q))
 
 
 def solve_via_points(
@@ -218,7 +204,7 @@ def solve_via_points(
     worst = jnp.min(jnp.where(valid_all, jnp.minimum(sing, 10.0), 0.0), axis=0)  # (8,)
     key = n_valid * 100.0 + clear_ok * 20.0 + worst
     branch = jnp.argmax(key)
-    q = _unwrap(q_all[:, branch, :])
+    q = unwrap_joints(q_all[:, branch, :], axis=0)
     valid = valid_all[:, branch]
     if hold_spin:
         q = q.at[:, 5].set(q[0, 5])
@@ -388,7 +374,7 @@ def verify(scene: Scene, p: Plan, robots: Robot, *, law: str | None = None, p_id
     door_clear = jnp.min(scene.door_y - seg[..., 1], axis=-1) - radii
     floor_clear = jnp.min(seg[..., 2] - scene.floor_z, axis=-1) - radii
     wrist, elbow, shoulder = singularity_factors(robot, q)
-    family_dist = family_distances(robot, q)  # (T, 3) joint-space distances [rad]
+    family_dist = singularity.family_distances(robot, q)  # (T, 3) joint-space distances [rad]
 
     big = jnp.asarray(jnp.inf, dtype)
 
