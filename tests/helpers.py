@@ -83,3 +83,36 @@ def pinocchio_model(robot):
         pin.Frame("tool", parent, 0, pin.SE3(tool[:3, :3], tool[:3, 3]), pin.FrameType.OP_FRAME)
     )
     return model, fl, tl
+
+
+def generic_copy(robot, **changes):
+    """The same arm declared ``family="generic"`` (no UR closed forms), with optional changes."""
+    import jaxkin as jk
+
+    fields = {f: getattr(robot, f) for f in robot.__dataclass_fields__ if f != "family"}
+    return jk.make_robot(**{**fields, "family": "generic", **changes})
+
+
+def run_on_four_cpu_devices(script: str, timeout: float = 300) -> str:
+    """Run a Python script in a fresh interpreter with 4 forced host (CPU) devices.
+
+    ``XLA_FLAGS`` must be set before jax is imported, and this test process has imported it
+    already, hence the subprocess. Asserts a zero exit status; returns the script's stdout.
+    """
+    import os
+    import subprocess
+    import sys
+    from pathlib import Path
+
+    env = dict(os.environ)
+    env["XLA_FLAGS"] = (
+        env.get("XLA_FLAGS", "") + " --xla_force_host_platform_device_count=4"
+    ).strip()
+    env["JAX_PLATFORMS"] = "cpu"
+    root = str(Path(__file__).resolve().parents[1])
+    env["PYTHONPATH"] = root + os.pathsep + env.get("PYTHONPATH", "")
+    res = subprocess.run(
+        [sys.executable, "-c", script], env=env, capture_output=True, text=True, timeout=timeout
+    )
+    assert res.returncode == 0, res.stdout[-3000:] + res.stderr[-3000:]
+    return res.stdout

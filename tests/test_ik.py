@@ -6,6 +6,7 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 import pytest
+from helpers import generic_copy
 from jax.test_util import check_grads
 
 import jaxkin as jk
@@ -145,17 +146,7 @@ def test_analytic_bad_input():
         jik.ik_analytic(robot, T)
     with pytest.raises(ValueError, match=r"\(\.\.\., 4, 4\)"):
         jik.ik_analytic(robot, np.eye(3))
-    generic = jk.make_robot(
-        d=robot.d,
-        a=robot.a,
-        alpha=robot.alpha,
-        q_min=robot.q_min,
-        q_max=robot.q_max,
-        qd_max=robot.qd_max,
-        tau_max=robot.tau_max,
-        link_mass=robot.link_mass,
-        link_com=robot.link_com,
-    )
+    generic = generic_copy(robot)
     with pytest.raises(ValueError, match="family"):
         jik.ik_analytic(generic, np.eye(4))
 

@@ -8,7 +8,14 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 import pytest
-from helpers import BATCH_SHAPES, fk_numpy, pinocchio_model, random_pose, random_q
+from helpers import (
+    BATCH_SHAPES,
+    fk_numpy,
+    generic_copy,
+    pinocchio_model,
+    random_pose,
+    random_q,
+)
 from hypothesis import given, settings
 from hypothesis import strategies as st
 from jax.test_util import check_grads
@@ -248,12 +255,8 @@ def test_closed_form_det_matches_lu(make):
     q = random_q(np.random.default_rng(12), (50,), limit=2 * np.pi)
     lu = np.linalg.det(np.asarray(jk.jacobian(r, q)))
     np.testing.assert_allclose(jk.jacobian_det(r, q), lu, atol=1e-14)
-    generic = jk.make_robot(**{**_fields(r), "family": "generic"})
+    generic = generic_copy(r)
     np.testing.assert_allclose(jk.jacobian_det(generic, q), lu, atol=1e-14)
-
-
-def _fields(r):
-    return {f: getattr(r, f) for f in r.__dataclass_fields__ if f not in ("family",)}
 
 
 SINGULAR = {
@@ -345,14 +348,11 @@ def test_generic_arm_matches_pinocchio_and_autodiff():
     """A non-UR geometry (skewed α, offsets everywhere) takes the generic DH path."""
     pin = pytest.importorskip("pinocchio")
     rng = np.random.default_rng(16)
-    r = jk.make_robot(
-        **{
-            **_fields(jk.ur5e(T_flange_tool=_tool())),
-            "alpha": rng.uniform(-np.pi, np.pi, 6),
-            "a": rng.uniform(-0.4, 0.4, 6),
-            "d": rng.uniform(-0.2, 0.2, 6),
-            "family": "generic",
-        }
+    r = generic_copy(
+        jk.ur5e(T_flange_tool=_tool()),
+        alpha=rng.uniform(-np.pi, np.pi, 6),
+        a=rng.uniform(-0.4, 0.4, 6),
+        d=rng.uniform(-0.2, 0.2, 6),
     )
     model, _, tool_id = pinocchio_model(r)
     data = model.createData()

@@ -5,13 +5,12 @@ from __future__ import annotations
 
 import json
 import os
-import subprocess
-import sys
 
 import jax
 import jax.numpy as jnp
 import numpy as np
 import pytest
+from helpers import run_on_four_cpu_devices
 
 from jaxkin import placement as pl
 from jaxkin import scene as sc
@@ -225,20 +224,8 @@ print(json.dumps(out))
 
 
 def _run_on_4_devices(mode: str) -> dict:
-    env = dict(os.environ)
-    env["XLA_FLAGS"] = "--xla_force_host_platform_device_count=4"
-    env["JAX_PLATFORMS"] = "cpu"
-    script = f"MODE = {mode!r}\n" + _SHARDED_SWEEP
-    out = subprocess.run(
-        [sys.executable, "-c", script],
-        env=env,
-        capture_output=True,
-        text=True,
-        timeout=300,
-        check=False,
-    )
-    assert out.returncode == 0, out.stderr[-3000:]
-    res = json.loads(out.stdout.strip().splitlines()[-1])
+    stdout = run_on_four_cpu_devices(f"MODE = {mode!r}\n" + _SHARDED_SWEEP)
+    res = json.loads(stdout.strip().splitlines()[-1])
     assert res["devices"] == 4, res
     return res
 

@@ -2,9 +2,6 @@
 
 from __future__ import annotations
 
-import os
-import subprocess
-import sys
 import textwrap
 from pathlib import Path
 
@@ -12,6 +9,7 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 import pytest
+from helpers import run_on_four_cpu_devices
 
 from jaxkin.sharding import device_mesh, process_slice, shard_rows, sharded_map
 
@@ -132,17 +130,7 @@ _SCRIPT = textwrap.dedent(
 
 
 def test_sharded_over_four_host_devices_equals_unsharded():
-    env = dict(os.environ)
-    env["XLA_FLAGS"] = (
-        env.get("XLA_FLAGS", "") + " --xla_force_host_platform_device_count=4"
-    ).strip()
-    env["JAX_PLATFORMS"] = "cpu"
-    env["PYTHONPATH"] = str(ROOT) + os.pathsep + env.get("PYTHONPATH", "")
-    res = subprocess.run(
-        [sys.executable, "-c", _SCRIPT], env=env, capture_output=True, text=True, timeout=300
-    )
-    assert res.returncode == 0, res.stdout + res.stderr
-    assert "OK four devices" in res.stdout
+    assert "OK four devices" in run_on_four_cpu_devices(_SCRIPT)
 
 
 _TRACES = []

@@ -2,9 +2,6 @@
 
 from __future__ import annotations
 
-import os
-import subprocess
-import sys
 import textwrap
 from pathlib import Path
 
@@ -12,7 +9,7 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 import pytest
-from helpers import BATCH_SHAPES, fk_numpy
+from helpers import BATCH_SHAPES, fk_numpy, generic_copy, run_on_four_cpu_devices
 from jax.test_util import check_grads
 
 import jaxkin as jk
@@ -307,17 +304,7 @@ def test_gradients_match_finite_differences():
 
 def test_bad_input_is_rejected():
     robot = jk.ur5e()
-    generic = jk.make_robot(
-        d=robot.d,
-        a=robot.a,
-        alpha=robot.alpha,
-        q_min=robot.q_min,
-        q_max=robot.q_max,
-        qd_max=robot.qd_max,
-        tau_max=robot.tau_max,
-        link_mass=robot.link_mass,
-        link_com=robot.link_com,
-    )
+    generic = generic_copy(robot)
     with pytest.raises(ValueError, match="family='ur'"):
         sg.classify(generic, np.zeros(6))
     with pytest.raises(ValueError, match=r"\(\.\.\., 6\)"):
@@ -478,17 +465,7 @@ _SWEEP_SCRIPT = textwrap.dedent(
 
 
 def test_sweeps_sharded_over_four_host_devices_equal_one_device():
-    env = dict(os.environ)
-    env["XLA_FLAGS"] = (
-        env.get("XLA_FLAGS", "") + " --xla_force_host_platform_device_count=4"
-    ).strip()
-    env["JAX_PLATFORMS"] = "cpu"
-    env["PYTHONPATH"] = str(ROOT) + os.pathsep + env.get("PYTHONPATH", "")
-    res = subprocess.run(
-        [sys.executable, "-c", _SWEEP_SCRIPT], env=env, capture_output=True, text=True, timeout=300
-    )
-    assert res.returncode == 0, res.stdout + res.stderr
-    assert "OK four devices" in res.stdout
+    assert "OK four devices" in run_on_four_cpu_devices(_SWEEP_SCRIPT)
 
 
 # ---------------------------------------------------------------------------------------
