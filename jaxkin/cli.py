@@ -1,7 +1,10 @@
 """The ``jaxkin`` command: ``jaxkin {paint,place,singularities,bench} [options]``.
 
 Each sub-command is a study in :mod:`jaxkin.studies`, imported only when asked for, and the
-same program the matching script in ``experiments/`` runs.
+same program the matching script in ``experiments/`` runs. Exit codes: 0 success, 1 an
+infeasible plan (``paint``), 2 bad input or an output that cannot be written, 3 an internal
+error (a bug), 130 interrupted; every failure is one line on stderr
+(:func:`jaxkin.studies._io.guarded`).
 """
 
 from __future__ import annotations
@@ -27,13 +30,17 @@ def _usage() -> str:
 def main(argv: list[str] | None = None) -> int:
     """Entry point; returns the process exit code."""
     argv = sys.argv[1:] if argv is None else list(argv)
-    if not argv or argv[0] in ("-h", "--help"):
+    if argv and argv[0] in ("-h", "--help"):
         print(_usage())
-        return 0 if argv else 2
-    name, rest = argv[0], argv[1:]
-    if name not in COMMANDS:
-        print(f"jaxkin: unknown command {name!r}\n\n{_usage()}", file=sys.stderr)
+        return 0
+    commands = ", ".join(COMMANDS)
+    if not argv or argv[0] not in COMMANDS:
+        problem = "no command given" if not argv else f"unknown command {argv[0]!r}"
+        print(f"jaxkin: {problem} (commands: {commands}; see jaxkin --help)", file=sys.stderr)
         return 2
+    name, rest = argv[0], argv[1:]
+    from jaxkin.studies._io import EXIT_INTERNAL, guarded
+
     module_name = COMMANDS[name][0]
     try:
         module = importlib.import_module(module_name)
@@ -44,8 +51,9 @@ def main(argv: list[str] | None = None) -> int:
             f"jaxkin {name}: this study is not built yet ({module_name} is missing)",
             file=sys.stderr,
         )
-        return 1
-    return int(module.main(rest) or 0)
+        return EXIT_INTERNAL
+    # the studies report their own failures; this catches what escapes one (e.g. bench)
+    return guarded(f"jaxkin {name}", lambda: module.main(rest))
 
 
 if __name__ == "__main__":

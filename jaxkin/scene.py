@@ -1,9 +1,11 @@
 """The painting scene: one validated configuration for robot, tool, conveyor, door and checks.
 
-The defaults live in ``scene_default.toml`` (shipped with the package, values from DESIGN.md);
-a user file overrides any subset of its keys. :func:`load_scene` parses TOML text,
-:func:`scene_from_dict` validates a nested mapping: an unknown key, a wrong type or a value out
-of range raises :class:`SceneError` (a ``ValueError``) naming the key and the allowed range.
+The defaults live in ``scene_default.toml`` (shipped with the package, the task's documented
+defaults); a user file overrides any subset of its keys. :func:`load_scene_file` reads a UTF-8
+file, :func:`load_scene` parses TOML text, :func:`scene_from_dict` validates a nested mapping:
+an unreadable or non-UTF-8 file, malformed TOML, a duplicate or unknown key, a wrong type or a
+value out of range raises :class:`SceneError` (a ``ValueError``) naming the file or the key and
+the allowed range.
 
 :class:`Scene` is a frozen pytree. Quantities that fix array shapes or choose code paths
 (robot preset, ``T``, ``dt``, timing law, lead time, verification rate, conveyor direction)
@@ -170,16 +172,27 @@ def _range_text(spec: _Spec) -> str:
     return f"{lo}{spec.lo:g}, {spec.hi:g}]{unit}"
 
 
+def _show(value, limit: int = 60) -> str:
+    """``repr(value)``, shortened to ``limit`` characters for a one-line message."""
+    if isinstance(value, int) and abs(value) >= 10**40:
+        return f"an integer of about {int(abs(value).bit_length() * 0.30103) + 1} digits"
+    text = repr(value)
+    return text if len(text) <= limit else text[: limit - 4] + " ..."
+
+
 def _number(key: str, value, spec: _Spec) -> float:
     if isinstance(value, bool) or not isinstance(value, int | float):
         raise SceneError(
             f"scene key '{key}' must be a number in {_range_text(spec)}, "
-            f"got {type(value).__name__} {value!r}"
+            f"got {type(value).__name__} {_show(value)}"
         )
-    x = float(value)
+    try:
+        x = float(value)
+    except OverflowError:  # an integer beyond the float range
+        x = math.inf
     bad = not math.isfinite(x) or x > spec.hi or x < spec.lo or (spec.open_lo and x == spec.lo)
     if bad:
-        raise SceneError(f"scene key '{key}' must be in {_range_text(spec)}, got {value!r}")
+        raise SceneError(f"scene key '{key}' must be in {_range_text(spec)}, got {_show(value)}")
     return x
 
 
@@ -187,14 +200,14 @@ def _check_value(key: str, value, spec: _Spec):
     if spec.kind == "str":
         if not isinstance(value, str) or value not in spec.choices:
             allowed = list(spec.choices)
-            raise SceneError(f"scene key '{key}' must be one of {allowed}, got {value!r}")
+            raise SceneError(f"scene key '{key}' must be one of {allowed}, got {_show(value)}")
         return value
     if spec.kind == "float":
         return _number(key, value, spec)
     if not isinstance(value, list | tuple) or len(value) != spec.length:
         raise SceneError(
             f"scene key '{key}' must be a list of {spec.length} numbers, each in "
-            f"{_range_text(spec)}, got {value!r}"
+            f"{_range_text(spec)}, got {_show(value)}"
         )
     return np.array([_number(f"{key}[{i}]", v, spec) for i, v in enumerate(value)])
 
@@ -214,7 +227,7 @@ def _flatten(cfg: dict, where: str) -> dict[str, Any]:
         if section not in sections:
             raise SceneError(f"unknown scene section '{section}' ({where}); allowed: {sections}")
         if not isinstance(table, dict):
-            raise SceneError(f"scene section '{section}' must be a table, got {table!r}")
+            raise SceneError(f"scene section '{section}' must be a table, got {_show(table)}")
         for key, value in table.items():
             name = f"{section}.{key}"
             if name not in SCHEMA:
@@ -313,33 +326,105 @@ def scene_from_dict(overrides: dict | None = None) -> Scene:
     )
 
 
-def load_scene(text: str | None = None) -> Scene:
+_REDEFINED = ("Cannot overwrite a value", "Cannot declare", "Cannot mutate")
+
+
+def _toml_key_path(src: str) -> str | None:
+    """The dotted key path of a TOML key or table header ``src`` (e.g. ``a."b c"``), or None."""
+    try:
+        node = tomllib.loads(f"{src} = 0")
+    except ValueError:
+        return None
+    parts = []
+    while isinstance(node, dict) and len(node) == 1:
+        key, node = next(iter(node.items()))
+        parts.append(key)
+    return ".".join(parts)
+
+
+def _redefinition(text: str, message: str) -> str | None:
+    """Name the key or table that TOML ``text`` defines twice (``message`` the parser's).
+
+    The parser says only "Cannot overwrite a value": the offending line is the first whose
+    prefix of the document fails the same way; its key, under the last table header above
+    it, is the one defined twice.
+    """
+    lines = text.splitlines(keepends=True)
+    if len(lines) > 5000:
+        return None
+    kind = message.split(" (at ")[0]
+    for n in range(1, len(lines) + 1):
+        try:
+            tomllib.loads("".join(lines[:n]))
+        except ValueError as exc:
+            if str(exc).split(" (at ")[0] == kind:
+                break
+    else:
+        return None
+    line = lines[n - 1].strip()
+    if line.startswith("["):
+        return f"table {line.split('#')[0].strip()} is defined twice (line {n})"
+    key = _toml_key_path(line.split("=", 1)[0].strip())
+    if key is None:
+        return None
+    table = ""
+    for above in reversed(lines[: n - 1]):
+        header = above.strip()
+        if header.startswith("["):
+            table = _toml_key_path(header.strip("[]").split("]")[0].strip()) or ""
+            break
+    name = f"{table}.{key}" if table else key
+    return f"key '{name}' is defined twice (line {n}); each key may appear once"
+
+
+def load_scene(text: str | None = None, *, source: str = "scene config") -> Scene:
     """Parse TOML ``text`` (``None``: the defaults) and validate it (see :func:`scene_from_dict`).
 
+    ``source`` names the text in error messages (:func:`load_scene_file` passes the file).
+
     Raises:
-        SceneError: for malformed TOML (with the parser's message) or any invalid value.
+        SceneError: for malformed TOML (with the parser's message; a key or table defined
+            twice is named) or any invalid value.
     """
     if text is None:
         return scene_from_dict({})
+    text = text.removeprefix("\ufeff")
     try:
         cfg = tomllib.loads(text)
-    except tomllib.TOMLDecodeError as exc:
-        raise SceneError(f"scene config is not valid TOML: {exc}") from None
+    except ValueError as exc:  # TOMLDecodeError, or an integer of more than 4300 digits
+        message = str(exc)
+        named = _redefinition(text, message) if message.startswith(_REDEFINED) else None
+        raise SceneError(f"{source} is not valid TOML: {named or message}") from None
     return scene_from_dict(cfg)
 
 
 def load_scene_file(path) -> Scene:
-    """Read a TOML file and validate it. Raises :class:`SceneError` (also for a missing file)."""
+    """Read a UTF-8 TOML file (a byte-order mark is allowed) and validate it.
+
+    Raises:
+        SceneError: naming the file when it cannot be read (missing, a folder, no permission)
+            or is not UTF-8 text (with the offset and line of the first bad byte), and for
+            everything :func:`load_scene` rejects.
+    """
+    where = f"scene config {str(path)!r}"
     try:
-        with open(path, encoding="utf-8") as fh:
-            text = fh.read()
+        with open(path, "rb") as fh:
+            data = fh.read()
     except OSError as exc:
-        raise SceneError(f"cannot read scene config {str(path)!r}: {exc.strerror}") from None
-    return load_scene(text)
+        raise SceneError(f"cannot read {where}: {exc.strerror or exc}") from None
+    try:
+        text = data.decode("utf-8-sig")
+    except UnicodeDecodeError as exc:
+        line = data.count(b"\n", 0, exc.start) + 1
+        raise SceneError(
+            f"{where} is not UTF-8 text: byte 0x{data[exc.start]:02x} at offset {exc.start} "
+            f"(line {line}) cannot be decoded; save the file as UTF-8"
+        ) from None
+    return load_scene(text, source=where)
 
 
 def default_scene() -> Scene:
-    """The DESIGN.md defaults."""
+    """The shipped defaults (``scene_default.toml``)."""
     return scene_from_dict({})
 
 

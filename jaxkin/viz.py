@@ -26,10 +26,13 @@ def new_figure(w: float = 7.0, h: float = 4.5, **kw):
 
 
 def save(fig, path: Path, dpi: int = 110) -> Path:
-    """Save and close ``fig``; returns the path."""
-    fig.savefig(path, dpi=dpi)
-    plt.close(fig)
-    return Path(path)
+    """Save ``fig`` atomically (complete or not at all) and close it; returns the path."""
+    from jaxkin.studies._io import save_figure
+
+    try:
+        return save_figure(fig, path, dpi=dpi)
+    finally:
+        plt.close(fig)
 
 
 def limit_lines(ax, value: float, label: str | None = None, color: str = "k", **kw):
@@ -338,9 +341,14 @@ def animate(scene, chain_t, t_frames, p_nozzle_t, door_origin, path: Path, fps: 
         title.set_text(f"t = {t_frames[k]:+.2f} s")
         return robot_line, door_line, paint_line, title
 
+    from jaxkin.studies._io import atomic_path
+
     anim = FuncAnimation(fig, update, frames=len(t_frames), blit=False)
-    anim.save(path, writer=PillowWriter(fps=fps), dpi=90)
-    plt.close(fig)
+    try:
+        with atomic_path(path) as tmp:
+            anim.save(tmp, writer=PillowWriter(fps=fps), dpi=90)
+    finally:
+        plt.close(fig)
     return Path(path)
 
 

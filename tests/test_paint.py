@@ -1,27 +1,65 @@
-"""The painting study end to end: plan + verify, exported files, independent recomputation.
+"""The painting study end to end: every check of the verification recomputed independently.
 
-One run of ``jaxkin paint`` on the default scene (no figures) is shared by the tests; its
-numbers are recomputed here independently: the trajectory is rebuilt from the exported CSV
-(quintic Hermite per interval from q, q̇, q̈ — exact for the cubic spline and the quintic
-leads), the nozzle by NumPy DH products, the moving triangle from the DESIGN.md formulas.
+One run of ``jaxkin paint`` on the default scene (no figures) is shared by the tests. From the
+exported CSV alone the motion is rebuilt on the 1 kHz verification grid (a quintic Hermite per
+interval from q, q̇, q̈ — exact for the cubic spline and the quintic leads); every check of
+:func:`jaxkin.paint.verify` is then recomputed here — a standard-DH forward kinematics written
+from UR's published table, the moving triangle from the task's formulas, capsule–plane
+distances, finite differences, Pinocchio's RNEA — and compared with the report at a stated
+tolerance. The robot program is parsed and range-checked, and must be refused for an unsafe
+motion and absent for an infeasible plan.
 """
 
 import csv
 import json
+import math
 import re
+import shutil
 
 import numpy as np
+import pinocchio as pin
 import pytest
-from helpers import fk_numpy
+from hypothesis import given, settings
+from hypothesis import strategies as st
 
 from jaxkin import paint
 from jaxkin.scene import default_scene, robot_for
+from jaxkin.studies import _io
 from jaxkin.studies import paint as study
+
+# UR5e, standard DH (UR's published table): T_i = Rz(θ_i)·Tz(d_i)·Tx(a_i)·Rx(α_i)
+UR5E_D = np.array([0.1625, 0.0, 0.0, 0.1333, 0.0997, 0.0996])
+UR5E_A = np.array([0.0, -0.425, -0.3922, 0.0, 0.0, 0.0])
+UR5E_ALPHA = np.array([np.pi / 2, 0.0, 0.0, np.pi / 2, -np.pi / 2, 0.0])
+Q_MAX = np.array([2 * np.pi, 2 * np.pi, np.pi, 2 * np.pi, 2 * np.pi, 2 * np.pi])  # elbow ±π
+QD_MAX = np.pi  # rad/s, every joint
+TAU_MAX = np.array([150.0, 150.0, 150.0, 28.0, 28.0, 28.0])  # N·m
+H = 1e-3  # the verification grid step [s] (1 kHz)
 
 
 @pytest.fixture(scope="module")
 def cache_dir(tmp_path_factory):
-    return tmp_path_factory.mktemp("jaxcache")
+    """The persistent compilation cache, shared by the test modules that run a study."""
+    path = tmp_path_factory.getbasetemp() / "jaxkin-jax-cache"
+    path.mkdir(exist_ok=True)
+    return path
+
+
+def _read_run(out):
+    run = out / study.RUN_NAME
+    manifest = _io.read_run(run)  # every listed file present, sizes and SHA-256 as recorded
+    report = json.loads((run / "paint_report.json").read_text())
+    with open(run / "paint_trajectory.csv") as fh:
+        rows = list(csv.reader(fh))
+    script = run / "paint.script"
+    return dict(
+        manifest=manifest,
+        report=report,
+        header=rows[0],
+        data=np.array(rows[1:], dtype=float),
+        script=script.read_text() if script.exists() else None,
+        run=run,
+    )
 
 
 @pytest.fixture(scope="module")
@@ -29,59 +67,48 @@ def default_run(tmp_path_factory, cache_dir):
     out = tmp_path_factory.mktemp("paint")
     argv = ["--out", str(out), "--no-figures", "--cache-dir", str(cache_dir), "--repeats", "1"]
     rc = study.main(argv + ["--quiet"])
-    report = json.loads((out / "paint_report.json").read_text())
-    with open(out / "paint_trajectory.csv") as fh:
-        rows = list(csv.reader(fh))
-    header, data = rows[0], np.array(rows[1:], dtype=float)
-    script = (out / "paint.script").read_text()
-    return dict(rc=rc, report=report, header=header, data=data, script=script, out=out)
+    return dict(rc=rc, out=out, **_read_run(out))
 
 
 def _checks(report, key="plan"):
     return {c["name"]: c for c in report[key]["checks"]}
 
 
-def test_default_scene_passes_every_check_including_torques(default_run):
-    assert default_run["rc"] == 0
-    report = default_run["report"]
-    assert report["feasible"] and report["failing"] == []
-    checks = _checks(report)
-    for name in paint.GATING:
-        assert checks[name]["passed"], (name, checks[name])
-    torque = checks["torque"]
-    assert max(torque["value"]) < 150.0 and torque["worst_margin"] > 0
-    assert max(torque["value"][3:]) < 28.0
-    # tracking on the fine grid, spray window: ≤ 0.1 mm
-    assert report["plan"]["tracking_max_m"] <= 1e-4, report["plan"]["tracking_max_m"]
-    assert report["plan"]["n_fine"] >= 5001  # 1 kHz over the spray window and the leads
+# ---------------------------------------------------------------------------------------
+# independent references
+# ---------------------------------------------------------------------------------------
 
 
-def test_seed_timing_is_reported_failing_torques(default_run):
-    report = default_run["report"]
-    base = _checks(report, "baseline")
-    assert not base["torque"]["passed"]
-    assert max(base["torque"]["value"]) > 150.0, base["torque"]["value"]
-    assert not base["qdd_limits"]["passed"]
-    assert "torque" in report["baseline"]["failing"]
-    # the seed's own check (static gravity torques) would have passed
-    assert max(report["baseline"]["static_gravity_peak_Nm"]) < 150.0
+def _dh(theta, d, a, alpha):
+    """Batched Rz(θ)·Tz(d)·Tx(a)·Rx(α), ``theta (N,)`` → ``(N, 4, 4)``."""
+    ct, st_, ca, sa = np.cos(theta), np.sin(theta), np.cos(alpha), np.sin(alpha)
+    T = np.zeros(theta.shape + (4, 4))
+    T[:, 0] = np.stack([ct, -st_ * ca, st_ * sa, a * ct], -1)
+    T[:, 1] = np.stack([st_, ct * ca, -ct * sa, a * st_], -1)
+    T[:, 2, 1], T[:, 2, 2], T[:, 2, 3], T[:, 3, 3] = sa, ca, d, 1.0
+    return T
 
 
-def _hermite_quintic(t0, t1, y0, v0, a0, y1, v1, a1, t):
-    """Independent quintic Hermite on [t0, t1] by solving the 6×6 system (NumPy)."""
-    rows = []
-    for tt in (t0, t1):
-        rows.append([tt**k for k in range(6)])
-        rows.append([k * tt ** (k - 1) if k >= 1 else 0.0 for k in range(6)])
-        rows.append([k * (k - 1) * tt ** (k - 2) if k >= 2 else 0.0 for k in range(6)])
-    A = np.array([rows[0], rows[1], rows[2], rows[3], rows[4], rows[5]])
-    b = np.stack([y0, v0, a0, y1, v1, a1])
-    c = np.linalg.solve(A, b)
-    return sum(c[k] * t[:, None] ** k for k in range(6))
+def _frames(q):
+    """World frames 0..6 ``(N, 7, 4, 4)`` of the UR5e at the origin (the default base)."""
+    T = np.broadcast_to(np.eye(4), (len(q), 4, 4))
+    out = [T]
+    for i in range(6):
+        T = T @ _dh(q[:, i], UR5E_D[i], UR5E_A[i], UR5E_ALPHA[i])
+        out.append(T)
+    return np.stack(out, axis=1)
+
+
+def _nozzle(frames, offset):
+    """Nozzle position and axis ``(N, 3)`` each: ``offset`` along the flange frame."""
+    F = frames[:, 6]
+    return F[:, :3, 3] + F[:, :3, :3] @ offset, F[:, :3, 2]
 
 
 def _ideal_nozzle(scene, t):
-    """The moving triangle under the corner law, re-derived from DESIGN.md in NumPy."""
+    """The moving triangle under the corner law, derived here in NumPy from the task's text:
+    V1 (apex) → V2 (bottom right) → V3 (bottom left), T/3 per edge, a quintic smoothstep speed
+    ramp of ``corner_blend`` into and out of each vertex, the door moving at ``v`` along +x."""
     L, Te, tb = scene.side, scene.T / 3, scene.corner_blend
     cx, cz = scene.bottom_centre
     V = np.array([[cx, cz + L * np.sqrt(3) / 2], [cx + L / 2, cz], [cx - L / 2, cz]])
@@ -105,81 +132,457 @@ def _ideal_nozzle(scene, t):
     return np.stack([x, np.full_like(x, scene.door_y - scene.standoff_nominal), xz[:, 1]], -1)
 
 
-def test_report_matches_independent_recomputation_from_csv(default_run):
+def _rebuild(t, q, qd, qdd, per):
+    """The motion on a grid ``per`` times finer than the CSV, from the CSV alone.
+
+    On each interval the quintic Hermite matching q, q̇, q̈ at both ends (exact for a cubic
+    or quintic piece). Returns ``t (M,)`` and q, q̇, q̈, q⃛ ``(M, 6)``, ``M = per·(n−1) + 1``.
+    """
+    h = t[1] - t[0]
+    assert np.allclose(np.diff(t), h, atol=1e-9)
+    rows = []
+    for x in (0.0, 1.0):  # p, p', p'' of Σ c_k u^k at u = 0 and u = 1
+        rows.append([x**k for k in range(6)])
+        rows.append([k * x ** (k - 1) if k >= 1 else 0.0 for k in range(6)])
+        rows.append([k * (k - 1) * x ** (k - 2) if k >= 2 else 0.0 for k in range(6)])
+    M = np.array(rows)
+    b = np.stack([q[:-1], h * qd[:-1], h * h * qdd[:-1], q[1:], h * qd[1:], h * h * qdd[1:]], 1)
+    c = np.linalg.solve(M, b.reshape(len(t) - 1, 6, -1))  # (n−1, 6 coefficients, 6 joints)
+    u = np.arange(per) / per
+    k = np.arange(6)
+
+    def deriv(m, uu):  # d^m/du^m of the basis, (len(uu), 6)
+        fall = np.prod([k - j for j in range(m)], axis=0) if m else np.ones(6)
+        return fall * np.where(k >= m, uu[:, None] ** np.maximum(k - m, 0), 0.0)
+
+    out = []
+    for m in range(4):
+        inner = np.einsum("uk,ikj->iuj", deriv(m, u), c).reshape(-1, 6)
+        last = np.einsum("k,kj->j", deriv(m, np.ones(1))[0], c[-1])
+        out.append(np.vstack([inner, last]) / h**m)
+    t_f = t[0] + np.arange(per * (len(t) - 1) + 1) * (h / per)
+    return (t_f, *out)
+
+
+def _central(x, h, order):
+    """Central finite differences of ``x (M, ...)`` at the interior samples (1st or 2nd)."""
+    if order == 1:
+        return (x[2:] - x[:-2]) / (2 * h)
+    return (x[2:] - 2 * x[1:-1] + x[:-2]) / h**2
+
+
+def _pinocchio_ur5e(robot):
+    """The UR5e of the study in Pinocchio (inertias read from the robot; RNEA is Pinocchio's).
+
+    Joint i sits at DH frame i−1; body i (its COM and inertia in DH frame i) hangs at the
+    constant Tz(d)·Tx(a)·Rx(α); the payload is a point mass at the tool frame.
+    """
+    model = pin.Model()
+    parent, placement = 0, pin.SE3.Identity()
+    mass, com, inertia = (np.asarray(getattr(robot, k), float) for k in
+                          ("link_mass", "link_com", "link_inertia"))  # fmt: skip
+    for i in range(6):
+        jid = model.addJoint(parent, pin.JointModelRZ(), placement, f"joint{i + 1}")
+        c, s = math.cos(UR5E_ALPHA[i]), math.sin(UR5E_ALPHA[i])
+        X = pin.SE3(
+            np.array([[1, 0, 0], [0, c, -s], [0, s, c]]), np.array([UR5E_A[i], 0, UR5E_D[i]])
+        )
+        model.appendBodyToJoint(jid, pin.Inertia(float(mass[i]), com[i], inertia[i]), X)
+        parent, placement = jid, X
+    T = np.asarray(robot.T_flange_tool, float)
+    c_payload = T[:3, :3] @ np.asarray(robot.payload_com, float) + T[:3, 3]
+    payload = pin.Inertia(float(robot.payload_mass), c_payload, np.zeros((3, 3)))
+    model.appendBodyToJoint(parent, payload, placement)
+    model.gravity.linear = np.array([0.0, 0.0, -9.81])  # jaxkin.dynamics.GRAVITY
+    return model
+
+
+@pytest.fixture(scope="module")
+def rebuilt(default_run):
+    """The default run's motion rebuilt from its CSV at 1 kHz, with the NumPy FK of it."""
     scene = default_scene()
-    robot = robot_for(scene)
     data, header = default_run["data"], default_run["header"]
-    assert header[:7] == ["t", "q1", "q2", "q3", "q4", "q5", "q6"] and header[-1] == "spray"
-    t, q, qd, qdd, spray = data[:, 0], data[:, 1:7], data[:, 7:13], data[:, 13:19], data[:, 19]
-    assert np.allclose(np.diff(t), scene.dt)
-    assert np.array_equal(spray.astype(bool), (t >= -1e-9) & (t <= scene.T + 1e-9))
-    # rebuild the trajectory at 1 kHz inside the spray window from the CSV alone
-    k0 = int(np.argmin(np.abs(t)))
-    t_fine, q_fine = [], []
-    for k in range(k0, k0 + scene.n_intervals):
-        tt = np.linspace(t[k], t[k + 1], 10, endpoint=False)
-        args = (q[k], qd[k], qdd[k], q[k + 1], qd[k + 1], qdd[k + 1])
-        q_fine.append(_hermite_quintic(t[k], t[k + 1], *args[:3], *args[3:], tt))
-        t_fine.append(tt)
-    t_fine, q_fine = np.concatenate(t_fine), np.concatenate(q_fine)
-    p = np.array([fk_numpy(robot, qi)[0][:3, 3] for qi in q_fine])
-    err = np.linalg.norm(p - _ideal_nozzle(scene, t_fine), axis=-1)
-    report = default_run["report"]["plan"]
-    assert err.max() <= 1e-4
-    assert np.isclose(err.max(), report["tracking_max_m"], rtol=1e-3, atol=1e-9), (
-        err.max(),
-        report["tracking_max_m"],
+    assert header == ["t", *[f"{p}{i}" for p in ("q", "qd", "qdd") for i in range(1, 7)], "spray"]
+    assert np.allclose(scene.base_xyz, 0.0) and scene.base_yaw == 0.0  # _frames assumes it
+    assert np.allclose(scene.nozzle_offset_m, [0.0, 0.0, 0.03])  # the shipped sprayer
+    t, q, qd, qdd = data[:, 0], data[:, 1:7], data[:, 7:13], data[:, 13:19]
+    per = int(round(scene.dt / H))
+    t_f, q_f, qd_f, qdd_f, qddd_f = _rebuild(t, q, qd, qdd, per)
+    frames = _frames(q_f)
+    p, z = _nozzle(frames, np.asarray(scene.nozzle_offset_m))
+    spray = (t_f >= -1e-9) & (t_f <= scene.T + 1e-9)
+    return dict(
+        scene=scene, t=t_f, q=q_f, qd=qd_f, qdd=qdd_f, qddd=qddd_f, frames=frames, p=p, z=z,
+        spray=spray, csv=data,
+    )  # fmt: skip
+
+
+def _close(name, ours, report, atol, rtol=0.0):
+    ours, report = np.asarray(ours, float), np.asarray(report, float)
+    assert ours.shape == report.shape, (name, ours.shape, report.shape)
+    err = np.max(np.abs(ours - report) - rtol * np.abs(report))
+    assert err <= atol, f"{name}: independent {ours} vs report {report} (excess {err:.3g})"
+
+
+# ---------------------------------------------------------------------------------------
+# the run and its report
+# ---------------------------------------------------------------------------------------
+
+
+def test_default_scene_passes_every_check_including_torques(default_run):
+    assert default_run["rc"] == 0
+    report = default_run["report"]
+    assert report["feasible"] and report["failing"] == []
+    assert report["run_id"] == default_run["manifest"]["run_id"]  # the report names its run
+    checks = _checks(report)
+    for name in paint.GATING:
+        assert checks[name]["passed"], (name, checks[name])
+    assert report["plan"]["n_fine"] == 5001  # 1 kHz over the spray window and both leads
+
+
+def test_seed_timing_is_reported_failing_torques(default_run):
+    report = default_run["report"]
+    base = _checks(report, "baseline")
+    assert not base["torque"]["passed"]
+    assert max(base["torque"]["value"]) > 150.0, base["torque"]["value"]
+    assert not base["qdd_limits"]["passed"]
+    assert "torque" in report["baseline"]["failing"]
+    # the seed's own check (static gravity torques) would have passed
+    assert max(report["baseline"]["static_gravity_peak_Nm"]) < 150.0
+
+
+def test_margins_passes_and_feasibility_follow_from_the_values(default_run):
+    """margin = limit − value (or value − limit for lower bounds), pass ⇔ every margin ≥ 0,
+    feasible ⇔ every gating check passes; the robot uses UR's published limits. (The report
+    rounds values and margins to 1e-9.)"""
+    report = default_run["report"]
+    checks = _checks(report)
+    upper = ("qd_limits", "qdd_limits", "qddd_limits", "torque", "torque_rated", "tracking")
+    for name in upper + ("nozzle_angle",):
+        c = checks[name]
+        _close(name, c["margin"], np.asarray(c["limit"]) - np.asarray(c["value"]), 2e-9)
+    for name in ("wrist", "elbow", "shoulder", "paint_speed"):
+        c = checks[name]
+        _close(name, c["margin"], np.asarray(c["value"]) - np.asarray(c["limit"]), 2e-9)
+    for name in ("door_clearance", "floor_clearance"):
+        c = checks[name]
+        _close(name, c["margin"], np.asarray(c["value"]) - c["limit"], 2e-9)
+    lo, hi = checks["standoff"]["value"]
+    s_lo, s_hi = checks["standoff"]["limit"]
+    _close("standoff", checks["standoff"]["margin"], min(lo - s_lo, s_hi - hi), 2e-9)
+    for c in checks.values():
+        assert c["passed"] == (np.min(c["margin"]) >= 0), c
+        assert c["worst_margin"] == pytest.approx(np.min(c["margin"]), abs=1e-9)
+    gating = [n for n in paint.GATING if not checks[n]["passed"]]
+    assert report["failing"] == gating and report["feasible"] == (not gating)
+    _close("q limit", checks["q_limits"]["limit"], Q_MAX, 1e-6)
+    _close("q̇ limit", checks["qd_limits"]["limit"], np.full(6, QD_MAX), 1e-6)
+    _close("torque limit", checks["torque"]["limit"], TAU_MAX, 1e-9)
+
+
+# ---------------------------------------------------------------------------------------
+# every check of the verification, recomputed from the CSV
+# ---------------------------------------------------------------------------------------
+
+
+def test_csv_rebuild_is_consistent(default_run, rebuilt):
+    """The CSV's velocity column is the derivative of its position column (central finite
+    differences at 100 Hz, error ≤ dt²/6·max|q⃛|), and the motion starts and ends at rest."""
+    data, scene = rebuilt["csv"], rebuilt["scene"]
+    t, q, qd = data[:, 0], data[:, 1:7], data[:, 7:13]
+    assert np.allclose(np.diff(t), scene.dt) and t[0] == -scene.lead
+    assert t[-1] == pytest.approx(scene.T + scene.lead)
+    assert np.array_equal(data[:, 19].astype(bool), (t >= -1e-9) & (t <= scene.T + 1e-9))
+    tol = scene.dt**2 / 6 * np.abs(rebuilt["qddd"]).max() + 1e-6
+    err = np.abs(_central(q, scene.dt, 1) - qd[1:-1]).max()
+    assert err <= tol, (err, tol)
+    assert np.allclose(qd[[0, -1]], 0.0, atol=1e-9) and np.allclose(data[[0, -1], 13:19], 0.0)
+    assert len(rebuilt["t"]) == default_run["report"]["plan"]["n_fine"]
+
+
+def test_ik_tracking_standoff_and_nozzle_angle(default_run, rebuilt):
+    """Nozzle by the NumPy FK vs the moving triangle over the spray window: tracking error
+    (2e-9 m), stand-off band (1e-9 m), angle to the door normal (1e-9 rad), via-points hit."""
+    scene, spray = rebuilt["scene"], rebuilt["spray"]
+    checks = _checks(default_run["report"])
+    t, p, z = rebuilt["t"][spray], rebuilt["p"][spray], rebuilt["z"][spray]
+    err = np.linalg.norm(p - _ideal_nozzle(scene, t), axis=-1)
+    _close("tracking", err.max(), checks["tracking"]["value"], 2e-9)
+    _close("tracking_max_m", err.max(), default_run["report"]["plan"]["tracking_max_m"], 2e-9)
+    assert err.max() <= scene.tracking_tol
+    # every via-point (every 10th sample of the window) is reached: the IK found them all
+    missed = int(np.sum(err[::10] > 1e-8))
+    assert missed == checks["ik"]["value"] == 0, err[::10].max()
+    standoff = scene.door_y - p[:, 1]  # the door is the plane y = door_y, normal −y
+    _close("standoff", [standoff.min(), standoff.max()], checks["standoff"]["value"], 2e-9)
+    into_door = np.array([0.0, 1.0, 0.0])
+    angle = np.arctan2(np.linalg.norm(np.cross(z, into_door), axis=-1), z @ into_door)
+    _close("nozzle_angle", angle.max(), checks["nozzle_angle"]["value"], 2e-9)
+
+
+def test_joint_positions_velocities_accelerations_jerks(default_run, rebuilt):
+    """Peaks over the whole motion: positions (1e-9 rad); velocities and accelerations by
+    central finite differences of the rebuilt positions at 1 kHz (error ≤ h²/6·max|q⃛| and
+    h/3·max|q⃛| across the spline's jerk steps) and by the rebuild's own derivatives (1e-7);
+    jerks by the rebuild (1e-2 rad/s³)."""
+    checks = _checks(default_run["report"])
+    q, jerk = rebuilt["q"], np.abs(rebuilt["qddd"]).max()
+    _close("q_limits value", np.abs(q).max(0), checks["q_limits"]["value"], 2e-9)
+    margin = np.minimum(q + Q_MAX, Q_MAX - q).min(0)
+    _close("q_limits margin", margin, checks["q_limits"]["margin"], 1e-6)
+    fd_qd = np.abs(_central(q, H, 1)).max(0)
+    _close("qd_limits (FD)", fd_qd, checks["qd_limits"]["value"], H**2 / 6 * jerk + 1e-6)
+    _close("qd_limits", np.abs(rebuilt["qd"]).max(0), checks["qd_limits"]["value"], 1e-7)
+    fd_qdd = np.abs(_central(q, H, 2)).max(0)
+    _close("qdd_limits (FD)", fd_qdd, checks["qdd_limits"]["value"], H / 3 * jerk + 1e-3)
+    _close("qdd_limits", np.abs(rebuilt["qdd"]).max(0), checks["qdd_limits"]["value"], 1e-6)
+    peak_jerk = np.abs(rebuilt["qddd"]).max(0)
+    # the CSV's 1e-10 rad rounding of q reaches the rebuilt jerk as ~60·5e-11/dt³ ≈ 3e-3
+    _close("qddd_limits", peak_jerk, checks["qddd_limits"]["value"], 1e-2)
+    assert fd_qd.max() < QD_MAX
+
+
+def test_link_capsules_to_door_and_floor(default_run, rebuilt):
+    """Each link a capsule (segment between consecutive DH frame origins, the sprayer body
+    flange → nozzle) of the scene's radius: its distance to a plane is the nearer end's
+    distance minus the radius. Minimum over the whole motion per link (1e-9 m)."""
+    scene = rebuilt["scene"]
+    checks = _checks(default_run["report"])
+    pts = np.concatenate([rebuilt["frames"][:, :, :3, 3], rebuilt["p"][:, None]], axis=1)
+    ends = np.stack([pts[:, :-1], pts[:, 1:]], axis=2)  # (M, 7 capsules, 2 ends, 3)
+    radii = np.asarray(scene.link_radii)
+    door = (scene.door_y - ends[..., 1]).min(-1) - radii  # the door: y = door_y, robot at y < 0
+    floor = (ends[..., 2] - scene.floor_z).min(-1) - radii
+    _close("door_clearance", door.min(0), checks["door_clearance"]["value"], 2e-9)
+    _close("floor_clearance", floor.min(0), checks["floor_clearance"]["value"], 2e-9)
+    assert door.min() >= scene.margin and floor.min() >= scene.margin
+
+
+def test_singularity_factors(default_run, rebuilt):
+    """|sin θ5|, |sin θ3|, |a2 cos θ2 + a3 cos θ23 + d5 sin θ234| minimum over the motion."""
+    checks = _checks(default_run["report"])
+    q = rebuilt["q"]
+    a2, a3, d5 = UR5E_A[1], UR5E_A[2], UR5E_D[4]
+    wrist, elbow = np.abs(np.sin(q[:, 4])), np.abs(np.sin(q[:, 2]))
+    q23, q234 = q[:, 1] + q[:, 2], q[:, 1] + q[:, 2] + q[:, 3]
+    shoulder = np.abs(a2 * np.cos(q[:, 1]) + a3 * np.cos(q23) + d5 * np.sin(q234))
+    for name, x in (("wrist", wrist), ("elbow", elbow), ("shoulder", shoulder)):
+        _close(name, x.min(), checks[name]["value"], 2e-9)
+
+
+def test_torques_match_pinocchio_rnea(default_run, rebuilt):
+    """Peak |τ| per joint over the motion, Pinocchio's RNEA on the rebuilt q, q̇, q̈, with the
+    scene payload and the rated one (1e-6 relative)."""
+    scene = rebuilt["scene"]
+    checks = _checks(default_run["report"])
+    q, qd, qdd = rebuilt["q"], rebuilt["qd"], rebuilt["qdd"]
+    for name, payload in (("torque", None), ("torque_rated", scene.rated_payload_kg)):
+        model = _pinocchio_ur5e(robot_for(scene, payload_kg=payload))
+        data = model.createData()
+        tau = np.stack([pin.rnea(model, data, *x).copy() for x in zip(q, qd, qdd, strict=True)])
+        _close(name, np.abs(tau).max(0), checks[name]["value"], 1e-6, rtol=1e-6)
+
+
+def test_paint_speed_share(default_run, rebuilt):
+    """Door-relative nozzle speed by central differences of the NumPy-FK nozzle at 1 kHz; the
+    share of the spray window within ±band of perimeter/T (a few of the 3001 samples near the
+    band's edges may fall the other way: 5 samples)."""
+    scene, spray = rebuilt["scene"], rebuilt["spray"]
+    checks = _checks(default_run["report"])
+    v = _central(rebuilt["p"], H, 1) - np.array([scene.conveyor_speed, 0.0, 0.0])
+    speed = np.linalg.norm(v, axis=-1)
+    nominal = 3 * scene.side / scene.T
+    window = spray[1:-1]
+    share = np.mean(np.abs(speed[window] - nominal) <= scene.speed_band * nominal)
+    _close("paint_speed", share, checks["paint_speed"]["value"], 5 / window.sum())
+
+
+# ---------------------------------------------------------------------------------------
+# the robot program
+# ---------------------------------------------------------------------------------------
+
+_SERVOJ = re.compile(
+    r"^  servoj\(\[([^\]]+)\], t=([0-9.e-]+), lookahead_time=([0-9.e-]+), gain=([0-9.e-]+)\)$"
+)
+_MOVEJ = re.compile(r"^  movej\(\[([^\]]+)\], a=([0-9.e-]+), v=([0-9.e-]+)\)$")
+
+
+def test_urscript_parameters_are_in_range_and_match_the_plan(default_run):
+    """servoj: t = dt, lookahead 0.03–0.2 s, gain 100–2000 (UR's ranges); one per CSV row,
+    spanning T + 2·lead; every q inside the limits, |Δq|/dt ≤ π rad/s; the first movej goes to
+    the first sample at a sane speed and acceleration; the valve follows the spray column."""
+    scene, data = default_scene(), default_run["data"]
+    lines = default_run["script"].splitlines()
+    assert lines[0] == "def jaxkin_paint():"
+    assert lines[-3:] == ["  stopj(2.0)", "end", "jaxkin_paint()"]
+    servo = [(i, _SERVOJ.match(ln)) for i, ln in enumerate(lines) if "servoj(" in ln]
+    assert all(m for _, m in servo), [lines[i] for i, m in servo if not m][:3]
+    q = np.array([[float(v) for v in m.group(1).split(",")] for _, m in servo])
+    t_arg, look, gain = (np.array([float(m.group(k)) for _, m in servo]) for k in (2, 3, 4))
+    n = round((scene.T + 2 * scene.lead) / scene.dt) + 1
+    assert len(servo) == data.shape[0] == n == 501
+    assert np.all(t_arg == scene.dt) and (n - 1) * t_arg[0] == pytest.approx(
+        data[-1, 0] - data[0, 0]
     )
-    # nozzle axis perpendicular to the door along the way (NumPy FK)
-    z = np.array([fk_numpy(robot, qi)[0][:3, 2] for qi in q_fine[::50]])
-    assert np.degrees(np.arccos(np.clip(z[:, 1], -1, 1))).max() < 1e-3
-    # peak joint speeds: the CSV knots never exceed the report's fine-grid peak
-    assert np.all(np.abs(qd).max(0) <= np.array(report["qd_peak"]) + 1e-9)
-    assert np.all(np.array(report["qd_peak"]) < np.pi)
-    # starts and ends at rest
-    assert np.allclose(qd[[0, -1]], 0.0, atol=1e-9) and np.allclose(qdd[[0, -1]], 0.0, atol=1e-9)
+    assert np.all((0.03 <= look) & (look <= 0.2)), look.min()
+    assert np.all((100 <= gain) & (gain <= 2000)), gain.min()
+    assert f"# {n} samples, dt = 0.01 s, t from -1.000 s to 4.000 s" in lines[2]
+    assert np.allclose(q, data[:, 1:7], atol=1e-6)
+    assert np.all(np.abs(q) <= Q_MAX), np.abs(q).max(0)
+    assert np.all(np.abs(np.diff(q, axis=0)) / scene.dt <= QD_MAX)
+    moves = [(i, _MOVEJ.match(ln)) for i, ln in enumerate(lines) if "movej(" in ln]
+    assert len(moves) == 1 and moves[0][1] and moves[0][0] < servo[0][0]
+    m = moves[0][1]
+    assert np.allclose([float(v) for v in m.group(1).split(",")], q[0], atol=1e-12)
+    a, v = float(m.group(2)), float(m.group(3))
+    assert 0 < v <= QD_MAX and 0 < a <= scene.qdd_max, (a, v)
+    assert np.allclose(data[0, 7:13], 0.0, atol=1e-9)  # the stream starts at rest there
+    # the valve opens right before the first spray sample and closes after the last one
+    spray = data[:, 19].astype(bool)
+    opens = [i for i, ln in enumerate(lines) if ln == "  set_tool_digital_out(0, True)"]
+    closes = [i for i, ln in enumerate(lines) if ln == "  set_tool_digital_out(0, False)"]
+    first_on, last_on = np.flatnonzero(spray)[[0, -1]]
+    assert opens == [servo[first_on][0] - 1]
+    assert closes[1:] == [servo[last_on][0] + 1] and closes[0] < moves[0][0]
 
 
-def test_urscript_has_one_servoj_per_sample_matching_the_csv(default_run):
-    script, data = default_run["script"], default_run["data"]
-    lines = script.splitlines()
-    assert (
-        lines[0].startswith("def jaxkin_paint():") and "end" in lines and lines[-1].endswith("()")
+def _stream(n=12):
+    """A smooth, safe sample stream: |q̇| ≤ 0.95 rad/s, |q̈| ≤ 3 rad/s² (at 100 Hz)."""
+    t = np.arange(n) * 0.01
+    q = 0.3 * np.sin(np.pi * t[:, None] + np.arange(6)) + np.linspace(-1.0, 1.0, 6)
+    return t, q, np.arange(n) % 5 > 1
+
+
+@pytest.fixture(scope="module")
+def robot():
+    return robot_for(default_scene())
+
+
+@pytest.mark.parametrize(
+    "change, pattern",
+    [
+        (dict(lookahead_time=0.01), r"lookahead_time must be in \[0.03, 0.2\]"),
+        (dict(lookahead_time=0.25), r"lookahead_time must be in \[0.03, 0.2\]"),
+        (dict(gain=3000), r"gain must be in \[100, 2000\]"),
+        (dict(gain=50), r"gain must be in \[100, 2000\]"),
+        (dict(gain=float("nan")), r"gain must be in"),
+        (dict(dt=0.003), r"dt must be a multiple of 0.002 s"),
+        (dict(dt=0.0), r"dt must be in \[0.002, 1\]"),
+        (dict(movej_v=5.0), r"movej_v must be in"),
+        (dict(movej_a=0.0), r"movej_a must be in"),
+        (dict(movej_a=100.0), r"movej_a must be in"),
+        (dict(qdd_max=-1.0), r"qdd_max must be in"),
+        (dict(name="1st program"), r"name must be an identifier"),
+    ],
+)
+def test_urscript_rejects_parameters_out_of_range(robot, change, pattern):
+    t, q, spray = _stream()
+    with pytest.raises(ValueError, match=pattern):
+        study.urscript(robot, t, q, spray, **(dict(dt=0.01, qdd_max=60.0) | change))
+
+
+def test_urscript_refuses_unsafe_motions(robot):
+    t, q, spray = _stream()
+    study.urscript(robot, t, q, spray, dt=0.01, qdd_max=60.0)  # the safe stream is accepted
+    bad = q.copy()
+    bad[5:, 3] += 8.01 - bad[5, 3]  # the 0.10 m nozzle's plan: q4 = 8.01 rad, beyond ±2π
+    with pytest.raises(ValueError, match=r"refusing .* q of joint 4 at sample 5 .* 8.01 rad"):
+        study.urscript(robot, t, bad, spray, dt=0.01, qdd_max=1e9)
+    bad = q.copy()
+    bad[6:, 0] += 0.04  # a 4 rad/s step
+    with pytest.raises(ValueError, match=r"commanded speed \|Δq\|/dt of joint 1 at sample 5"):
+        study.urscript(robot, t, bad, spray, dt=0.01, qdd_max=1e9)
+    bad = q.copy()
+    bad[6:, 1] += np.arange(1, 7) * 0.02  # a velocity jump of 2 rad/s within one sample
+    with pytest.raises(ValueError, match=r"commanded acceleration .* of joint 2 at sample 4"):
+        study.urscript(robot, t, bad, spray, dt=0.01, qdd_max=60.0)
+    for x, pattern in (
+        (np.where(np.arange(12)[:, None] == 3, np.nan, q), "NaN"),
+        (q[:, :5], "shapes"),
+    ):
+        with pytest.raises(ValueError, match=pattern):
+            study.urscript(robot, t, x, spray, dt=0.01, qdd_max=60.0)
+    with pytest.raises(ValueError, match="spaced dt"):
+        study.urscript(robot, t * 1.5, q, spray, dt=0.01, qdd_max=60.0)
+    with pytest.raises(ValueError, match="shapes"):
+        study.urscript(robot, t, q, spray[:-1], dt=0.01, qdd_max=60.0)
+
+
+@settings(max_examples=60, deadline=None)
+@given(
+    st.lists(
+        st.tuples(
+            st.integers(0, 11),
+            st.integers(0, 5),
+            st.one_of(st.floats(-2e-3, 2e-3), st.floats(-0.05, 0.05), st.floats(-9.0, 9.0)),
+        ),
+        max_size=3,
+    ),
+    st.floats(0.5, 200.0),
+)
+def test_urscript_writes_exactly_the_motions_inside_every_limit(robot, edits, qdd_max):
+    """Whatever the samples, a program is written iff every q lies in the joint limits and
+    every |Δq|/dt ≤ q̇_max and |Δ²q|/dt² ≤ qdd_max (computed here); it then commands them."""
+    t, q, spray = _stream()
+    for k, j, dq in edits:
+        q[k, j] += dq
+    dt = 0.01
+    safe = (
+        np.all(np.abs(q) <= Q_MAX)
+        and np.all(np.abs(np.diff(q, axis=0)) / dt <= QD_MAX)
+        and np.all(np.abs(np.diff(q, 2, axis=0)) / dt**2 <= qdd_max)
     )
-    servo = [ln for ln in lines if ln.strip().startswith("servoj(")]
-    assert len(servo) == data.shape[0]
-    pattern = re.compile(r"servoj\(\[([^\]]+)\], t=([0-9.]+),")
-    values = []
-    for ln in servo:
-        m = pattern.search(ln)
-        assert m, ln
-        assert float(m.group(2)) == pytest.approx(0.01)
-        values.append([float(v) for v in m.group(1).split(",")])
-    assert np.allclose(np.array(values), data[:, 1:7], atol=1e-6)
-    opens = [i for i, ln in enumerate(lines) if "set_tool_digital_out(0, True)" in ln]
-    assert len(opens) == 1
-    # the spray opens right before the first sample with spray = 1
-    first_on = int(np.flatnonzero(data[:, -1] == 1)[0])
-    assert lines.index(servo[first_on]) == opens[0] + 1
+    if not safe:
+        with pytest.raises(ValueError, match="refusing to write a robot program"):
+            study.urscript(robot, t, q, spray, dt=dt, qdd_max=qdd_max)
+        return
+    text = study.urscript(robot, t, q, spray, dt=dt, qdd_max=qdd_max)
+    lines = text.splitlines()
+    got = [[float(v) for v in m.group(1).split(",")] for m in map(_SERVOJ.match, lines) if m]
+    assert np.allclose(got, q, atol=1e-6)
 
 
-def test_unreachable_scene_exits_1_and_names_the_failing_check(tmp_path, cache_dir, capsys):
+# ---------------------------------------------------------------------------------------
+# infeasible and invalid scenes
+# ---------------------------------------------------------------------------------------
+
+
+def test_infeasible_scene_writes_its_report_and_no_robot_program(
+    default_run, tmp_path, cache_dir, capsys
+):
+    """A door 2 m away (no IK solution) into a folder that holds a feasible run and a stale
+    flat-layout paint.script: exit 1, the report names the failing checks, the new run has no
+    paint.script, the earlier run and the stale program are gone."""
+    out = tmp_path / "results"
+    shutil.copytree(default_run["out"], out, symlinks=True)
+    (out / "paint.script").write_text("def stale():\nend\nstale()\n")
+    old_id = default_run["manifest"]["run_id"]
+    assert (out / study.RUN_NAME / "paint.script").exists()
     cfg = tmp_path / "far.toml"
     cfg.write_text("[door]\nplane_y_m = 2.0\n")
-    argv = ["--config", str(cfg), "--out", str(tmp_path), "--no-figures", "--repeats", "1"]
+    argv = ["--config", str(cfg), "--out", str(out), "--no-figures", "--repeats", "1"]
     rc = study.main(argv + ["--cache-dir", str(cache_dir)])
     assert rc == 1
-    out = capsys.readouterr().out
-    assert "INFEASIBLE" in out and "ik" in out
-    report = json.loads((tmp_path / "paint_report.json").read_text())
+    stdout = capsys.readouterr().out
+    assert "INFEASIBLE" in stdout and "ik" in stdout and "no robot program written" in stdout
+    run = _read_run(out)
+    assert run["script"] is None and "paint.script" not in run["manifest"]["files"]
+    assert run["manifest"]["run_id"] != old_id and run["manifest"]["robot_program"] is None
+    assert run["manifest"]["exit_code"] == 1 and not run["manifest"]["feasible"]
+    report = run["report"]
     assert not report["feasible"] and "ik" in report["failing"]
-    assert "INFEASIBLE" in (tmp_path / "paint_report.md").read_text()
+    assert report["run_id"] == run["manifest"]["run_id"]
+    md = (run["run"] / "paint_report.md").read_text()
+    assert "INFEASIBLE" in md and "No robot program was written" in md
+    assert not (out / "paint.script").exists()  # the stale program of the old layout
+    assert [p.name for p in (out / ".paint-runs").iterdir()] == [run["manifest"]["run_id"]]
 
 
 def test_invalid_config_gives_the_named_error_and_exit_2(tmp_path, capsys):
     cfg = tmp_path / "bad.toml"
     cfg.write_text("[conveyor]\nspeed_mps = -0.1\n")
-    rc = study.main(["--config", str(cfg), "--out", str(tmp_path), "--no-figures"])
+    rc = study.main(["--config", str(cfg), "--out", str(tmp_path / "o"), "--no-figures"])
     assert rc == 2
     err = capsys.readouterr().err
-    assert "conveyor.speed_mps" in err and "[0, 2]" in err
+    assert "conveyor.speed_mps" in err and "[0, 2]" in err and len(err.splitlines()) == 1
+    assert not (tmp_path / "o").exists()  # nothing is written for a bad input

@@ -1,10 +1,13 @@
 """``jaxkin paint``: plan, verify and export the UR5e painting a triangle on a moving door.
 
 Computes first (one jitted call of :func:`jaxkin.paint.plan_and_verify` for the plan and the
-seed's baseline), saves the raw results (report JSON/Markdown, trajectory CSV, URScript), then
-draws the figures and the animation from them. Exit code 0 when every gating check passes,
-1 when the plan is infeasible (the failing checks are named with their margins), 2 for a bad
-command line or configuration.
+seed's baseline), draws the figures and the animation, then publishes the run's files together
+in ``<out>/paint/`` (:class:`jaxkin.studies._io.RunFolder`): the report (JSON, Markdown), the
+trajectory CSV, the fine-grid NPZ, ``manifest.json`` and — only when every gating check passes —
+the URScript program ``paint.script``. Exit code 0 when every gating check passes, 1 when the
+plan is infeasible (the failing checks are named with their margins; the report is written, no
+robot program), 2 for a bad command line, configuration or output folder (checked before the
+computation; nothing is written), 3 for an internal error.
 """
 
 from __future__ import annotations
@@ -45,19 +48,35 @@ def default_cache_dir() -> Path:
     return Path(base) / "jaxkin" / "jax-cache"
 
 
+PROG = "jaxkin paint"
+RUN_NAME = "paint"  # the run folder <out>/paint/
+#: the files earlier versions wrote straight into --out; removed there after a run publishes
+LEGACY_FILES = (
+    "paint_report.json",
+    "paint_report.md",
+    "paint_trajectory.csv",
+    "paint_fine.npz",
+    "paint.script",
+)
+
+
 def _parser() -> argparse.ArgumentParser:
-    p = argparse.ArgumentParser(
-        prog="jaxkin paint",
+    from jaxkin.studies._io import ArgumentParser
+
+    p = ArgumentParser(
+        prog=PROG,
         description="Plan, verify and export the UR5e painting a triangle on a moving door.",
     )
     p.add_argument("--config", help="scene TOML overriding the shipped defaults")
-    p.add_argument("--out", default="results", help="report / CSV / URScript folder")
+    p.add_argument(
+        "--out", default="results", help="results folder; the run is published in <out>/paint/"
+    )
     p.add_argument("--figures", default="figures", help="figure folder")
     p.add_argument("--no-figures", action="store_true", help="skip figures and animation")
     p.add_argument("--no-gif", action="store_true", help="skip the animation")
     p.add_argument("--cache-dir", default=None, help="JAX compilation cache (default user cache)")
     p.add_argument("--no-cache", action="store_true", help="disable the compilation cache")
-    p.add_argument("--repeats", type=int, default=5, help="timed repeats of plan + verify")
+    p.add_argument("--repeats", type=int, default=5, help="timed repeats of plan + verify (>= 1)")
     p.add_argument("--quiet", action="store_true", help="no progress log")
     return p
 
@@ -72,12 +91,27 @@ class _Log:
             print(f"[{time.perf_counter() - self.t0:6.2f} s] {msg}", flush=True)
 
 
+def _cache_folder(args) -> Path | None:
+    """The compilation cache folder, checked: an explicit ``--cache-dir`` that cannot be
+    written is an error; the default one is skipped with a note."""
+    from jaxkin.studies._io import CliError, check_folder
+
+    if args.no_cache:
+        return None
+    if args.cache_dir:
+        return check_folder(args.cache_dir, "--cache-dir")
+    try:
+        return check_folder(default_cache_dir(), "the default compilation cache")
+    except CliError as exc:
+        print(f"{PROG}: note: {exc}; running without the compilation cache", file=sys.stderr)
+        return None
+
+
 def _enable_cache(path: Path | None):
     import jax
 
     if path is None:
         return None
-    path.mkdir(parents=True, exist_ok=True)
     jax.config.update("jax_compilation_cache_dir", str(path))
     jax.config.update("jax_persistent_cache_min_compile_time_secs", 0.0)
     jax.config.update("jax_persistent_cache_min_entry_size_bytes", -1)
@@ -171,32 +205,130 @@ def _write_csv(path: Path, t, q, qd, qdd, spray):
             )
 
 
-def urscript(t, q, spray, dt: float, name: str = "jaxkin_paint") -> str:
+#: UR's allowed ranges of the ``servoj`` arguments (URScript manual)
+SERVOJ_LOOKAHEAD_S = (0.03, 0.2)
+SERVOJ_GAIN = (100.0, 2000.0)
+#: the e-Series controller's period [s] (500 Hz): ``servoj`` blocks for whole periods
+UR_PERIOD_S = 0.002
+
+
+def _in_range(name: str, value, lo: float, hi: float, unit: str = "") -> float:
+    x = float(value)
+    if not lo <= x <= hi:  # NaN fails too
+        raise ValueError(f"urscript: {name} must be in [{lo:g}, {hi:g}]{unit}, got {value!r}")
+    return x
+
+
+def urscript(
+    robot,
+    t,
+    q,
+    spray,
+    *,
+    dt: float,
+    qdd_max: float,
+    lookahead_time: float = 0.03,
+    gain: float = 300.0,
+    movej_v: float = 0.5,
+    movej_a: float = 0.5,
+    name: str = "jaxkin_paint",
+) -> str:
     """A URScript program replaying the joint samples with one ``servoj`` per sample.
 
     The arm first moves (``movej``) to the rest configuration of the first sample, waits for
     the door trigger on standard digital input 0, then streams every sample with
-    ``servoj(q, t=dt)``; the spray valve (tool digital output 0) opens and closes with the
-    ``spray`` column.
+    ``servoj(q, t=dt, lookahead_time, gain)``; the spray valve (tool digital output 0) opens and
+    closes with the ``spray`` column.
+
+    Args:
+        robot: the arm (its ``q_min``, ``q_max`` [rad] and ``qd_max`` [rad/s] are enforced).
+        t: ``(n,)`` sample times [s], ``n ≥ 2``, spaced ``dt``.
+        q: ``(n, 6)`` joint angles [rad].
+        spray: ``(n,)`` valve open per sample.
+        dt: the sample interval [s]: a whole number of 2 ms controller periods, at most 1 s.
+        qdd_max: joint acceleration limit [rad/s²] for the stream and the first ``movej``.
+        lookahead_time: ``servoj`` look-ahead [s], UR's range 0.03–0.2.
+        gain: ``servoj`` proportional gain, UR's range 100–2000.
+        movej_v, movej_a: speed [rad/s] (at most ``min(qd_max)``) and acceleration [rad/s²]
+            (at most ``qdd_max``) of the first ``movej``.
+        name: the program's name (an identifier).
+    Raises:
+        ValueError: refusing to write a program for any argument out of range, any commanded
+            ``q`` outside the joint limits, or a commanded velocity ``Δq/dt`` or acceleration
+            ``Δ²q/dt²`` beyond ``qd_max`` / ``qdd_max`` (a plan that failed its checks).
     """
+    if not (isinstance(name, str) and name.isidentifier() and name.isascii()):
+        raise ValueError(f"urscript: name must be an identifier, got {name!r}")
+    dt = _in_range("dt", dt, UR_PERIOD_S, 1.0, " s")
+    periods = dt / UR_PERIOD_S
+    if abs(periods - round(periods)) > 1e-6:
+        raise ValueError(f"urscript: dt must be a multiple of {UR_PERIOD_S} s, got {dt!r}")
+    qdd_max = _in_range("qdd_max", qdd_max, 0.0, np.inf, " rad/s²")
+    lookahead_time = _in_range("lookahead_time", lookahead_time, *SERVOJ_LOOKAHEAD_S, " s")
+    gain = _in_range("gain", gain, *SERVOJ_GAIN)
+    q_min, q_max, qd_max = (np.asarray(x, float) for x in (robot.q_min, robot.q_max, robot.qd_max))
+    movej_v = _in_range("movej_v", movej_v, 1e-3, float(np.min(qd_max)), " rad/s")
+    movej_a = _in_range("movej_a", movej_a, 1e-3, qdd_max, " rad/s²")
+    t, q, spray = np.asarray(t, float), np.asarray(q, float), np.asarray(spray)
+    n = t.shape[0] if t.ndim == 1 else 0
+    if n < 2 or q.shape != (n, 6) or spray.shape != (n,):
+        raise ValueError(
+            f"urscript: t, q, spray must have shapes (n,), (n, 6), (n,) with n >= 2, "
+            f"got {t.shape}, {q.shape}, {spray.shape}"
+        )
+    if not (np.all(np.isfinite(t)) and np.allclose(np.diff(t), dt, rtol=0.0, atol=1e-9)):
+        raise ValueError(f"urscript: t must be finite and spaced dt = {dt:g} s")
+    if not np.all(np.isfinite(q)):
+        raise ValueError("urscript: q holds NaN or infinite values")
+
+    lo, hi = np.broadcast_to(q_min, q.shape), np.broadcast_to(q_max, q.shape)
+    for what, x, x_lo, x_hi, unit in (
+        ("q", q, lo, hi, "rad"),
+        (
+            "the commanded speed |Δq|/dt",
+            np.abs(np.diff(q, axis=0)) / dt,
+            0.0 * lo[1:],
+            qd_max,
+            "rad/s",
+        ),
+        (
+            "the commanded acceleration |Δ²q|/dt²",
+            np.abs(np.diff(q, 2, axis=0)) / dt**2,
+            0.0 * lo[2:],
+            qdd_max,
+            "rad/s²",
+        ),
+    ):
+        x_hi = np.broadcast_to(x_hi, x.shape)
+        excess = np.maximum(x_lo - x, x - x_hi)
+        if np.any(excess > 0):
+            k, j = np.unravel_index(int(np.argmax(excess)), x.shape)
+            raise ValueError(
+                f"urscript: refusing to write a robot program: {what} of joint {j + 1} at "
+                f"sample {k} (t = {t[k]:.3f} s) is {x[k, j]:.4g} {unit}, outside "
+                f"[{x_lo[k, j]:.4g}, {x_hi[k, j]:.4g}] {unit}"
+            )
+
     lines = [
         f"def {name}():",
         "  # generated by jaxkin paint: one servoj per sample of the planned trajectory",
-        f"  # {len(t)} samples, dt = {dt:g} s, t from {t[0]:.3f} s to {t[-1]:.3f} s",
+        f"  # {n} samples, dt = {dt:g} s, t from {t[0]:.3f} s to {t[-1]:.3f} s",
         "  set_tool_digital_out(0, False)",
-        "  movej([" + ", ".join(f"{v:.6f}" for v in q[0]) + "], a=0.5, v=0.5)",
+        "  movej([" + ", ".join(f"{v:.6f}" for v in q[0]) + f"], a={movej_a:g}, v={movej_v:g})",
         "  # start with the door: wait for the conveyor trigger (spray opens lead_s later)",
         "  while not get_standard_digital_in(0):",
         "    sync()",
         "  end",
     ]
     on = False
-    for k in range(len(t)):
+    for k in range(n):
         if bool(spray[k]) != on:
             on = bool(spray[k])
             lines.append(f"  set_tool_digital_out(0, {'True' if on else 'False'})")
         joints = ", ".join(f"{v:.6f}" for v in q[k])
-        lines.append(f"  servoj([{joints}], t={dt:g}, lookahead_time=0.03, gain=300)")
+        lines.append(
+            f"  servoj([{joints}], t={dt:g}, lookahead_time={lookahead_time:g}, gain={gain:g})"
+        )
     if on:
         lines.append("  set_tool_digital_out(0, False)")
     lines += ["  stopj(2.0)", "end", f"{name}()", ""]
@@ -221,6 +353,14 @@ def _markdown(report: dict, table: str) -> str:
         "**Result: "
         + ("FEASIBLE — every gating check passes**" if report["feasible"] else "INFEASIBLE**")
         + ("" if report["feasible"] else f" (failing: {', '.join(report['failing'])})"),
+        "",
+        (
+            "Robot program: `paint.script` (one `servoj` per row of `paint_trajectory.csv`)."
+            if report["feasible"]
+            else "No robot program was written: the plan fails a gating check."
+        )
+        + f" Run `{report['run_id']}`; `manifest.json` lists this run's files with their "
+        "SHA-256.",
         "",
         f"IK branch: {report['plan']['branch_label']}; verified on "
         f"{report['plan']['n_fine']} samples at {s['verify_hz']:g} Hz (spray window and leads).",
@@ -343,24 +483,39 @@ def workspace(scene, robot):
 
 
 def main(argv: list[str] | None = None) -> int:
-    """Run the study; returns the exit code (0 feasible, 1 infeasible, 2 bad input)."""
+    """Run the study; returns the exit code (0 feasible, 1 infeasible, 2 bad input, 3 bug).
+
+    Every failure is one line on stderr (see :func:`jaxkin.studies._io.guarded`).
+    """
+    from jaxkin.studies._io import guarded
+
+    return guarded(PROG, lambda: _main(argv))
+
+
+def _main(argv: list[str] | None) -> int:
+    from jaxkin.studies import _io
+
     args = _parser().parse_args(argv)
+    if args.repeats < 1:
+        raise _io.CliError(f"--repeats must be at least 1, got {args.repeats}")
     log = _Log(args.quiet)
     os.environ.setdefault("JAX_PLATFORMS", "cpu")
+    # the input and every output folder are checked before anything is computed
+    from jaxkin.scene import default_scene, load_scene_file, robot_for, scene_to_dict
+
+    scene = load_scene_file(args.config) if args.config else default_scene()
+    out_dir = _io.check_run_folder(args.out, RUN_NAME, "--out")
+    fig_dir = None if args.no_figures else _io.check_folder(args.figures, "--figures")
+    cache_path = _cache_folder(args)
+
     import jax
 
     jax.config.update("jax_enable_x64", True)
-    cache = None if args.no_cache else _enable_cache(Path(args.cache_dir or default_cache_dir()))
+    cache = _enable_cache(cache_path)
 
     from jaxkin import paint, task
     from jaxkin.ik import BRANCH_LABELS
-    from jaxkin.scene import SceneError, default_scene, load_scene_file, robot_for, scene_to_dict
 
-    try:
-        scene = load_scene_file(args.config) if args.config else default_scene()
-    except SceneError as exc:
-        print(f"jaxkin paint: {exc}", file=sys.stderr)
-        return 2
     log(f"scene: {'defaults' if not args.config else args.config}; cache: {cache or 'off'}")
 
     robot = robot_for(scene)
@@ -374,7 +529,7 @@ def main(argv: list[str] | None = None) -> int:
     log(f"compiled plan + verify in {compile_s:.2f} s ({compile_cpu_s:.2f} s CPU)")
     out = jax.block_until_ready(compiled(scene, robot, rated))
     runs, cpus = [], []
-    for _ in range(max(1, args.repeats)):
+    for _ in range(args.repeats):
         t0, c0 = time.perf_counter(), time.process_time()
         jax.block_until_ready(compiled(scene, robot, rated))
         runs.append(time.perf_counter() - t0)
@@ -393,6 +548,12 @@ def main(argv: list[str] | None = None) -> int:
     rows = {key: check_rows(out[key][2]) for key in ("plan", "baseline")}
     failing = paint.failing_checks(out["plan"][2])
     feasible = not failing
+    script = None
+    if feasible:  # a robot program only for a plan that passed every gating check
+        try:
+            script = urscript(robot, t_csv, q, spray, dt=dt, qdd_max=float(scene.qdd_max))
+        except ValueError as exc:
+            raise RuntimeError(f"the plan passed verification but {exc}") from exc
 
     def summary(key):
         p, m, _ = out[key]
@@ -448,38 +609,50 @@ def main(argv: list[str] | None = None) -> int:
         ),
     )
 
-    out_dir = Path(args.out)
-    out_dir.mkdir(parents=True, exist_ok=True)
-    _write_csv(out_dir / "paint_trajectory.csv", t_csv, q, qd, qdd, spray)
-    (out_dir / "paint.script").write_text(urscript(t_csv, q, spray, dt))
-    np.savez_compressed(
-        out_dir / "paint_fine.npz",
-        **{f"plan_{k}": np.asarray(v) for k, v in out["plan"][1].items()},
-        **{f"baseline_{k}": np.asarray(v) for k, v in out["baseline"][1].items()},
-    )
-    log(f"wrote {out_dir}/paint_trajectory.csv ({len(t_csv)} samples) and paint.script")
-
     table = _summary_table(rows["plan"], rows["baseline"])
     if not args.quiet:
         print(table)
 
-    fig_dir = Path(args.figures)
-    if not args.no_figures:
+    figures = {}
+    if fig_dir is not None:
         from jaxkin import viz
 
-        fig_dir.mkdir(parents=True, exist_ok=True)
         X, Z, count = jax.device_get(jax.jit(workspace)(scene, robot))
         extras.update(ws_x=X, ws_z=Z, ws_count=count)
         written = viz.paint_figures(
             scene, robot, out, extras, fig_dir, gif=not args.no_gif, task=task
         )
+        figures = {Path(p).name: _io.sha256(p) for p in written}
         log(f"wrote {len(written)} figures to {fig_dir}/")
 
-    report["timing"]["total_s"] = _process_age()
-    report["timing"]["total_cpu_s"] = time.process_time()
-    (out_dir / "paint_report.json").write_text(json.dumps(report, indent=2))
-    (out_dir / "paint_report.md").write_text(_markdown(report, table))
-    log(f"wrote {out_dir}/paint_report.md and paint_report.json")
+    exit_code = _io.EXIT_OK if feasible else _io.EXIT_INFEASIBLE
+    meta = dict(
+        study=PROG,
+        argv=list(sys.argv[1:] if argv is None else argv),
+        feasible=feasible,
+        failing=failing,
+        exit_code=exit_code,
+        robot_program="paint.script" if script is not None else None,
+        figures=dict(folder=str(fig_dir), sha256=figures) if fig_dir is not None else None,
+    )
+    with _io.RunFolder(out_dir, RUN_NAME, meta=meta, legacy=LEGACY_FILES) as run:
+        report["run_id"] = run.run_id
+        _write_csv(run.path("paint_trajectory.csv"), t_csv, q, qd, qdd, spray)
+        np.savez_compressed(
+            run.path("paint_fine.npz"),
+            **{f"plan_{k}": np.asarray(v) for k, v in out["plan"][1].items()},
+            **{f"baseline_{k}": np.asarray(v) for k, v in out["baseline"][1].items()},
+        )
+        if script is not None:
+            run.write_text("paint.script", script)
+        report["timing"]["total_s"] = _process_age()
+        report["timing"]["total_cpu_s"] = time.process_time()
+        run.write_text("paint_report.json", json.dumps(report, indent=2))
+        run.write_text("paint_report.md", _markdown(report, table))
+    files = ", ".join(sorted(run.files))
+    log(f"published run {run.run_id} in {run.link}/: {files}, manifest.json")
+    for path in run.removed:
+        log(f"removed stale {path}")
     load = report["timing"]["load_average"]
     print(
         f"timing: whole command {report['timing']['total_s']:.2f} s "
@@ -488,15 +661,17 @@ def main(argv: list[str] | None = None) -> int:
         f"({1e3 * cpu_s:.2f} ms CPU); load average {load[0] if load else 'n/a'}"
     )
     if feasible:
-        print("result: FEASIBLE — every gating check passes")
-        return 0
+        print(
+            f"result: FEASIBLE — every gating check passes; robot program {run.link}/paint.script"
+        )
+        return exit_code
     worst = {r["name"]: r for r in rows["plan"]}
     details = "; ".join(
         f"{name} (margin {_fmt(worst[name]['worst_margin'], worst[name]['unit'])})"
         for name in failing
     )
-    print(f"result: INFEASIBLE — failing: {details}")
-    return 1
+    print(f"result: INFEASIBLE — failing: {details}; no robot program written")
+    return exit_code
 
 
 if __name__ == "__main__":

@@ -29,6 +29,7 @@ import os
 import platform
 import sys
 import time
+from pathlib import Path
 
 import numpy as np
 
@@ -37,7 +38,9 @@ RESULTS_DIR = "results"
 
 
 def _parser() -> argparse.ArgumentParser:
-    p = argparse.ArgumentParser(prog="jaxkin place", description=__doc__.split("\n")[0])
+    from jaxkin.studies._io import ArgumentParser
+
+    p = ArgumentParser(prog="jaxkin place", description=__doc__.split("\n")[0])
     p.add_argument("--quick", action="store_true", help="small grid and few steps (a smoke run)")
     p.add_argument("--config", help="scene TOML file (default: the shipped scene)")
     p.add_argument("--steps", type=int, default=None, help="Adam steps per start (default 150)")
@@ -71,7 +74,11 @@ def _parser() -> argparse.ArgumentParser:
         "(multiples of 3·dt)",
     )
     p.add_argument("--candidates", type=int, default=4000, help="candidates per speed / time")
-    p.add_argument("--out", default=RESULTS_DIR, help="report directory")
+    p.add_argument(
+        "--out",
+        default=RESULTS_DIR,
+        help="results folder; the run is published in <out>/placement/",
+    )
     p.add_argument("--figures", default=FIG_DIR, help="figure directory")
     return p
 
@@ -340,6 +347,8 @@ def compute(args) -> dict:
 def _figures(res: dict, fig_dir: str) -> list[str]:
     import matplotlib
 
+    from jaxkin.studies._io import save_figure
+
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
@@ -362,7 +371,7 @@ def _figures(res: dict, fig_dir: str) -> list[str]:
     ax.legend(fontsize=7)
     fig.tight_layout()
     p = os.path.join(fig_dir, "placement_convergence.png")
-    fig.savefig(p)
+    save_figure(fig, p)
     plt.close(fig)
     paths.append(p)
 
@@ -405,7 +414,7 @@ def _figures(res: dict, fig_dir: str) -> list[str]:
         )
         fig.tight_layout()
         p = os.path.join(fig_dir, "placement_heatmaps.png")
-        fig.savefig(p)
+        save_figure(fig, p)
         plt.close(fig)
         paths.append(p)
 
@@ -428,7 +437,7 @@ def _figures(res: dict, fig_dir: str) -> list[str]:
         ax.set_title("trade-off: singularity margin vs joint speed", fontsize=9)
         fig.tight_layout()
         p = os.path.join(fig_dir, "placement_pareto.png")
-        fig.savefig(p)
+        save_figure(fig, p)
         plt.close(fig)
         paths.append(p)
     return paths
@@ -573,46 +582,96 @@ def speed_study(args) -> dict:
     return out
 
 
+def _check_args(args) -> None:
+    """Reject option values the study cannot use (:class:`CliError` naming the option)."""
+    from jaxkin.studies._io import CliError
+
+    def need(ok: bool, option: str, expected: str, got) -> None:
+        if not ok:
+            raise CliError(f"{option} must be {expected}, got {got}")
+
+    for option, value in (
+        ("--steps", args.steps),
+        ("--starts", args.starts),
+        ("--chunk", args.chunk),
+        ("--candidates", args.candidates),
+    ):
+        need(value is None or value >= 1, option, "at least 1", value)
+    need(args.grid is None or min(args.grid) >= 1, "--grid", "4 counts of at least 1", args.grid)
+    need(args.branch is None or 0 <= args.branch <= 7, "--branch", "in 0..7", args.branch)
+    need(math.isfinite(args.lr) and args.lr > 0, "--lr", "a positive number", args.lr)
+    need(not (args.speeds and args.times), "--speeds", "given without --times", "both")
+    need(
+        not args.speeds or all(math.isfinite(v) and 0 <= v <= 2 for v in args.speeds),
+        "--speeds",
+        "in [0, 2] m/s",
+        args.speeds,
+    )
+    need(
+        not args.times or all(math.isfinite(v) and v > 0 for v in args.times),
+        "--times",
+        "positive [s]",
+        args.times,
+    )
+    need(not (args.times and args.config), "--times", "used with the default scene", "--config")
+
+
 def main(argv=None) -> int:
-    """Entry point of ``jaxkin place``; returns the exit code."""
+    """Entry point of ``jaxkin place``; returns the exit code (2 for a bad option, scene or
+    output folder: one line on stderr, checked before the computation)."""
+    from jaxkin.studies._io import guarded
+
+    return guarded("jaxkin place", lambda: _main(argv))
+
+
+def _main(argv) -> int:
+    from jaxkin.studies import _io
+
     args = _parser().parse_args(argv)
+    _check_args(args)
+    if args.config:  # a bad scene fails here, before the computation
+        from jaxkin.scene import load_scene_file
+
+        load_scene_file(args.config)
+    suffix = "_quick" if args.quick else ""
+    run_name = f"placement{suffix}"
     if args.speeds or args.times:
-        try:
-            res = speed_study(args)
-        except ValueError as exc:
-            print(f"jaxkin place: {exc}", file=sys.stderr)
-            return 2
-        os.makedirs(args.out, exist_ok=True)
         name = "placement_time.json" if args.times else "placement_speed.json"
-        path = os.path.join(args.out, name)
-        with open(path, "w", encoding="utf-8") as fh:
-            json.dump(res, fh, indent=1)
+        path = _io.check_folder(args.out, "--out") / name
+        res = speed_study(args)
+        _io.write_text(path, json.dumps(res, indent=1))
         best = res.get("shortest_feasible_T", res.get("fastest_feasible_speed"))
         print(f"limit found: {best}; wrote {path}")
         return 0
-    try:
-        res = compute(args)
-    except ValueError as exc:  # invalid scene / options
-        print(f"jaxkin place: {exc}", file=sys.stderr)
-        return 2
-    os.makedirs(args.out, exist_ok=True)
-    suffix = "_quick" if args.quick else ""
-    jpath = os.path.join(args.out, f"placement{suffix}.json")
-    with open(jpath, "w", encoding="utf-8") as fh:
-        json.dump(_json_ready(res), fh, indent=1)
-    if "_sweep" in res:
-        sw = res["_sweep"]
-        np.savez_compressed(
-            os.path.join(args.out, f"placement_sweep{suffix}.npz"),
-            history=res["_history"],
-            path=res["_path"],
-            **{k: np.asarray(v) for k, v in sw.items()},
-        )
-    mpath = os.path.join(args.out, f"placement{suffix}.md")
-    with open(mpath, "w", encoding="utf-8") as fh:
-        fh.write(_markdown(res))
+    out_dir = _io.check_run_folder(args.out, run_name, "--out")
+    _io.check_folder(args.figures, "--figures")
+    res = compute(args)
     figs = _figures(res, args.figures)
-    print(f"wrote {jpath}, {mpath}, " + ", ".join(figs))
+    files = (f"placement{suffix}.json", f"placement_sweep{suffix}.npz", f"placement{suffix}.md")
+    meta = dict(
+        study="jaxkin place",
+        argv=list(sys.argv[1:] if argv is None else argv),
+        figures=dict(folder=str(args.figures), sha256={Path(f).name: _io.sha256(f) for f in figs}),
+    )
+    with _io.RunFolder(out_dir, run_name, meta=meta, legacy=files) as run:
+        res["run_id"] = run.run_id
+        run.write_text(files[0], json.dumps(_json_ready(res), indent=1))
+        if "_sweep" in res:
+            sw = res["_sweep"]
+            np.savez_compressed(
+                run.path(files[1]),
+                history=res["_history"],
+                path=res["_path"],
+                **{k: np.asarray(v) for k, v in sw.items()},
+            )
+        run.write_text(
+            files[2],
+            _markdown(res) + f"\nRun `{run.run_id}`; `manifest.json` lists its files.\n",
+        )
+    print(
+        f"published run {run.run_id} in {run.link}/: {', '.join(sorted(run.files))}; "
+        + ", ".join(figs)
+    )
     return 0
 
 

@@ -18,7 +18,6 @@ not depend on the painting modules.
 
 from __future__ import annotations
 
-import argparse
 import json
 import math
 import os
@@ -33,6 +32,14 @@ import numpy as np
 import jaxkin as jk
 from jaxkin import ik
 from jaxkin import singularity as sg
+from jaxkin.studies._io import (
+    ArgumentParser,
+    check_file,
+    check_folder,
+    guarded,
+    save_figure,
+    write_text,
+)
 
 # --- the painting task's geometry (design defaults) ------------------------------------
 DOOR_Y = 0.40  # door plane y [m], normal −y towards the robot
@@ -391,7 +398,7 @@ def plot_door_plane(fields, path: Path) -> None:
         f"({STANDOFF:.2f} m in front of the door at y = {DOOR_Y:.2f} m); "
         "triangle 0.40 m, door moving +0.10 m/s for 3 s"
     )
-    fig.savefig(path, dpi=80)
+    save_figure(fig, path, dpi=80)
     plt.close(fig)
 
 
@@ -414,7 +421,7 @@ def plot_joint_slices(slices, path: Path) -> None:
         ax.set_xlabel(f"{xname} [rad]")
         ax.set_ylabel(f"{yname} [rad]")
         _family_legend(ax)
-    fig.savefig(path, dpi=80)
+    save_figure(fig, path, dpi=80)
     plt.close(fig)
 
 
@@ -439,7 +446,7 @@ def plot_fractions(joint: dict, path: Path) -> None:
     )
     ax.legend(fontsize=8)
     ax.grid(alpha=0.3)
-    fig.savefig(path, dpi=80)
+    save_figure(fig, path, dpi=80)
     plt.close(fig)
 
 
@@ -449,10 +456,13 @@ def plot_fractions(joint: dict, path: Path) -> None:
 
 
 def main(argv: list[str] | None = None) -> int:
-    """Run the study; returns the exit code."""
-    parser = argparse.ArgumentParser(
-        prog="jaxkin singularities", description=__doc__.split("\n")[0]
-    )
+    """Run the study; returns the exit code (0, or 2 for a bad option or output path: one line
+    on stderr, checked before the computation)."""
+    return guarded("jaxkin singularities", lambda: _main(argv))
+
+
+def _main(argv: list[str] | None) -> int:
+    parser = ArgumentParser(prog="jaxkin singularities", description=__doc__.split("\n")[0])
     parser.add_argument("--quick", action="store_true", help="small grids (seconds; for tests)")
     parser.add_argument("--bench", action="store_true", help="also time the benchmark rows")
     parser.add_argument("--figures", default="figures", help="figure directory (default figures/)")
@@ -460,6 +470,9 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--no-figures", action="store_true", help="numbers only")
     parser.add_argument("--float32", action="store_true", help="compute in float32")
     args = parser.parse_args([] if argv is None else list(argv))
+    out = check_file(args.results, "--results")
+    if not args.no_figures:
+        check_folder(args.figures, "--figures")
     if not args.float32:
         jax.config.update("jax_enable_x64", True)  # once, before any array is made
     size = "quick" if args.quick else "default"
@@ -486,12 +499,9 @@ def main(argv: list[str] | None = None) -> int:
         report["benchmark"] = run(quick=args.quick)
     report["seconds_total_compute"] = time.perf_counter() - t0
     report["load_average_1min"] = os.getloadavg()[0]
-    out = Path(args.results)
-    out.parent.mkdir(parents=True, exist_ok=True)
-    out.write_text(json.dumps(report, indent=2, ensure_ascii=False) + "\n")
+    write_text(out, json.dumps(report, indent=2, ensure_ascii=False) + "\n")
     if not args.no_figures:
         fig_dir = Path(args.figures)
-        fig_dir.mkdir(parents=True, exist_ok=True)
         plot_door_plane(door_fields, fig_dir / "singularity_door_plane.png")
         plot_joint_slices(
             joint_slices(robot, SLICE_N[size]), fig_dir / "singularity_joint_slices.png"
