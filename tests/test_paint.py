@@ -67,6 +67,7 @@ def default_run(tmp_path_factory, cache_dir):
     out = tmp_path_factory.mktemp("paint")
     argv = ["--out", str(out), "--no-figures", "--cache-dir", str(cache_dir), "--repeats", "1"]
     rc = study.main(argv + ["--quiet"])
+    assert rc == 0, f"jaxkin paint on the default scene exited {rc}"
     return dict(rc=rc, out=out, **_read_run(out))
 
 

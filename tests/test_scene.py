@@ -1,6 +1,7 @@
 """Scene configuration: defaults, overrides, validation messages, pytree behaviour."""
 
 import math
+import re
 import tomllib
 from importlib import resources
 
@@ -8,12 +9,15 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
 
 from jaxkin import kinematics
 from jaxkin.scene import (
     SCHEMA,
     Scene,
     SceneError,
+    default_config,
     default_scene,
     load_scene,
     load_scene_file,
@@ -115,3 +119,138 @@ def test_robot_for_places_the_nozzle_on_the_flange_axis():
     assert np.allclose(tool[:3, :3], flange[:3, :3], atol=1e-12)
     assert float(robot.payload_mass) == 1.0
     assert float(robot_for(s, payload_kg=5.0).payload_mass) == 5.0
+
+
+# ---------------------------------------------------------------------------------------
+# every kind of broken scene file: a SceneError naming the file or the key, nothing else
+# ---------------------------------------------------------------------------------------
+
+
+@pytest.mark.parametrize(
+    "text, pattern",
+    [
+        ("[conveyor]\nspeed_mps = 0.1\nspeed_mps = 0.2\n", r"key 'conveyor.speed_mps' .*twice"),
+        ("[door]\n'plane_y_m' = 0.5 # a\n\"plane_y_m\" = 0.6\n", r"key 'door.plane_y_m' .*line 3"),
+        ("conveyor.x0_m = 0.1\nconveyor.x0_m = 0.2\n", r"key 'conveyor.x0_m' .*line 2"),
+        ("[timing]\nT_s = 3.0\n[door]\nwidth_m = 1\n[timing]\n", r"table \[timing\] .*line 5"),
+        (
+            "[environment]\nlink_radii_m = [\n 0.1,\n 0.1]\nmargin_m = 0.1\nmargin_m = 0.2\n",
+            r"key 'environment.margin_m' is defined twice \(line 6\)",
+        ),
+    ],
+)
+def test_duplicate_keys_and_tables_are_named(text, pattern):
+    with pytest.raises(SceneError, match=r"not valid TOML: " + pattern):
+        load_scene(text)
+
+
+def test_file_errors_name_the_file(tmp_path):
+    bad = tmp_path / "latin1.toml"
+    bad.write_bytes("[door]\n# Türe\nplane_y_m = 0.5\n".encode("latin-1"))
+    with pytest.raises(SceneError, match=r"'.*latin1.toml' is not UTF-8 text: byte 0xfc at "
+                       r"offset 10 \(line 2\)"):  # fmt: skip
+        load_scene_file(bad)
+    with pytest.raises(SceneError, match=r"cannot read scene config '.*': Is a directory"):
+        load_scene_file(tmp_path)
+    dup = tmp_path / "dup.toml"
+    dup.write_text("[door]\nplane_y_m = 0.5\nplane_y_m = 0.6\n")
+    with pytest.raises(SceneError, match=r"'.*dup.toml' is not valid TOML: key 'door.plane_y_m'"):
+        load_scene_file(dup)
+    bom = tmp_path / "bom.toml"  # a byte-order mark (Windows editors) is accepted
+    bom.write_bytes(b"\xef\xbb\xbf[door]\nplane_y_m = 0.5\n")
+    assert load_scene_file(bom).door_y == 0.5
+
+
+@pytest.mark.parametrize(
+    "text, pattern",
+    [
+        ("[timing]\nT_s = 1" + "0" * 400, r"'timing.T_s' must be in .* got an integer of about"),
+        ("[timing]\nT_s = 1" + "0" * 5000, r"not valid TOML: Exceeds the limit"),
+        ("[timing]\nT_s = nan", r"'timing.T_s' must be in \(0, 60\] s, got nan"),
+        ("[door]\nplane_y_m = inf", r"'door.plane_y_m' must be in"),
+        ("[timing]\nlaw = '" + "x" * 500 + "'", r"'timing.law' must be one of .* \.\.\.$"),
+        ("[base]\nxyz_m = [[0.0], 0.0, 0.0]", r"'base.xyz_m\[0\]' must be a number"),
+        ("[conveyor]\nx0_m = 1979-05-27", r"'conveyor.x0_m' must be a number .* got date"),
+        ("door = 1", r"scene section 'door' must be a table, got 1"),
+    ],
+)
+def test_odd_values_are_rejected_in_one_short_line(text, pattern):
+    with pytest.raises(SceneError, match=pattern) as info:
+        load_scene(text)
+    assert "\n" not in str(info.value) and len(str(info.value)) < 300, str(info.value)
+
+
+_DEFAULT_TEXT = resources.files("jaxkin").joinpath("scene_default.toml").read_bytes()
+
+
+@settings(max_examples=150, deadline=None)
+@given(
+    st.one_of(
+        st.binary(max_size=120),
+        st.tuples(st.integers(0, len(_DEFAULT_TEXT)), st.binary(min_size=1, max_size=8)).map(
+            lambda cut: _DEFAULT_TEXT[: cut[0]] + cut[1] + _DEFAULT_TEXT[cut[0] :]
+        ),
+        st.tuples(st.integers(0, len(_DEFAULT_TEXT)), st.integers(1, 40)).map(
+            lambda cut: _DEFAULT_TEXT[: cut[0]] + _DEFAULT_TEXT[cut[0] + cut[1] :]
+        ),
+    )
+)
+def test_any_bytes_give_a_scene_or_a_scene_error(tmp_path_factory, data):
+    """Random bytes, and the shipped file with bytes inserted or cut out: loading either
+    succeeds or raises SceneError naming the file (never another exception)."""
+    path = tmp_path_factory.getbasetemp() / "fuzz_scene.toml"
+    path.write_bytes(data)
+    try:
+        scene = load_scene_file(path)
+    except SceneError as exc:
+        assert "\n" not in str(exc)
+        assert (
+            "fuzz_scene.toml" in str(exc) or "scene key" in str(exc) or "scene section" in str(exc)
+        ), str(exc)
+    else:
+        assert isinstance(scene, Scene) and 0 < scene.T <= 60
+
+
+_SECTIONS = sorted({k.split(".")[0] for k in SCHEMA})
+_VALUES = st.recursive(
+    st.none()
+    | st.booleans()
+    | st.integers(-(10**30), 10**30)
+    | st.floats(allow_nan=True, allow_infinity=True)
+    | st.text(max_size=8),
+    lambda inner: st.lists(inner, max_size=8) | st.dictionaries(st.text(max_size=4), inner),
+    max_leaves=10,
+)
+
+
+@settings(max_examples=200, deadline=None)
+@given(
+    st.dictionaries(
+        st.sampled_from(_SECTIONS + ["junk"]),
+        st.dictionaries(
+            st.sampled_from(sorted({k.split(".")[1] for k in SCHEMA}) + ["junk"]),
+            st.one_of(_VALUES, st.floats(-1.0, 1.0)),
+            max_size=4,
+        ),
+        max_size=3,
+    )
+)
+def test_any_overrides_give_a_valid_scene_or_a_named_error(overrides):
+    """Any nested mapping of overrides: a Scene whose every number is inside its range, or
+    a SceneError naming the offending key or section."""
+    try:
+        scene = scene_from_dict(overrides)
+    except SceneError as exc:
+        assert re.search(r"scene (key|section|keys)", str(exc)), str(exc)
+        return
+    cfg = {s: dict(t) for s, t in default_config().items()}
+    for section, table in overrides.items():
+        cfg[section].update(table)
+    for key, spec in SCHEMA.items():
+        section, name = key.split(".")
+        value = cfg[section][name]
+        if spec.kind == "float":
+            assert spec.lo <= value <= spec.hi, (key, value)
+        elif spec.kind == "vec":
+            assert len(value) == spec.length and all(spec.lo <= v <= spec.hi for v in value)
+    assert scene.n_intervals * scene.dt == pytest.approx(scene.T)
