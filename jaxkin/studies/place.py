@@ -14,8 +14,9 @@ Steps (each result saved before it is plotted):
    best grid cell;
 4. the Pareto front between manipulability margin and peak joint-velocity ratio (weights
    swept, all runs in one vmapped call);
-5. report JSON + Markdown in ``results/``, figures (heatmaps with the optimiser's path,
-   convergence, Pareto front) in ``figures/``.
+5. figures (heatmaps with the optimiser's path, convergence, Pareto front) in ``figures/``,
+   then the report JSON + Markdown and the sweep NPZ published together in
+   ``results/placement/`` (:class:`jaxkin.studies._io.RunFolder`).
 
 ``run(quick)`` returns benchmark rows for ``jaxkin bench``.
 """
