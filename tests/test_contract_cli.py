@@ -45,7 +45,7 @@ def no_work(monkeypatch):
     def started(*args, **kwargs):
         raise AssertionError("the computation started before the input checks")
 
-    monkeypatch.setattr("jaxkin.paint.plan_and_verify", started)
+    monkeypatch.setattr("jaxkin.painting.planner.plan_and_verify", started)
     monkeypatch.setattr(place_study, "compute", started)
     monkeypatch.setattr(place_study, "speed_study", started)
     monkeypatch.setattr(sing_study, "joint_study", started)

@@ -3,7 +3,8 @@
 One run of ``jaxkin paint`` on the default scene (no figures) is shared by the tests. From the
 exported CSV alone the motion is rebuilt on the 1 kHz verification grid (a quintic Hermite per
 interval from q, q̇, q̈ — exact for the cubic spline and the quintic leads); every check of
-:func:`jaxkin.paint.verify` is then recomputed here — a standard-DH forward kinematics written
+:func:`jaxkin.painting.planner.verify` is then recomputed here — a standard-DH forward
+kinematics written
 from UR's published table, the moving triangle from the task's formulas, capsule–plane
 distances, finite differences, Pinocchio's RNEA — and compared with the report at a stated
 tolerance. The robot program is parsed and range-checked, and must be refused for an unsafe
@@ -22,8 +23,8 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from jaxkin import paint
-from jaxkin.scene import default_scene, robot_for
+from jaxkin.painting import planner as paint
+from jaxkin.painting.scene import default_scene, robot_for
 from jaxkin.studies import _io
 from jaxkin.studies import paint as study
 

@@ -12,10 +12,10 @@ import numpy as np
 import pytest
 from helpers import run_on_four_cpu_devices
 
-from jaxkin import placement as pl
-from jaxkin import scene as sc
 from jaxkin.ik import ik_analytic
 from jaxkin.kinematics import fk
+from jaxkin.painting import placement as pl
+from jaxkin.painting import scene as sc
 
 BRANCH = pl.DEFAULT_BRANCH
 # a feasible placement of the default scene (from a random screen), near the optimum's region
@@ -199,7 +199,7 @@ import json
 import jax
 jax.config.update("jax_enable_x64", True)
 import numpy as np
-from jaxkin import placement as pl, scene as sc
+from jaxkin.painting import placement as pl, scene as sc
 scene = sc.default_scene()
 robot = sc.robot_for(scene)
 Z = pl.grid(scene, (3, 3, 1, 1))

@@ -13,7 +13,7 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from jaxkin import kinematics
-from jaxkin.scene import (
+from jaxkin.painting.scene import (
     SCHEMA,
     Scene,
     SceneError,
@@ -40,7 +40,7 @@ def test_defaults_are_the_design_values():
 
 
 def test_schema_matches_shipped_defaults_exactly():
-    text = resources.files("jaxkin").joinpath("scene_default.toml").read_text()
+    text = resources.files("jaxkin.painting").joinpath("scene_default.toml").read_text()
     cfg = tomllib.loads(text)
     keys = {f"{sec}.{k}" for sec, table in cfg.items() for k in table}
     assert keys == set(SCHEMA), keys ^ set(SCHEMA)
@@ -180,7 +180,7 @@ def test_odd_values_are_rejected_in_one_short_line(text, pattern):
     assert "\n" not in str(info.value) and len(str(info.value)) < 300, str(info.value)
 
 
-_DEFAULT_TEXT = resources.files("jaxkin").joinpath("scene_default.toml").read_bytes()
+_DEFAULT_TEXT = resources.files("jaxkin.painting").joinpath("scene_default.toml").read_bytes()
 
 
 @settings(max_examples=150, deadline=None)

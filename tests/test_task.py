@@ -5,8 +5,8 @@ import jax.numpy as jnp
 import numpy as np
 import pytest
 
-from jaxkin import task
-from jaxkin.scene import default_scene, scene_from_dict
+from jaxkin.painting import task
+from jaxkin.painting.scene import default_scene, scene_from_dict
 
 SCENE = default_scene()
 CONST = SCENE.replace(law="constant")

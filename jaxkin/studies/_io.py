@@ -71,7 +71,7 @@ def os_error_text(exc: OSError) -> str:
 def guarded(prog: str, body: Callable[[], int]) -> int:
     """Run a command's ``body`` and turn its failures into the exit codes of the contract.
 
-    ``CliError``, ``ValueError`` (bad input; :class:`jaxkin.scene.SceneError` is one) and
+    ``CliError``, ``ValueError`` (bad input; :class:`jaxkin.painting.scene.SceneError` is one) and
     ``OSError`` (an output that cannot be written) print ``"<prog>: <message>"`` as one line on
     stderr and return :data:`EXIT_BAD_INPUT`; Ctrl-C returns :data:`EXIT_INTERRUPTED`; any other
     exception is a bug: its traceback, then one line, and :data:`EXIT_INTERNAL`. Returns

@@ -1,6 +1,7 @@
 """``jaxkin paint``: plan, verify and export the UR5e painting a triangle on a moving door.
 
-Computes first (one jitted call of :func:`jaxkin.paint.plan_and_verify` for the plan and the
+Computes first (one jitted call of :func:`jaxkin.painting.planner.plan_and_verify` for the plan
+and the
 seed's baseline), draws the figures and the animation, then publishes the run's files together
 in ``<out>/paint/`` (:class:`jaxkin.studies._io.RunFolder`): the report (JSON, Markdown), the
 trajectory CSV, the fine-grid NPZ, ``manifest.json`` and — only when every gating check passes —
@@ -144,7 +145,7 @@ def _fmt(x, unit: str) -> str:
 
 def check_rows(checks: dict) -> list[dict]:
     """Report rows (name, description, value, limit, worst margin, pass, gating) of a check set."""
-    from jaxkin.paint import CHECKS, GATING
+    from jaxkin.painting.planner import CHECKS, GATING
 
     rows = []
     for name, desc, unit in CHECKS:
@@ -409,7 +410,8 @@ N_FRAMES = 36  # animation frames
 def compute(scene, robot, robot_rated, hold_spin: bool = False):
     """Everything the study needs from JAX, as one function to jit (one compilation).
 
-    Returns ``(out, extras)``: ``out`` from :func:`jaxkin.paint.plan_and_verify`; ``extras``
+    Returns ``(out, extras)``: ``out`` from :func:`jaxkin.painting.planner.plan_and_verify`;
+    ``extras``
     the joint samples at the via-point rate over the whole motion (``t_csv``, ``q_csv``,
     ``qd_csv``, ``qdd_csv``), the robot chain points (frames 0..6 + nozzle) at the snapshot and
     animation times, and the reachable-workspace grid in the nozzle plane.
@@ -417,14 +419,14 @@ def compute(scene, robot, robot_rated, hold_spin: bool = False):
     import jax
     import jax.numpy as jnp
 
-    from jaxkin import paint, task
+    from jaxkin.painting import planner, task
 
-    out = paint.plan_and_verify(scene, robot, robot_rated, hold_spin)
+    out = planner.plan_and_verify(scene, robot, robot_rated, hold_spin)
     p_plan, m, _ = out["plan"]
     dtype = robot.dtype
     n_lead = int(round(scene.lead / scene.dt))
     t_csv = jnp.arange(-n_lead, scene.n_intervals + n_lead + 1, dtype=dtype) * scene.dt
-    q_csv, qd_csv, qdd_csv, _ = paint.joint_state(p_plan, t_csv)
+    q_csv, qd_csv, qdd_csv, _ = planner.joint_state(p_plan, t_csv)
 
     t = m["t"]
     n = t.shape[0]
@@ -453,8 +455,8 @@ def workspace(scene, robot):
     """
     import jax.numpy as jnp
 
-    from jaxkin import task
     from jaxkin.ik import ik_analytic
+    from jaxkin.painting import task
 
     dtype = robot.dtype
     T_world_base = task.base_pose(scene).astype(dtype)
@@ -501,7 +503,7 @@ def _main(argv: list[str] | None) -> int:
     log = _Log(args.quiet)
     os.environ.setdefault("JAX_PLATFORMS", "cpu")
     # the input and every output folder are checked before anything is computed
-    from jaxkin.scene import default_scene, load_scene_file, robot_for, scene_to_dict
+    from jaxkin.painting.scene import default_scene, load_scene_file, robot_for, scene_to_dict
 
     scene = load_scene_file(args.config) if args.config else default_scene()
     out_dir = _io.check_run_folder(args.out, RUN_NAME, "--out")
@@ -513,8 +515,8 @@ def _main(argv: list[str] | None) -> int:
     jax.config.update("jax_enable_x64", True)
     cache = _enable_cache(cache_path)
 
-    from jaxkin import paint, task
     from jaxkin.ik import BRANCH_LABELS
+    from jaxkin.painting import planner, task
 
     log(f"scene: {'defaults' if not args.config else args.config}; cache: {cache or 'off'}")
 
@@ -523,7 +525,7 @@ def _main(argv: list[str] | None) -> int:
     fn = jax.jit(compute, static_argnames="hold_spin")
     t0 = time.perf_counter()
     c0 = time.process_time()
-    hold_spin = paint.is_axial_tool(robot)
+    hold_spin = planner.is_axial_tool(robot)
     compiled = fn.lower(scene, robot, rated, hold_spin=hold_spin).compile()
     compile_s, compile_cpu_s = time.perf_counter() - t0, time.process_time() - c0
     log(f"compiled plan + verify in {compile_s:.2f} s ({compile_cpu_s:.2f} s CPU)")
@@ -546,7 +548,7 @@ def _main(argv: list[str] | None) -> int:
     spray = (t_csv >= -1e-12) & (t_csv <= scene.T + 1e-12)
 
     rows = {key: check_rows(out[key][2]) for key in ("plan", "baseline")}
-    failing = paint.failing_checks(out["plan"][2])
+    failing = planner.failing_checks(out["plan"][2])
     feasible = not failing
     script = None
     if feasible:  # a robot program only for a plan that passed every gating check
@@ -562,7 +564,7 @@ def _main(argv: list[str] | None) -> int:
             branch_label=BRANCH_LABELS[int(p.branch)],
             n_fine=int(np.asarray(m["t"]).shape[0]),
             checks=rows[key],
-            failing=paint.failing_checks(out[key][2]),
+            failing=planner.failing_checks(out[key][2]),
             static_gravity_peak_Nm=_to_py(m["static_peak"]),
             dynamic_peak_Nm=_to_py(np.max(np.abs(m["tau"]), axis=0)),
             dynamic_rated_peak_Nm=_to_py(np.max(np.abs(m["tau_rated"]), axis=0)),
@@ -615,7 +617,7 @@ def _main(argv: list[str] | None) -> int:
 
     figures = {}
     if fig_dir is not None:
-        from jaxkin import viz
+        from jaxkin.studies import paint_figures as viz
 
         X, Z, count = jax.device_get(jax.jit(workspace)(scene, robot))
         extras.update(ws_x=X, ws_z=Z, ws_count=count)

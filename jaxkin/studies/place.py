@@ -4,11 +4,13 @@ Steps (each result saved before it is plotted):
 
 1. the seed's manual placement (base at the origin, door 0.40 m away, ``x0 = −v·T/2``) and its
    exact metrics;
-2. multi-start projected Adam (:func:`jaxkin.placement.make_optimiser`) over base x, y, z and the
+2. multi-start projected Adam (:func:`jaxkin.painting.placement.make_optimiser`) over base x, y,
+   z and the
    stand-off (base yaw and tool spin are pure joint-1 / joint-6 offsets for the UR and only
    ``x − x0`` matters along the conveyor, so those stay at the seed's values): starts = the seed
    plus the best cells of a small random screen; compile time and run time reported apart;
-3. the exhaustive sweep (:func:`jaxkin.placement.sweep`, sharded over all local devices) on a
+3. the exhaustive sweep (:func:`jaxkin.painting.placement.sweep`, sharded over all local
+   devices) on a
    regular grid over base x, y, z and the stand-off (100 000 candidates by default), its time
    and throughput in via-point IK solves per second, and whether the optimiser matched the
    best grid cell;
@@ -145,9 +147,9 @@ def compute(args) -> dict:
     jax.config.update("jax_enable_x64", True)
     import jax.numpy as jnp
 
-    from jaxkin import placement as pl
-    from jaxkin import scene as sc
     from jaxkin.ik import BRANCH_LABELS
+    from jaxkin.painting import placement as pl
+    from jaxkin.painting import scene as sc
 
     quick = args.quick
     scene = sc.load_scene_file(args.config) if args.config else sc.default_scene()
@@ -518,8 +520,8 @@ def speed_study(args) -> dict:
     jax.config.update("jax_enable_x64", True)
     import jax.numpy as jnp
 
-    from jaxkin import placement as pl
-    from jaxkin import scene as sc
+    from jaxkin.painting import placement as pl
+    from jaxkin.painting import scene as sc
 
     scene = sc.load_scene_file(args.config) if args.config else sc.default_scene()
     robot = sc.robot_for(scene)
@@ -631,7 +633,7 @@ def _main(argv) -> int:
     args = _parser().parse_args(argv)
     _check_args(args)
     if args.config:  # a bad scene fails here, before the computation
-        from jaxkin.scene import load_scene_file
+        from jaxkin.painting.scene import load_scene_file
 
         load_scene_file(args.config)
     suffix = "_quick" if args.quick else ""

@@ -214,7 +214,11 @@ def _check_value(key: str, value, spec: _Spec):
 
 def default_config() -> dict[str, dict[str, Any]]:
     """The shipped defaults as a nested dict (a fresh copy)."""
-    text = resources.files("jaxkin").joinpath("scene_default.toml").read_text(encoding="utf-8")
+    text = (
+        resources.files("jaxkin.painting")
+        .joinpath("scene_default.toml")
+        .read_text(encoding="utf-8")
+    )
     return tomllib.loads(text)
 
 

@@ -1,8 +1,8 @@
 """Plan and verify the painting motion: pure functions from a scene to arrays.
 
-:func:`plan` turns a :class:`~jaxkin.scene.Scene` into a joint trajectory:
+:func:`plan` turns a :class:`~jaxkin.painting.scene.Scene` into a joint trajectory:
 
-1. **via-points** — the tool targets of :func:`jaxkin.task.tool_targets` at ``t_k = k·dt``
+1. **via-points** — the tool targets of :func:`jaxkin.painting.task.tool_targets` at ``t_k = k·dt``
    (301 by default) under the scene's timing law;
 2. **IK, one batched call** — the UR closed form (:func:`jaxkin.ik.ik_analytic`) for every
    via-point and all 8 branches at once; one branch is kept for the whole path (valid at the
@@ -53,12 +53,13 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
-from jaxkin import singularity, task
+from jaxkin import singularity
 from jaxkin.dynamics import inverse_dynamics
 from jaxkin.ik import ik_analytic
 from jaxkin.kinematics import fk_frames
+from jaxkin.painting import task
+from jaxkin.painting.scene import Scene
 from jaxkin.robot import Robot
-from jaxkin.scene import Scene
 from jaxkin.trajectory import (
     PPoly,
     cubic_spline,
@@ -266,7 +267,7 @@ def plan(
 
     Args:
         scene: the scene; ``law`` overrides its timing law ("corner" | "constant").
-        robot: the arm with the sprayer tool (e.g. :func:`jaxkin.scene.robot_for`).
+        robot: the arm with the sprayer tool (e.g. :func:`jaxkin.painting.scene.robot_for`).
         x0: door offset [m] (default the scene's), may be traced.
         hold_spin: static, see :func:`solve_via_points`.
     Returns:

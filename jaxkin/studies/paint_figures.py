@@ -357,7 +357,7 @@ def paint_figures(
 ) -> list:
     """Draw every figure of the painting study into ``fig_dir``; returns the written paths.
 
-    ``out`` is :func:`jaxkin.paint.plan_and_verify`'s result and ``extras`` the study's
+    ``out`` is :func:`jaxkin.painting.planner.plan_and_verify`'s result and ``extras`` the study's
     figure arrays (``ws_x``, ``ws_z``, ``ws_count`` reachable-workspace grid; ``chain``
     ``(F, 8, 3)`` robot points at ``chain_t``, the first 3 the snapshots), as host arrays.
     """

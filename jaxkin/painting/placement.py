@@ -23,7 +23,8 @@ values); bounds come from the scene (:func:`bounds`).
 
 The path of a placement
 -----------------------
-The 301 tool targets come from :func:`jaxkin.task.tool_targets` (door, triangle, timing law);
+The 301 tool targets come from :func:`jaxkin.painting.task.tool_targets` (door, triangle,
+timing law);
 the joint path is the UR closed form on one fixed branch (static, see
 :data:`jaxkin.ik.BRANCH_LABELS`), unwrapped along the path. Its dependence on ``z`` is attached
 by the **implicit function theorem**: with the residual ``r(q, z) = pose_error(fk(q; z), T(z))``
@@ -79,11 +80,12 @@ import jax.numpy as jnp
 import numpy as np
 import optax
 
-from jaxkin import lie, task
+from jaxkin import lie
 from jaxkin.dynamics import inverse_dynamics
 from jaxkin.kinematics import fk, fk_frames, jacobian
+from jaxkin.painting import task
+from jaxkin.painting.scene import Scene
 from jaxkin.robot import Robot
-from jaxkin.scene import Scene
 from jaxkin.sharding import sharded_map
 from jaxkin.singularity import singularity_factors
 
@@ -181,7 +183,8 @@ def base_pose(z: jax.Array) -> jax.Array:
 
 def tool_targets(scene: Scene, z: jax.Array) -> jax.Array:
     """World tool targets ``(N, 4, 4)`` of one placement ``z (7,)`` (door offset, stand-off,
-    spin); the geometry is :func:`jaxkin.task.tool_targets`'s, the spin turns the tool frame
+    spin); the geometry is :func:`jaxkin.painting.task.tool_targets`'s, the spin turns the tool
+    frame
     about its own z-axis (the nozzle)."""
     T = task.tool_targets(scene, x0=z[4], standoff=z[5]).astype(z.dtype)
     R = T[..., :3, :3] @ lie.rot_z(z[6])
@@ -277,7 +280,7 @@ def solve_path(robot: Robot, scene: Scene, z: jax.Array, branch: int, *, implici
     """Joint path of one placement on one closed-form branch.
 
     Args:
-        robot: a UR-family arm (the scene's robot, :func:`jaxkin.scene.robot_for`).
+        robot: a UR-family arm (the scene's robot, :func:`jaxkin.painting.scene.robot_for`).
         scene: the painting scene.
         z: ``(7,)`` placement variables.
         branch: static closed-form branch, ``0..7`` (:data:`jaxkin.ik.BRANCH_LABELS`).
@@ -400,7 +403,8 @@ def metrics(robot: Robot, scene: Scene, z, branch: int, *, implicit: bool = True
     """Every metric of one placement, exact and smooth.
 
     Args:
-        robot: a UR-family arm with the scene's tool and payload (:func:`jaxkin.scene.robot_for`).
+        robot: a UR-family arm with the scene's tool and payload
+            (:func:`jaxkin.painting.scene.robot_for`).
         scene: the painting scene.
         z: ``(7,)`` placement variables (:data:`VARIABLES`).
         branch: static closed-form branch ``0..7``.

@@ -15,7 +15,7 @@ only so that targets are full poses (IK in axis mode ignores it).
 Timing laws along the perimeter (relative to the door), each edge taking ``T/3``:
 
 * ``"constant"`` (the seed's): constant speed ``P/T`` everywhere, so the velocity turns by
-  120° instantly at each vertex — not executable by a real arm (see :mod:`jaxkin.paint`).
+  120° instantly at each vertex — not executable by a real arm (see :mod:`jaxkin.painting.planner`).
 * ``"corner"``: each edge starts and ends at rest relative to the door; the speed rises from
   0 to the cruise speed ``v_c = L/(T/3 − τ_b)`` over the blend time ``τ_b`` with the quintic
   smoothstep ``S(u) = 10u³ − 15u⁴ + 6u⁵``, so arc length, speed, acceleration and jerk along
@@ -31,7 +31,7 @@ from __future__ import annotations
 import jax
 import jax.numpy as jnp
 
-from jaxkin.scene import Scene
+from jaxkin.painting.scene import Scene
 
 
 def _dtype(*xs):

@@ -1,0 +1,37 @@
+"""The door job: a robot paints a triangle on doors moving past it on a conveyor.
+
+Composes the scene-free library (:mod:`jaxkin`) into the painting task; derives no kinematics
+of its own.
+
+* :mod:`~jaxkin.painting.scene` — the validated scene (door, conveyor, triangle, nozzle, limits)
+  and its shipped defaults ``scene_default.toml``;
+* :mod:`~jaxkin.painting.task` — the task geometry: moving door, triangle path, tool targets;
+* :mod:`~jaxkin.painting.planner` — plan (IK of the via-points, joint trajectory) and verify
+  (every check against its limit);
+* :mod:`~jaxkin.painting.placement` — placement metrics, sweeps and the gradient optimiser of the
+  robot base and the door offset.
+"""
+
+from jaxkin.painting import placement as placement
+from jaxkin.painting import planner as planner
+from jaxkin.painting import scene as scene
+from jaxkin.painting import task as task
+from jaxkin.painting.scene import Scene as Scene
+from jaxkin.painting.scene import SceneError as SceneError
+from jaxkin.painting.scene import default_scene as default_scene
+from jaxkin.painting.scene import load_scene as load_scene
+from jaxkin.painting.scene import load_scene_file as load_scene_file
+from jaxkin.painting.scene import robot_for as robot_for
+
+__all__ = [
+    "Scene",
+    "SceneError",
+    "default_scene",
+    "load_scene",
+    "load_scene_file",
+    "placement",
+    "planner",
+    "robot_for",
+    "scene",
+    "task",
+]
