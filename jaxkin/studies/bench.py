@@ -1,38 +1,35 @@
-"""``jaxkin bench``: FK, geometric Jacobian and Yoshikawa manipulability against peer libraries.
+"""``jaxkin bench``: FK, geometric Jacobian and manipulability, jaxkin beside peer libraries.
 
-Every library computes the same UR5e (the same DH table, built here for each of them), on the
-same random configurations, in the same process, one after the other:
+The rules that make a row comparable (``docs/benchmarks.md`` explains each):
 
-* **jaxkin** — ``jax.jit(jk.fk)`` etc. with the robot as an argument, the way the README calls
-  it. Compile time (``lower(...).compile()``) is reported apart; run time is the minimum over
-  repeats of a warm call with ``block_until_ready``. The jitted function skips the eager input
-  validation of :func:`jaxkin.kinematics.check_q` (``q`` is a tracer there), as any jitted use does.
-* **NumPy** — vectorised DH written here: a batched ``4×4`` product per joint (``np.matmul``),
-  Jacobian columns by batched cross products, ``|det J|`` by ``np.linalg.det``.
-* **Pinocchio** — one call per configuration in a Python loop (``forwardKinematics`` +
-  ``updateFramePlacement``; ``computeFrameJacobian``; that Jacobian + ``np.linalg.det``),
-  float64 only, timed on a subsample and reported per item.
-* **Robotics Toolbox** — ``ETS.eval`` on the whole batch (C++); ``jacob0`` and
-  ``manipulability`` per configuration (subsample), float64 only.
-* **pytorch_kinematics** — a serial chain built from a URDF generated from the DH table;
-  batched ``forward_kinematics`` / ``jacobian`` on the CPU (large Jacobian batches subsampled).
-* **jaik** — its generated closed-form FK under ``jax.jit(jax.vmap(...))``, if installed (FK only;
-  it ships generated code for the UR10e and UR3 only, so the UR10e's is timed — the same
-  structure, other link lengths).
+* the same UR5e DH table, built here for every library, and the same random configurations
+  (fixed seed) for every library, in one process, one library after the other;
+* one CPU core for every library: the measurement runs in a child process pinned to one CPU
+  (``sched_setaffinity``) with XLA's intra-op thread pool off and every OpenMP/torch pool at one
+  thread (``--cores all`` lifts this and the record says so);
+* before a peer is timed, its result on the first ``CHECK_N`` configurations is compared with
+  jaxkin's (``CHECK_TOL`` per dtype, the largest absolute difference of any entry); a peer that
+  disagrees is recorded as disagreeing and not timed;
+* a row lists only libraries that computed in its dtype (float64-only peers appear in float64
+  rows only); a library that is slow per call is timed on the first configurations of the batch
+  and the row says how many;
+* manipulability: the peers build the 6×6 Jacobian and take ``|det J|``; jaxkin's row beside
+  them does the same (``|det(jk.jacobian(robot, q))|``); jaxkin's closed-form ``|det J|``
+  (``jk.manipulability(measure="yoshikawa")``, three sines, no Jacobian) is a group of its own.
 
-Each peer's result is checked against jaxkin's on the first configurations (``max_abs_diff``).
-If :mod:`jaxkin.studies.bench_ik` exists, its rows (``run(quick) -> list[dict]``) are appended.
-Output: a Markdown table on stdout and ``results/bench_kinematics.json``.
+Run time is the minimum over warm calls (``block_until_ready``), compile time apart.
+The record (``benchmarks/bench_kinematics.json``, with the IK rows of
+:mod:`jaxkin.studies.bench_ik` in ``benchmarks/bench_ik.json``) holds the environment and every
+row; ``python -m jaxkin.studies.tables`` turns records into the README's tables.
 """
 
 from __future__ import annotations
 
 import argparse
-import importlib
-import importlib.util
 import json
 import os
 import platform
+import subprocess
 import sys
 import time
 import traceback
@@ -45,7 +42,7 @@ OPS = ("fk", "jacobian", "manipulability")
 DTYPES = ("float32", "float64")
 FULL_SIZES = (301, 10_000, 1_000_000)
 QUICK_SIZES = (301, 2_000)
-TARGETS_NS = {  # issue 2's targets at N = 1 000 000 (per configuration)
+TARGETS_NS = {  # performance targets at N = 1 000 000 (per configuration)
     ("fk", "float32"): 50.0,
     ("fk", "float64"): 100.0,
     ("jacobian", "float64"): 150.0,
@@ -54,48 +51,137 @@ TARGETS_NS = {  # issue 2's targets at N = 1 000 000 (per configuration)
 }
 TARGET_N301_FK_US = 50.0
 PEERS = ("numpy", "pinocchio", "rtb", "pytorch_kinematics", "jaik")
+CHECK_N = 64  # configurations on which every peer is compared with jaxkin
+CHECK_TOL = {"float64": 1e-9, "float32": 1e-4}  # max |peer − jaxkin| over every entry
+LOOP_LIMIT = {False: 2_000, True: 200}  # per-configuration Python loops: timed on this many
+BATCH_LIMIT = 100_000  # batched peers slower than ~1 µs/config: timed on at most this many
+XLA_ONE_THREAD = "--xla_cpu_multi_thread_eigen=false intra_op_parallelism_threads=1"
+RECORDS = Path("benchmarks")
 
 
 # ---------------------------------------------------------------------------------------
-# timing
+# timing, environment, records (shared with bench_ik)
 # ---------------------------------------------------------------------------------------
 
 
-def _min_time(fn: Callable[[], object], repeats: int, budget_s: float = 10.0) -> float:
-    """Minimum wall time of ``fn()`` over ``repeats`` calls (after one warm-up), seconds."""
-    return _min_times(fn, repeats, budget_s)[0]
+def min_times(fn: Callable[[], object], budget_s: float, max_calls: int = 2_000):
+    """``(min wall, min process CPU, calls)`` of ``fn()`` [s] over warm calls.
 
-
-def _min_times(fn: Callable[[], object], repeats: int, budget_s: float = 10.0):
-    """``(min wall, min process CPU)`` seconds of ``fn()`` over ``repeats`` calls after a warm-up.
-
-    The process CPU time counts every thread of the process (XLA may split a loop over two);
-    on a shared machine it shows how much of the wall time was waiting for a core.
+    The first call is a warm-up and not counted; then calls until ``max_calls`` or
+    ``budget_s`` seconds (at least two timed calls). ``fn`` must block until its result is
+    ready. The process CPU time counts every thread; far below the wall time it shows a wait
+    for the core on a shared machine.
     """
     fn()
     best_wall = best_cpu = float("inf")
-    start = time.perf_counter()
-    for _ in range(repeats):
+    start, calls = time.perf_counter(), 0
+    while calls < max(max_calls, 2):
         t, c = time.perf_counter(), time.process_time()
         fn()
         best_wall = min(best_wall, time.perf_counter() - t)
         best_cpu = min(best_cpu, time.process_time() - c)
-        if time.perf_counter() - start > budget_s:
+        calls += 1
+        if calls >= 2 and time.perf_counter() - start > budget_s:
             break
-    return best_wall, best_cpu
+    return best_wall, best_cpu, calls
 
 
-def _repeats(n: int) -> int:
-    # many repeats: on a shared machine the minimum needs a call that ran undisturbed
-    return 2_000 if n <= 1_000 else 100 if n <= 20_000 else 10
+def thread_budget() -> dict:
+    """What this process may use: the CPUs it is pinned to and the thread settings in force."""
+    try:
+        cpus = sorted(os.sched_getaffinity(0))
+    except AttributeError:  # not Linux
+        cpus = list(range(os.cpu_count() or 1))
+    flags = os.environ.get("XLA_FLAGS", "")
+    one = len(cpus) == 1 and "--xla_cpu_multi_thread_eigen=false" in flags
+    return {
+        "policy": "every library on one CPU core" if one else f"every library on {len(cpus)} CPUs",
+        "pinned_cpus": cpus,
+        "xla_flags": flags,
+        "omp_num_threads": os.environ.get("OMP_NUM_THREADS"),
+    }
+
+
+def environment(versions: dict | None = None) -> dict:
+    """The machine and software of this run: CPU, cores, load, versions, threads, time (UTC)."""
+    info = {
+        "timestamp_utc": time.strftime("%Y-%m-%dT%H:%M:%SZ", time.gmtime()),
+        "cpu": platform.processor() or "unknown",
+        "cpu_count": os.cpu_count(),
+        "platform": platform.platform(),
+        "python": platform.python_version(),
+        "threads": thread_budget(),
+    }
+    try:
+        with open("/proc/cpuinfo") as fh:
+            info["cpu"] = next(ln.split(":", 1)[1].strip() for ln in fh if "model name" in ln)
+    except (OSError, StopIteration):
+        pass
+    try:
+        info["load_average_start"] = [round(x, 2) for x in os.getloadavg()]
+    except OSError:
+        info["load_average_start"] = None
+    info["versions"] = {"numpy": np.__version__, **(versions or {})}
+    return info
+
+
+def finish_environment(env: dict) -> dict:
+    """Adds the load average at the end of the run to ``env`` (in place) and returns it."""
+    try:
+        env["load_average_end"] = [round(x, 2) for x in os.getloadavg()]
+    except OSError:
+        env["load_average_end"] = None
+    return env
+
+
+def write_record(path: Path, record: dict) -> None:
+    """Writes a record as indented JSON (non-finite floats as ``null``)."""
+    path.parent.mkdir(parents=True, exist_ok=True)
+    path.write_text(json.dumps(_finite(record), indent=1, ensure_ascii=False) + "\n")
+
+
+def _finite(x):
+    if isinstance(x, float):
+        return x if np.isfinite(x) else None
+    if isinstance(x, dict):
+        return {k: _finite(v) for k, v in x.items()}
+    if isinstance(x, (list, tuple)):
+        return [_finite(v) for v in x]
+    if isinstance(x, np.generic):
+        return _finite(x.item())
+    return x
+
+
+def pinned_child(argv: list[str], module: str, cores: str, cpu: int | None) -> int:
+    """Re-runs ``python -m module argv --in-process`` with the thread budget applied.
+
+    ``cores == "1"``: the child is pinned to one CPU before it starts (every thread it creates
+    inherits the affinity), XLA's intra-op pool is off and OpenMP/MKL pools have one thread.
+    """
+    env = dict(os.environ)
+    preexec = None
+    if cores == "1":
+        allowed = sorted(os.sched_getaffinity(0))
+        target = allowed[-1] if cpu is None else cpu
+        if target not in allowed:
+            raise SystemExit(f"--cpu must be one of {allowed}, got {target}")
+        env["XLA_FLAGS"] = (env.get("XLA_FLAGS", "") + " " + XLA_ONE_THREAD).strip()
+        env.update(OMP_NUM_THREADS="1", MKL_NUM_THREADS="1", OPENBLAS_NUM_THREADS="1")
+
+        def preexec() -> None:
+            os.sched_setaffinity(0, {target})
+
+    cmd = [sys.executable, "-m", module, *argv, "--in-process"]
+    return subprocess.run(cmd, env=env, preexec_fn=preexec, check=False).returncode
 
 
 # ---------------------------------------------------------------------------------------
-# the DH table as plain numbers
+# the DH table as plain numbers, and the independent NumPy reference
 # ---------------------------------------------------------------------------------------
 
 
-def _dh(robot) -> dict[str, np.ndarray]:
+def dh_table(robot) -> dict[str, np.ndarray]:
+    """The DH table and tool of a ``Robot`` as float64 NumPy arrays."""
     return {
         k: np.asarray(getattr(robot, k), np.float64)
         for k in ("d", "a", "alpha", "theta_offset", "T_flange_tool")
@@ -115,7 +201,7 @@ def _dh_matrix_np(theta, d, a, alpha, dtype) -> np.ndarray:
 
 
 def numpy_frames(dh, q: np.ndarray) -> list[np.ndarray]:
-    """Vectorised NumPy DH: frames 0..6 and the tool, each ``(N, 4, 4)``."""
+    """Vectorised NumPy DH, ``q (N, 6)``: frames 0..6 and the tool, each ``(N, 4, 4)``."""
     dtype = q.dtype
     th = q + dh["theta_offset"].astype(dtype)
     T = np.broadcast_to(np.eye(4, dtype=dtype), q.shape[:-1] + (4, 4))
@@ -130,10 +216,12 @@ def numpy_frames(dh, q: np.ndarray) -> list[np.ndarray]:
 
 
 def numpy_fk(dh, q):
+    """Tool poses ``(N, 4, 4)`` of ``q (N, 6)`` by NumPy DH products."""
     return numpy_frames(dh, q)[-1]
 
 
 def numpy_jacobian(dh, q):
+    """Geometric Jacobians ``(N, 6, 6)``, rows ``[v; ω]`` in the base frame at the tool point."""
     frames = numpy_frames(dh, q)
     p = frames[-1][:, :3, 3]
     z = np.stack([f[:, :3, 2] for f in frames[:6]], axis=-1)  # (N, 3, 6)
@@ -143,12 +231,34 @@ def numpy_jacobian(dh, q):
 
 
 def numpy_manipulability(dh, q):
+    """Yoshikawa's measure ``|det J|`` ``(N,)`` from the NumPy Jacobian."""
     return np.abs(np.linalg.det(numpy_jacobian(dh, q)))
 
 
+def pose_errors(T_fk: np.ndarray, T: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Position error [m] and rotation angle [rad] between poses ``(..., 4, 4)``."""
+    pos = np.linalg.norm(T_fk[..., :3, 3] - T[..., :3, 3], axis=-1)
+    R = T_fk[..., :3, :3] @ np.swapaxes(T[..., :3, :3], -1, -2)
+    c = np.clip((np.trace(R, axis1=-2, axis2=-1) - 1) / 2, -1, 1)
+    w = np.stack(
+        [R[..., 2, 1] - R[..., 1, 2], R[..., 0, 2] - R[..., 2, 0], R[..., 1, 0] - R[..., 0, 1]], -1
+    )
+    rot = np.arctan2(np.linalg.norm(w, axis=-1) / 2, c)
+    return pos, rot
+
+
 # ---------------------------------------------------------------------------------------
-# peers (each returns {op: callable(q_np) -> result} or raises ImportError)
+# peers: each adapter returns a dict op -> (callable(q) -> result, how it is computed)
 # ---------------------------------------------------------------------------------------
+
+
+def numpy_ops(dh, dtype: str):
+    ops = {
+        "fk": (lambda q: numpy_fk(dh, q), "batched 4×4 products"),
+        "jacobian": (lambda q: numpy_jacobian(dh, q), "batched cross products"),
+        "manipulability": (lambda q: numpy_manipulability(dh, q), "Jacobian + np.linalg.det"),
+    }
+    return ops, np.__version__
 
 
 def _pinocchio_model(dh):
@@ -164,13 +274,14 @@ def _pinocchio_model(dh):
         ]
     tool = placement @ dh["T_flange_tool"]
     frame = pin.Frame("tool", parent, 0, pin.SE3(tool[:3, :3], tool[:3, 3]), pin.FrameType.OP_FRAME)
-    tool_id = model.addFrame(frame)
-    return model, tool_id
+    return model, model.addFrame(frame)
 
 
-def pinocchio_ops(dh):
+def pinocchio_ops(dh, dtype: str):
     import pinocchio as pin
 
+    if dtype != "float64":
+        return None, pin.__version__
     model, tool_id = _pinocchio_model(dh)
     data = model.createData()
     rf = pin.LOCAL_WORLD_ALIGNED
@@ -194,7 +305,9 @@ def pinocchio_ops(dh):
             out[k] = abs(np.linalg.det(pin.computeFrameJacobian(model, data, x, tool_id, rf)))
         return out
 
-    return {"fk": fk, "jacobian": jac, "manipulability": manip}, pin.__version__
+    loop = "one call per configuration, Python loop"
+    ops = {"fk": (fk, loop), "jacobian": (jac, loop), "manipulability": (manip, loop + " + det")}
+    return ops, pin.__version__
 
 
 def _rtb_ets(dh):
@@ -213,13 +326,14 @@ def _rtb_ets(dh):
     return ets
 
 
-def rtb_ops(dh):
+def rtb_ops(dh, dtype: str):
     import roboticstoolbox as rtb
 
-    ets = _rtb_ets(dh)
-    tool = dh["T_flange_tool"]
+    if dtype != "float64":
+        return None, rtb.__version__
     if np.any(dh["theta_offset"] != 0):
-        raise ImportError("the RTB adapter assumes zero joint offsets")
+        raise ValueError("the Robotics Toolbox adapter assumes zero joint offsets")
+    ets, tool = _rtb_ets(dh), dh["T_flange_tool"]
 
     def fk(q):
         return ets.eval(q, tool=tool)
@@ -230,11 +344,20 @@ def rtb_ops(dh):
     def manip(q):
         return np.asarray(ets.manipulability(q, method="yoshikawa"))
 
-    return {"fk": fk, "jacobian": jac, "manipulability": manip}, rtb.__version__
+    ops = {
+        "fk": (fk, "ETS.eval, whole batch in C++"),
+        "jacobian": (jac, "jacob0, one call per configuration"),
+        "manipulability": (manip, "manipulability (jacob0 + det), per configuration"),
+    }
+    return ops, rtb.__version__
 
 
-def dh_urdf(dh) -> str:
-    """A URDF of the DH chain: joint i sits at the previous link's ``Tz(d)·Tx(a)·Rx(α)``."""
+def dh_urdf(dh, limits=None) -> str:
+    """A URDF of the DH chain: joint i sits at the previous link's ``Tz(d)·Tx(a)·Rx(α)``.
+
+    ``limits``: optional ``(6, 2)`` joint position limits [rad] (default ±2π).
+    """
+    limits = np.tile([-2 * np.pi, 2 * np.pi], (6, 1)) if limits is None else np.asarray(limits)
     links = ['<link name="base"/>'] + [f'<link name="link{i + 1}"/>' for i in range(6)]
     joints, parent = [], "base"
     xyz, rpy = (0.0, 0.0, 0.0), (0.0, 0.0, 0.0)
@@ -243,7 +366,9 @@ def dh_urdf(dh) -> str:
             f'<joint name="joint{i + 1}" type="revolute"><parent link="{parent}"/>'
             f'<child link="link{i + 1}"/><origin xyz="{_num(*xyz)}" rpy="{_num(*rpy)}"/>'
             '<axis xyz="0 0 1"/>'
-            '<limit lower="-6.3" upper="6.3" effort="1" velocity="1"/></joint>'
+            f'<limit lower="{_num(limits[i, 0])}" upper="{_num(limits[i, 1])}" effort="1" '
+            'velocity="1"/>'
+            "</joint>"
         )
         parent = f"link{i + 1}"
         xyz, rpy = (dh["a"][i], 0.0, dh["d"][i]), (dh["alpha"][i], 0.0, 0.0)
@@ -251,11 +376,10 @@ def dh_urdf(dh) -> str:
     T[:3, :3] = _rx(rpy[0])
     T[:3, 3] = xyz
     T = T @ dh["T_flange_tool"]
-    r, p, y = _rpy(T[:3, :3])
     links.append('<link name="tool"/>')
     joints.append(
         f'<joint name="tool_joint" type="fixed"><parent link="{parent}"/><child link="tool"/>'
-        f'<origin xyz="{_num(*T[:3, 3])}" rpy="{_num(r, p, y)}"/></joint>'
+        f'<origin xyz="{_num(*T[:3, 3])}" rpy="{_num(*_rpy(T[:3, :3]))}"/></joint>'
     )
     return '<robot name="dh">' + "".join(links + joints) + "</robot>"
 
@@ -277,51 +401,117 @@ def _rpy(R) -> tuple[float, float, float]:
     return r, p, y
 
 
+def pytorch_kinematics_chain(dh, dtype: str, limits=None):
+    """A ``pytorch_kinematics.SerialChain`` of the DH table, built from frames in ``dtype``;
+    ``limits``: optional ``(6, 2)`` joint limits [rad] (default ±2π).
+
+    Built frame by frame rather than from a URDF string: pytorch_kinematics parses URDF angles
+    in float32, which moves a float64 chain by ~2.5e-8 m from the DH table.
+    """
+    import pytorch_kinematics as pk
+    import torch
+    from pytorch_kinematics import frame as pkf
+
+    tdtype = getattr(torch, dtype)
+    limits = np.tile([-2 * np.pi, 2 * np.pi], (6, 1)) if limits is None else np.asarray(limits)
+
+    def offset(M):
+        return pk.Transform3d(matrix=torch.tensor(M[None], dtype=tdtype), dtype=tdtype)
+
+    root = pkf.Frame("base", link=pkf.Link("base"), joint=pkf.Joint(dtype=tdtype))
+    parent, placement = root, np.eye(4)
+    for i in range(6):
+        child = pkf.Frame(
+            f"link{i + 1}",
+            link=pkf.Link(f"link{i + 1}"),
+            joint=pkf.Joint(
+                f"joint{i + 1}",
+                offset=offset(placement),
+                joint_type="revolute",
+                axis=(0.0, 0.0, 1.0),
+                dtype=tdtype,
+                limits=(float(limits[i, 0]), float(limits[i, 1])),
+            ),
+        )
+        parent.children = [child]
+        parent = child
+        placement = _dh_matrix_np(np.zeros(1), dh["d"][i], dh["a"][i], dh["alpha"][i], np.float64)[
+            0
+        ]
+    tool = pkf.Frame(
+        "tool",
+        link=pkf.Link("tool"),
+        joint=pkf.Joint("tool_joint", offset=offset(placement @ dh["T_flange_tool"]), dtype=tdtype),
+    )
+    parent.children = [tool]
+    return pk.SerialChain(pk.Chain(root, dtype=tdtype), "tool", dtype=tdtype)
+
+
 def pytorch_kinematics_ops(dh, dtype: str):
     import pytorch_kinematics as pk
     import torch
 
     tdtype = getattr(torch, dtype)
-    chain = pk.build_serial_chain_from_urdf(dh_urdf(dh).encode(), "tool").to(dtype=tdtype)
     if np.any(dh["theta_offset"] != 0):
-        raise ImportError("the pytorch_kinematics adapter assumes zero joint offsets")
-
-    def tensor(q):
-        return torch.as_tensor(q, dtype=tdtype)
+        raise ValueError("the pytorch_kinematics adapter assumes zero joint offsets")
+    chain = pytorch_kinematics_chain(dh, dtype)
 
     def fk(q):
         with torch.no_grad():
-            return chain.forward_kinematics(tensor(q)).get_matrix().numpy()
+            return chain.forward_kinematics(torch.as_tensor(q, dtype=tdtype)).get_matrix().numpy()
 
     def jac(q):
         with torch.no_grad():
-            return chain.jacobian(tensor(q)).numpy()
+            return chain.jacobian(torch.as_tensor(q, dtype=tdtype)).numpy()
 
     def manip(q):
         with torch.no_grad():
-            return torch.linalg.det(chain.jacobian(tensor(q))).abs().numpy()
+            J = chain.jacobian(torch.as_tensor(q, dtype=tdtype))
+            return torch.linalg.det(J).abs().numpy()
 
+    how = f"batched torch on the CPU, {torch.get_num_threads()} thread(s)"
+    ops = {"fk": (fk, how), "jacobian": (jac, how), "manipulability": (manip, how + " + det")}
     version = getattr(pk, "__version__", None) or _dist_version("pytorch-kinematics")
-    ops = {"fk": fk, "jacobian": jac, "manipulability": manip}
     return ops, f"{version}, torch {torch.__version__}"
 
 
-def jaik_ops(dtype: str):
+def jaik_ops(dh, dtype: str):
+    """jaik's generated closed-form UR5e FK under ``jit(vmap)``, FK only (its outputs are the
+    DH flange pose, like jaxkin's with tool = flange)."""
     import jaik
     import jax
     import jax.numpy as jnp
 
-    # jaik generates a robot's closed form with SymPy on first use (minutes); it ships the
-    # UR10e's, so that one is timed unless a UR5e module was generated before
-    name = "UR5e" if importlib.util.find_spec("jaik._jax._generated.ur5e") else "UR10e"
-    fk1, _, _ = jaik.make_robot(name, format="T")
+    _require_jaik_ur5e(dh)
+    fk1, _, _ = jaik.make_robot("UR5e", format="T")
     f = jax.jit(jax.vmap(fk1))
 
     def fk(q):
         return f(q).block_until_ready()
 
-    ops = {"fk": fk, "to_device": lambda q: jnp.asarray(q, dtype), "robot": name}
-    return ops, f"{_dist_version('jaik')} ({name})"
+    ops = {"fk": (fk, "generated closed form, jit(vmap)")}
+    extra = {"to_device": lambda q: jnp.asarray(q, dtype)}
+    return ops, f"{_dist_version('jaik')} (UR5e)", extra
+
+
+def _require_jaik_ur5e(dh) -> None:
+    """jaik writes a robot's code with SymPy on first use (several CPU minutes, once) and ships
+    only the UR10e's and UR3's: without a generated UR5e module it is skipped, loudly."""
+    import importlib.util
+
+    from jaik.kinematics.UR_params import _UR_PARAMS
+
+    if importlib.util.find_spec("jaik._jax._generated.ur5e") is None:
+        raise ImportError(
+            "jaik has no generated UR5e code; generate it once (minutes) with "
+            "python -c \"import jaik; jaik.make_robot('UR5e')\""
+        )
+    p = _UR_PARAMS["UR5e"]
+    for key in ("d", "a"):
+        if not np.allclose(p[key], dh[key], atol=1e-12):
+            raise ValueError(f"jaik's UR5e {key} {p[key]} differs from jaxkin's {dh[key]}")
+    if not np.allclose(dh["T_flange_tool"], np.eye(4)):
+        raise ValueError("the jaik adapter assumes tool = flange")
 
 
 def _dist_version(name: str) -> str:
@@ -334,67 +524,75 @@ def _dist_version(name: str) -> str:
 
 
 # ---------------------------------------------------------------------------------------
-# jaxkin
-# ---------------------------------------------------------------------------------------
-
-
-def jaxkin_ops():
-    import jaxkin as jk
-
-    return {
-        "fk": jk.fk,
-        "jacobian": jk.jacobian,
-        "manipulability": lambda robot, q: jk.manipulability(robot, q, measure="yoshikawa"),
-    }
-
-
-# ---------------------------------------------------------------------------------------
 # the run
 # ---------------------------------------------------------------------------------------
 
 
-def _max_abs_diff(a, b) -> float:
-    a, b = np.asarray(a, np.float64), np.asarray(b, np.float64)
-    return float(np.max(np.abs(a - b)))
+def _budget(quick: bool, n: int) -> float:
+    return (0.3 if quick else 1.5) if n <= 20_000 else (1.0 if quick else 3.0)
 
 
-def _peer_limits(peer: str, op: str, quick: bool) -> int:
+def _peer_limit(peer: str, op: str, quick: bool) -> int:
     """Largest number of configurations a peer is timed on (per-item time is reported)."""
-    if peer == "pinocchio":
-        return 200 if quick else 2_000
-    if peer == "rtb":
-        return 2_000_000 if op == "fk" else (100 if quick else 500)
-    if peer == "pytorch_kinematics":  # its per-item time grows with the batch; keep runs short
-        return 10_000
+    if peer == "pinocchio" or (peer == "rtb" and op != "fk"):
+        return LOOP_LIMIT[quick]
+    if peer == "pytorch_kinematics":
+        return BATCH_LIMIT
     return 10**9
 
 
-def run(sizes, quick: bool, peers=PEERS, log=print) -> dict:
-    """Time every (op, N, dtype) for jaxkin and the peers; returns the JSON-ready report.
+def _jaxkin_fns():
+    import jax.numpy as jnp
 
-    PyTorch runs on one thread here (restored afterwards): with its default two OpenMP
-    threads on this two-core machine shared with other work, its batched calls were 10–100×
-    slower and erratic (spinning threads waiting for a core).
-    """
-    torch_threads = None
-    if "pytorch_kinematics" in peers:
-        try:
-            import torch
+    import jaxkin as jk
 
-            torch_threads = torch.get_num_threads()
-            torch.set_num_threads(1)
-        except ImportError:
-            pass
-    try:
-        report = _run(sizes, quick, peers, log)
-    finally:
-        if torch_threads is not None:
-            torch.set_num_threads(torch_threads)
-    report["torch_threads"] = 1 if torch_threads is not None else None
-    return report
+    return {
+        ("fk", "fk"): (jk.fk, "jax.jit(jk.fk)"),
+        ("jacobian", "jacobian"): (jk.jacobian, "jax.jit(jk.jacobian)"),
+        ("manipulability", "from the Jacobian"): (
+            lambda robot, q: jnp.abs(jnp.linalg.det(jk.jacobian(robot, q))),
+            "jax.jit(|det(jk.jacobian)|)",
+        ),
+        ("manipulability", "closed form"): (
+            lambda robot, q: jk.manipulability(robot, q, measure="yoshikawa"),
+            'jax.jit(jk.manipulability(measure="yoshikawa")): closed-form |det J|',
+        ),
+    }
 
 
-def _run(sizes, quick: bool, peers, log) -> dict:
+def _load_peers(peers, dh, log):
+    """``{(peer, dtype): (ops, extra)}``, versions, and why a peer was skipped."""
+    adapters = {
+        "numpy": numpy_ops,
+        "pinocchio": pinocchio_ops,
+        "rtb": rtb_ops,
+        "pytorch_kinematics": pytorch_kinematics_ops,
+        "jaik": jaik_ops,
+    }
+    loaded, versions, skipped = {}, {}, {}
+    for peer in peers:
+        if peer not in adapters:
+            raise ValueError(f"peers must be among {PEERS}, got {peer!r}")
+        for dtype in DTYPES:
+            try:
+                out = adapters[peer](dh, dtype)
+            except Exception as exc:  # a peer that does not install or import is skipped
+                skipped[peer] = f"{type(exc).__name__}: {exc}".splitlines()[0][:200]
+                break
+            ops, versions[peer] = out[0], out[1]
+            if ops is not None:
+                loaded[(peer, dtype)] = (ops, out[2] if len(out) > 2 else {})
+    for peer, why in skipped.items():
+        log(f"  SKIPPING {peer}: {why}")
+    return loaded, versions, skipped
+
+
+def run(sizes, quick: bool, peers=PEERS, ops=OPS, log=print) -> dict:
+    """Times every (op, N, dtype) for jaxkin and the peers; returns ``{"rows", "versions",
+    "skipped"}``. Each row: ``op, group, n, dtype, library, method, status`` (``timed``,
+    ``disagrees``, ``error``) and, when timed, ``ns`` / ``cpu_ns`` per configuration,
+    ``timed_n``, ``calls``, ``max_abs_diff`` and ``check_tol``; jaxkin's rows add
+    ``compile_s`` and ``call_us`` (one call, dispatch included)."""
     import jax
 
     jax.config.update("jax_enable_x64", True)
@@ -402,300 +600,196 @@ def _run(sizes, quick: bool, peers, log) -> dict:
 
     import jaxkin as jk
 
+    if "pytorch_kinematics" in peers:
+        try:
+            import torch
+
+            torch.set_num_threads(len(thread_budget()["pinned_cpus"]))
+        except ImportError:
+            pass
     rng = np.random.default_rng(0)
     q_all = rng.uniform(-np.pi, np.pi, (max(sizes), 6))
     robot64 = jk.ur5e()
-    dh = _dh(robot64)
-    ours = jaxkin_ops()
-    versions = {"jax": jax.__version__, "numpy": np.__version__}
-    peer_ops: dict[tuple[str, str], dict] = {}
-    skipped: dict[str, str] = {}
-    for peer in peers:
-        for dtype in DTYPES:
-            try:
-                if peer == "numpy":
-                    ops = {
-                        "fk": lambda q: numpy_fk(dh, q),
-                        "jacobian": lambda q: numpy_jacobian(dh, q),
-                        "manipulability": lambda q: numpy_manipulability(dh, q),
-                    }
-                elif peer == "pinocchio":
-                    if dtype != "float64":
-                        continue
-                    ops, versions["pinocchio"] = pinocchio_ops(dh)
-                elif peer == "rtb":
-                    if dtype != "float64":
-                        continue
-                    ops, versions["roboticstoolbox"] = rtb_ops(dh)
-                elif peer == "pytorch_kinematics":
-                    ops, versions["pytorch_kinematics"] = pytorch_kinematics_ops(dh, dtype)
-                elif peer == "jaik":
-                    ops, versions["jaik"] = jaik_ops(dtype)
-                else:
-                    raise ValueError(f"unknown peer {peer!r}")
-                peer_ops[(peer, dtype)] = ops
-            except Exception as exc:  # a peer that does not install or import is skipped
-                skipped[peer] = f"{type(exc).__name__}: {exc}".splitlines()[0][:200]
-    for peer, why in skipped.items():
-        log(f"  skipping {peer}: {why}")
-
+    dh = dh_table(robot64)
+    loaded, versions, skipped = _load_peers(peers, dh, log)
+    versions.update(jax=jax.__version__, jaxlib=_dist_version("jaxlib"))
     rows = []
-    for op in OPS:
+    for (op, group), (fn, how) in _jaxkin_fns().items():
+        if op not in ops:
+            continue
         for n in sizes:
             for dtype in DTYPES:
                 q_np = q_all[:n].astype(dtype)
                 robot = robot64.astype(dtype)
                 q = jnp.asarray(q_np)
-                f = jax.jit(ours[op])
+                f = jax.jit(fn)
                 t0 = time.perf_counter()
                 ref = f(robot, q).block_until_ready()  # trace, compile, run
                 first_s = time.perf_counter() - t0
-                run_s, cpu_s = _min_times(
-                    lambda f=f, q=q, r=robot: f(r, q).block_until_ready(), _repeats(n), 20.0
+                wall, cpu, calls = min_times(
+                    lambda f=f, q=q, r=robot: f(r, q).block_until_ready(), _budget(quick, n)
                 )
-                compile_s = max(first_s - run_s, 0.0)
-                row = {
-                    "op": op,
-                    "n": n,
-                    "dtype": dtype,
-                    "jaxkin_ns": run_s / n * 1e9,
-                    "jaxkin_cpu_ns": cpu_s / n * 1e9,
-                    "jaxkin_call_us": run_s * 1e6,
-                    "jaxkin_compile_s": compile_s,
-                    "peers": {},
-                }
-                check = slice(0, min(n, 50))
-                for (peer, pdtype), ops in peer_ops.items():
-                    if op not in ops or (pdtype != dtype and (peer, dtype) in peer_ops):
+                base = dict(op=op, group=group, n=n, dtype=dtype)
+                rows.append(
+                    dict(
+                        base,
+                        library="jaxkin",
+                        method=how,
+                        status="timed",
+                        ns=wall / n * 1e9,
+                        cpu_ns=cpu / n * 1e9,
+                        timed_n=n,
+                        calls=calls,
+                        call_us=wall * 1e6,
+                        compile_s=max(first_s - wall, 0.0),
+                    )
+                )
+                log(_row_line(rows[-1]))
+                if group == "closed form":
+                    continue
+                ref = np.asarray(ref[:CHECK_N], np.float64)
+                for (peer, pdtype), (peer_ops, extra) in loaded.items():
+                    if pdtype != dtype or op not in peer_ops:
                         continue
-                    if pdtype != dtype:
-                        continue
-                    m = min(n, _peer_limits(peer, op, quick))
-                    qp = q_np[:m]
-                    if "to_device" in ops:
-                        qp = ops["to_device"](qp)
-                    try:
-                        fn = ops[op]
-                        out = fn(qp)
-                        t = _min_time(lambda fn=fn, qp=qp: fn(qp), _repeats(m))
-                    except Exception:
-                        row["peers"][peer] = {"error": traceback.format_exc().splitlines()[-1]}
-                        continue
-                    entry = {"ns": t / m * 1e9, "timed_n": m, "dtype": pdtype}
-                    if peer != "jaik":  # jaik uses its own frame conventions: no value check
-                        entry["max_abs_diff"] = _max_abs_diff(
-                            np.asarray(out)[check], np.asarray(ref)[check]
-                        )
-                    row["peers"][peer] = entry
-                rows.append(row)
-                log(_row_line(row))
-    # the float64-only peers, shown beside the float32 rows too
-    for row in rows:
-        if row["dtype"] != "float32":
-            continue
-        twin = next(
-            r
-            for r in rows
-            if r["op"] == row["op"] and r["n"] == row["n"] and r["dtype"] == "float64"
-        )
-        for peer, entry in twin["peers"].items():
-            row["peers"].setdefault(peer, entry)
+                    rows.append(_peer_row(base, peer, peer_ops[op], extra, q_np, ref, quick))
+                    log(_row_line(rows[-1]))
     return {"rows": rows, "versions": versions, "skipped": skipped}
 
 
+def _peer_row(base, peer, op_fn, extra, q_np, ref, quick) -> dict:
+    fn, how = op_fn
+    row = dict(base, library=peer, method=how, check_tol=CHECK_TOL[base["dtype"]])
+    m = min(base["n"], _peer_limit(peer, base["op"], quick))
+    to_device = extra.get("to_device", lambda x: x)
+    try:
+        out = np.asarray(fn(to_device(q_np[:CHECK_N])), np.float64)
+        diff = float(np.max(np.abs(out - ref))) if out.shape == ref.shape else float("inf")
+        row["max_abs_diff"] = diff
+        if not diff <= row["check_tol"]:
+            row["status"] = "disagrees"
+            return row
+        qp = to_device(q_np[:m])
+        wall, cpu, calls = min_times(lambda: fn(qp), _budget(quick, m))
+    except Exception:
+        row.update(status="error", why=traceback.format_exc().splitlines()[-1][:200])
+        return row
+    row.update(status="timed", ns=wall / m * 1e9, cpu_ns=cpu / m * 1e9, timed_n=m, calls=calls)
+    return row
+
+
 def _row_line(row) -> str:
-    peers = ", ".join(
-        f"{p} {e['ns']:.0f} ns" if "ns" in e else f"{p} error" for p, e in row["peers"].items()
+    what = (
+        f"{row['ns']:.1f} ns/config (timed on {row['timed_n']})"
+        if row["status"] == "timed"
+        else f"{row['status'].upper()} {row.get('max_abs_diff', row.get('why', ''))}"
     )
     return (
-        f"  {row['op']:<15} N={row['n']:<8} {row['dtype']}: "
-        f"jaxkin {row['jaxkin_ns']:.1f} ns/config "
-        f"(compile {row['jaxkin_compile_s']:.2f} s) | {peers}"
+        f"  {row['op']:<15} {row['group']:<18} N={row['n']:<8} {row['dtype']} "
+        f"{row['library']:<19} {what}"
     )
 
 
-def _fmt_ns(ns: float) -> str:
-    return f"{ns:,.0f}" if ns >= 100 else f"{ns:.1f}"
-
-
-def markdown_table(report: dict) -> str:
-    """The results as a Markdown table: per-item times [ns] and each peer's ratio to jaxkin.
-
-    ``(CPU)`` is jaxkin's process CPU time per item (all threads): far below the wall time
-    when the run waited for a core on a shared machine.
-    """
-    peers = [p for p in PEERS if any(p in r["peers"] for r in report["rows"])]
-    names = {
-        "numpy": "NumPy (vectorised)",
-        "pinocchio": "Pinocchio (loop)",
-        "rtb": "RTB",
-        "pytorch_kinematics": "pytorch_kinematics",
-        "jaik": "jaik",
-    }
-    head = ["op", "N", "dtype", "jaxkin [ns/config]", "(CPU)", "compile [s]"]
-    head += [names[p] for p in peers]
-    lines = ["| " + " | ".join(head) + " |", "|" + "---|" * len(head)]
-    for r in report["rows"]:
-        cells = [
-            r["op"],
-            f"{r['n']:,}",
-            r["dtype"].replace("float", "f"),
-            _fmt_ns(r["jaxkin_ns"]),
-            _fmt_ns(r["jaxkin_cpu_ns"]) if "jaxkin_cpu_ns" in r else "—",
-            f"{r['jaxkin_compile_s']:.2f}",
-        ]
-        for p in peers:
-            e = r["peers"].get(p)
-            if e is None:
-                cells.append("—")
-            elif "ns" not in e:
-                cells.append("error")
-            else:
-                tag = "" if e["dtype"] == r["dtype"] else " (f64)"
-                cells.append(f"{_fmt_ns(e['ns'])} (×{e['ns'] / r['jaxkin_ns']:.1f}){tag}")
-        lines.append("| " + " | ".join(cells) + " |")
-    return "\n".join(lines)
-
-
-def ik_table(rows: list[dict]) -> str:
-    """Rows appended by ``jaxkin.studies.bench_ik``: whatever keys they carry, as a table."""
-    keys: list[str] = []
-    for r in rows:
-        keys += [k for k in r if k not in keys]
-    lines = ["| " + " | ".join(keys) + " |", "|" + "---|" * len(keys)]
-    for r in rows:
-        cells = [_cell(r.get(k, "")) for k in keys]
-        lines.append("| " + " | ".join(cells) + " |")
-    return "\n".join(lines)
-
-
-def _cell(v) -> str:
-    if v is None or (isinstance(v, float) and v != v):
-        return "—"
-    if isinstance(v, float):
-        return f"{v:.3g}"
-    text = str(v).replace("|", "/")
-    return text if len(text) <= 90 else text[:87] + "..."
-
-
-def targets(report: dict) -> list[dict]:
-    """Which of issue 2's targets the run meets."""
+def targets(rows: list[dict]) -> list[dict]:
+    """Which performance targets jaxkin's rows meet (``target``, ``got``, ``unit``, ``met``)."""
+    mine = {(r["op"], r["group"], r["n"], r["dtype"]): r for r in rows if r["library"] == "jaxkin"}
     out = []
     for (op, dtype), limit in TARGETS_NS.items():
-        r = next(
-            (x for x in report["rows"] if (x["op"], x["n"], x["dtype"]) == (op, 1_000_000, dtype)),
-            None,
-        )
+        group = "closed form" if op == "manipulability" else op
+        r = mine.get((op, group, 1_000_000, dtype))
         if r is not None:
-            got = r["jaxkin_ns"]
-            out.append(dict(target=f"{op} {dtype} N=1e6 ≤ {limit:g} ns", got=got, met=got <= limit))
-    for dtype in DTYPES:
-        r = next(
-            (x for x in report["rows"] if (x["op"], x["n"], x["dtype"]) == ("fk", 301, dtype)),
-            None,
-        )
-        if r is not None:
-            got = r["jaxkin_call_us"]
+            got = r["ns"]
             out.append(
-                dict(
-                    target=f"fk {dtype} N=301 one call ≤ {TARGET_N301_FK_US:g} µs",
-                    got=got,
-                    met=got <= TARGET_N301_FK_US,
-                )
+                dict(target=f"{op} {dtype}, N = 10⁶: ≤ {limit:g} ns per configuration", got=got)
             )
+            out[-1].update(unit="ns", met=got <= limit)
+    for dtype in DTYPES:
+        r = mine.get(("fk", "fk", 301, dtype))
+        if r is not None:
+            got = r["call_us"]
+            target = f"fk {dtype}, N = 301: one call ≤ {TARGET_N301_FK_US:g} µs"
+            out.append(dict(target=target, got=got, unit="µs", met=got <= TARGET_N301_FK_US))
     return out
 
 
-def _machine() -> dict:
-    info = {
-        "platform": platform.platform(),
-        "python": platform.python_version(),
-        "cpu_count": os.cpu_count(),
-        "date_utc": time.strftime("%Y-%m-%d %H:%M:%S", time.gmtime()),
-    }
-    try:
-        with open("/proc/cpuinfo") as fh:
-            info["cpu"] = next(ln.split(":", 1)[1].strip() for ln in fh if "model name" in ln)
-    except (OSError, StopIteration):
-        info["cpu"] = platform.processor()
-    try:
-        info["load_average_start"] = list(os.getloadavg())
-    except OSError:
-        pass
-    return info
-
-
-def _ik_rows(quick: bool, log) -> list[dict] | None:
-    try:
-        module = importlib.import_module("jaxkin.studies.bench_ik")
-    except ModuleNotFoundError as exc:
-        if exc.name != "jaxkin.studies.bench_ik":
-            log(f"  bench_ik not importable: {exc}")
-        return None
-    except Exception as exc:
-        log(f"  bench_ik not importable: {type(exc).__name__}: {exc}")
-        return None
-    try:
-        rows = module.run(quick=quick)
-        return [dict(r) for r in rows]
-    except Exception as exc:  # the IK benchmark must not take this one down
-        log(f"  bench_ik failed: {type(exc).__name__}: {exc}")
-        return [{"error": f"{type(exc).__name__}: {exc}"}]
+RULES = {
+    "configurations": "the same uniform random UR5e configurations (seed 0) for every library",
+    "threads": "see environment.threads",
+    "check": (
+        f"each peer's result on the first {CHECK_N} configurations against jaxkin's, max |Δ| of "
+        "any entry ≤ check_tol (float64 1e-9, float32 1e-4), before it is timed"
+    ),
+    "timing": (
+        "minimum over warm calls (the first call is a warm-up) with block_until_ready; "
+        "per configuration = call time / timed_n; jaxkin's compile time apart"
+    ),
+    "manipulability": (
+        "group 'from the Jacobian': every library builds the 6×6 Jacobian and takes |det|; "
+        "group 'closed form': jaxkin's three-sine |det J|, no peer, no ratio"
+    ),
+}
 
 
 def main(argv: list[str] | None = None) -> int:
-    """Run the benchmark; print the Markdown table; write the JSON report. Returns 0."""
+    """Runs the benchmark; prints the tables; writes the record(s). Returns 0."""
+    argv = sys.argv[1:] if argv is None else list(argv)
     parser = argparse.ArgumentParser(prog="jaxkin bench", description=__doc__.splitlines()[0])
     parser.add_argument("--quick", action="store_true", help=f"small N only {QUICK_SIZES}")
-    parser.add_argument(
-        "--sizes", type=int, nargs="+", help=f"numbers of configurations (default {FULL_SIZES})"
-    )
+    parser.add_argument("--sizes", type=int, nargs="+", help=f"batch sizes (default {FULL_SIZES})")
+    parser.add_argument("--ops", nargs="+", default=list(OPS), choices=OPS)
     parser.add_argument(
         "--peers", nargs="*", default=list(PEERS), help=f"peers to run (default: {' '.join(PEERS)})"
     )
     parser.add_argument("--no-ik", action="store_true", help="skip jaxkin.studies.bench_ik")
     parser.add_argument(
-        "--out", type=Path, default=Path("results/bench_kinematics.json"), help="JSON report"
+        "--out",
+        type=Path,
+        help="folder for the records (default: benchmarks/ for a full run, results/ with --quick)",
     )
+    parser.add_argument(
+        "--cores", choices=("1", "all"), default="1", help="thread budget of every library"
+    )
+    parser.add_argument("--cpu", type=int, help="the CPU to pin to with --cores 1 (default: last)")
+    parser.add_argument("--in-process", action="store_true", help=argparse.SUPPRESS)
     args = parser.parse_args(argv)
+    if not args.in_process:
+        return pinned_child(argv, "jaxkin.studies.bench", args.cores, args.cpu)
     sizes = tuple(args.sizes) if args.sizes else (QUICK_SIZES if args.quick else FULL_SIZES)
+    out = args.out or (Path("results") if args.quick else RECORDS)
 
     def log(msg: str) -> None:
         print(msg, file=sys.stderr, flush=True)
 
-    machine = _machine()
-    log(f"jaxkin bench: N = {sizes}, peers = {args.peers}, {machine.get('cpu')}")
+    env = environment()
+    log(f"jaxkin bench: N = {sizes}, {env['threads']['policy']}, {env['cpu']}")
     t0 = time.perf_counter()
-    report = run(sizes, args.quick, peers=args.peers, log=log)
-    ik = None if args.no_ik else _ik_rows(args.quick, log)
-    try:
-        machine["load_average_end"] = list(os.getloadavg())
-    except OSError:
-        pass
-    report.update(
-        machine=machine,
+    report = run(sizes, args.quick, peers=args.peers, ops=args.ops, log=log)
+    env["versions"].update(report["versions"])
+    record = dict(
+        record="bench_kinematics",
+        command="jaxkin bench " + " ".join(a for a in argv if a != "--in-process"),
         quick=args.quick,
         sizes=list(sizes),
-        wall_s=time.perf_counter() - t0,
-        timing=(
-            "per configuration: min over repeats of a warm call, block_until_ready; jaxkin = "
-            "jax.jit(f)(robot, q), compile time apart; Pinocchio and per-call RTB on a subsample"
-        ),
-        targets=targets(report),
+        environment=finish_environment(env),
+        rules=dict(RULES, threads=env["threads"]["policy"]),
+        skipped=report["skipped"],
+        rows=report["rows"],
+        targets=targets(report["rows"]),
     )
-    if ik is not None:
-        report["ik_rows"] = ik
-    args.out.parent.mkdir(parents=True, exist_ok=True)
-    args.out.write_text(json.dumps(report, indent=2, default=float) + "\n")
-    print(markdown_table(report))
-    if report["targets"]:
-        print()
-        for t in report["targets"]:
-            print(f"- {t['target']}: {t['got']:.1f} — {'met' if t['met'] else 'NOT met'}")
-    if ik:
-        print("\nInverse kinematics (jaxkin.studies.bench_ik):\n")
-        print(ik_table(ik))
-    log(f"wrote {args.out} ({report['wall_s']:.0f} s)")
+    record["wall_s"] = time.perf_counter() - t0
+    write_record(out / "bench_kinematics.json", record)
+    log(f"wrote {out / 'bench_kinematics.json'} ({record['wall_s']:.0f} s)")
+    from jaxkin.studies import tables
+
+    if not args.no_ik:
+        from jaxkin.studies import bench_ik
+
+        ik_record = bench_ik.record(args.quick, argv, log=log)
+        write_record(out / "bench_ik.json", ik_record)
+        log(f"wrote {out / 'bench_ik.json'} ({ik_record['wall_s']:.0f} s)")
+    for name in ("bench-fk", "bench-jacobian", "bench-manipulability", "bench-targets"):
+        print(tables.render(name, {"bench_kinematics": record}) + "\n")
+    if not args.no_ik:
+        print(tables.render("bench-ik", {"bench_ik": ik_record}))
     return 0
 
 

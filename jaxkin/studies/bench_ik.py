@@ -1,52 +1,77 @@
-"""Inverse-kinematics benchmark: jaxkin against its peers on the painting path and random targets.
+"""Inverse-kinematics benchmark: jaxkin beside peer solvers, on the same targets and seeds.
 
-Every solver gets the same UR5e (the same DH table, built here for each library) and the same
-targets, in one process, one after the other:
+Like for like (``docs/benchmarks.md`` explains each rule):
 
-* **painting path** — the 301 full-pose targets of DESIGN.md's defaults (door plane y = 0.40 m,
-  stand-off 0.10 m, tool = flange, tool z-axis +y, 0.40 m triangle, door moving at 0.10 m/s),
-  built here as world poses;
-* **random targets** — FK of random in-limit configurations (fixed seed).
+* **targets** — the default painting path (301 full-pose targets, tool = flange, see
+  ``docs/task.md``) and FK of random in-limit configurations (fixed seed), the same for all;
+* **one success criterion** for every row: position error ≤ ``THRESHOLD`` m *and* rotation
+  error ≤ ``THRESHOLD`` rad, both computed by one independent NumPy FK
+  (:func:`jaxkin.studies.bench.numpy_fk`) from the joint angles each solver returns — for
+  jaxkin's rows too; every peer's own stopping tolerance is set so that it can meet it;
+* **the same seeds**: iterative solvers all start every via-point from one seed configuration
+  (``seed_for_path``), and on random targets all get the same 8 seed configurations per
+  target, tried until one converges; nobody is seeded from a solution;
+* **one thread budget** for every library (see :func:`jaxkin.studies.bench.pinned_child`);
+* **groups** by method: closed forms (all solutions), closed form + selection, iterative;
+  the table compares rows within a group only;
+* **checks against jaxkin** before a time is printed: a closed form's solution set (and a
+  "closest solution" row's solution) must equal jaxkin's within ``CHECK_RAD``; a peer that
+  disagrees is recorded as disagreeing and not timed. An iterative solver may legitimately
+  reach another of the (up to 8) solutions, so it is judged by the common criterion alone
+  (the share that landed on jaxkin's solution is recorded).
 
-Rows: jaxkin's closed form, ``ik`` (closed-form seed + LM polish), ``ik_path`` (pose and axis
-mode), LM warm-started from the previous via-point, LM from one constant seed, float32, and
-random targets with closed-form seeds and with 8 random seeds; the Robotics Toolbox's C++
-``ik_LM`` warm-started from the previous pose (default tolerance and 1e-12); ur-analytic-ik's
-``inverse_kinematics_closest`` in a loop; pytorch_kinematics' batched ``PseudoInverseIK``; jaik's
-closed form under ``jit(vmap)``; and a naive batched JAX damped least squares (30 fixed
-iterations, one seed) as a baseline.
-
-Timing: run time is the minimum over repeats of a warm call (``block_until_ready``); for jaxkin
-compile time (first call minus warm run) is reported apart. The machine is shared, so minimums
-are the meaningful figure. ``run(quick)`` returns the rows (used by ``jaxkin bench``); ``main``
-prints a Markdown table and writes ``results/bench_ik.json``.
+``record(quick)`` returns the record (environment and rows) that ``jaxkin bench`` writes to
+``benchmarks/bench_ik.json``.
 """
 
 from __future__ import annotations
 
 import argparse
-import json
 import math
-import os
-import platform
+import sys
+import tempfile
 import time
 import traceback
 from pathlib import Path
 
 import numpy as np
 
-TARGETS = {
-    "path_ms": 1.0,  # 301-pose path after compilation
-    "analytic_ms": 0.3,  # closed form, 301 poses
-    "random_ms": 50.0,  # 10 000 random targets with seeds
+from jaxkin.studies import bench
+
+THRESHOLD = 1e-9  # [m] and [rad], every float64 row
+THRESHOLD_F32 = 1e-5  # the float32 group
+CHECK_RAD = 1e-6  # joint-space agreement of closed-form solutions with jaxkin's [rad]
+N_RANDOM = {False: 10_000, True: 2_000}  # random targets for the closed forms
+N_RANDOM_ITER = {False: 1_000, True: 200}  # the first of them for the iterative solvers
+N_SEEDS = 8
+TARGETS = {  # performance targets of jaxkin (after compilation)
+    "path_ms": 1.0,  # ik_path, full pose, 301 via-points
+    "analytic_ms": 0.3,  # closed form, all 8 branches, 301 poses
+    "random_ms": 50.0,  # 10 000 random targets, closed-form seed + LM
     "compile_s": 2.0,
+}
+GROUPS = {
+    "closed form, all solutions": "every solution of each target; converged = at least one "
+    "returned and every returned one meets the criterion",
+    "closed form + selection": "one solution per target: the closed-form solution closest to "
+    "the seed (jaxkin polishes it with LM), or one branch for the whole path",
+    "iterative, one seed": "every via-point starts from the same seed configuration",
+    "iterative, 8 seeds": "the same 8 seed configurations for every target, tried until one "
+    "converges",
+    "float32": f"jaxkin in float32, criterion {THRESHOLD_F32:g} m and rad",
 }
 
 _R_DOOR = np.array([[1.0, 0, 0], [0, 0, 1], [0, -1, 0]])  # tool z = +y (at the door), x = +x
 
 
 def painting_targets(dtype=np.float64) -> np.ndarray:
-    """The default painting path as 301 world tool poses (tool = flange), ``(301, 4, 4)``."""
+    """The default painting path as 301 world tool poses (tool = flange), ``(301, 4, 4)``.
+
+    Triangle side 0.40 m, bottom-edge centre at door-local (0, −0.10 m), path apex → bottom
+    right → bottom left → apex at constant speed over 3 s (dt = 0.01 s), door offset
+    x0 = −0.15 m moving at 0.10 m/s along +x, door plane y = 0.40 m, stand-off 0.10 m, tool z
+    into the door (``docs/task.md``).
+    """
     side, h = 0.40, 0.40 * math.sqrt(3) / 2
     verts = np.array([[0.0, -0.10 + h], [0.20, -0.10], [-0.20, -0.10], [0.0, -0.10 + h]])
     t = np.arange(301) * 0.01
@@ -62,448 +87,667 @@ def painting_targets(dtype=np.float64) -> np.ndarray:
     return T.astype(dtype)
 
 
-def _errors(T_fk: np.ndarray, T: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    pos = np.linalg.norm(T_fk[..., :3, 3] - T[..., :3, 3], axis=-1)
-    R = T_fk[..., :3, :3] @ np.swapaxes(T[..., :3, :3], -1, -2)
-    c = np.clip((np.trace(R, axis1=-2, axis2=-1) - 1) / 2, -1, 1)
-    w = np.stack(
-        [R[..., 2, 1] - R[..., 1, 2], R[..., 0, 2] - R[..., 2, 0], R[..., 1, 0] - R[..., 0, 1]], -1
+def random_targets(robot, n: int) -> tuple[np.ndarray, np.ndarray]:
+    """``(q_true (n, 6), T (n, 4, 4))``: configurations uniform in half the joint range (seed 0)
+    and their tool poses by the NumPy FK."""
+    rng = np.random.default_rng(0)
+    q_true = rng.uniform(np.asarray(robot.q_min) / 2, np.asarray(robot.q_max) / 2, (n, 6))
+    return q_true, bench.numpy_fk(bench.dh_table(robot), q_true)
+
+
+def seed_for_path(q_path_start: np.ndarray) -> np.ndarray:
+    """The one seed of every via-point: the path's first configuration rounded to 0.1 rad."""
+    return np.round(np.asarray(q_path_start, np.float64), 1)
+
+
+def random_seeds() -> np.ndarray:
+    """The 8 seed configurations ``(8, 6)`` every solver gets for every random target (seed 1)."""
+    return np.random.default_rng(1).uniform(-math.pi, math.pi, (N_SEEDS, 6))
+
+
+def wrap(q):
+    """Angles wrapped to [−π, π)."""
+    return (np.asarray(q) + math.pi) % (2 * math.pi) - math.pi
+
+
+def criterion(dh, q, T, threshold: float) -> dict:
+    """The common success criterion by the NumPy FK: ``q (N, 6)`` (NaN = no solution) or
+    ``(N, K, 6)`` (all solutions; NaN rows absent). Returns converged share [%] and the largest
+    errors among converged targets."""
+    q = np.asarray(q, np.float64)
+    if q.ndim == 2:
+        q = q[:, None]
+    present = np.all(np.isfinite(q), axis=-1)  # (N, K)
+    T_fk = bench.numpy_fk(dh, np.where(present[..., None], q, 0.0).reshape(-1, 6))
+    pos, rot = bench.pose_errors(T_fk.reshape(q.shape[:2] + (4, 4)), np.asarray(T)[:, None])
+    ok = (pos <= threshold) & (rot <= threshold)
+    good = present.any(-1) & np.all(ok | ~present, axis=-1)
+    return dict(
+        threshold=threshold,
+        converged_pct=100.0 * float(np.mean(good)),
+        max_pos_err_m=float(np.max(np.where(present & good[:, None], pos, 0.0))),
+        max_rot_err_rad=float(np.max(np.where(present & good[:, None], rot, 0.0))),
     )
-    rot = np.arctan2(np.linalg.norm(w, axis=-1) / 2, c)
-    return pos, rot
 
 
-def _time(fn, repeats: int, budget_s: float = 15.0) -> float:
-    """Minimum wall time [s] of ``fn()`` over ``repeats`` calls (``fn`` must block); stops
-    early once ``budget_s`` has been spent (at least two calls)."""
-    best, spent = math.inf, 0.0
-    for i in range(repeats):
-        t0 = time.perf_counter()
-        fn()
-        dt = time.perf_counter() - t0
-        best, spent = min(best, dt), spent + dt
-        if spent > budget_s and i >= 1:
-            break
-    return best
+def same_solutions(q_a, q_b) -> np.ndarray:
+    """Per target: the two sets of solutions ``(N, K, 6)`` (NaN rows absent) are equal within
+    ``CHECK_RAD`` (angles compared modulo 2π)."""
+    a, b = np.asarray(q_a, np.float64), np.asarray(q_b, np.float64)
+    if a.ndim == 2:
+        a, b = a[:, None], b[:, None]
+    pa, pb = np.all(np.isfinite(a), -1), np.all(np.isfinite(b), -1)
+    d = np.max(np.abs(wrap(a[:, :, None] - b[:, None, :])), axis=-1)  # (N, Ka, Kb)
+    d = np.where(pa[:, :, None] & pb[:, None, :], d, np.inf)
+    a_in_b = np.all((d.min(2) <= CHECK_RAD) | ~pa, axis=1)
+    b_in_a = np.all((d.min(1) <= CHECK_RAD) | ~pb, axis=1)
+    return a_in_b & b_in_a & (pa.sum(1) == pb.sum(1))
 
 
-def _row(library, task, n, run_s, *, compile_s=None, q=None, T=None, fk=None, tol=1e-10, note=""):
-    row = dict(
-        library=library,
-        task=task,
-        n=int(n),
-        run_ms=1e3 * run_s,
-        compile_s=compile_s,
-        converged_pct=None,
-        max_pos_err_m=None,
-        max_rot_err_rad=None,
-        note=" ".join(str(note).replace("|", "/").split()),
-    )
-    if q is not None:
-        q = np.asarray(q, np.float64)
-        ok = np.all(np.isfinite(q), axis=-1)
-        T_fk = fk(np.where(ok[..., None], q, 0.0))
-        pos, rot = _errors(T_fk, np.asarray(T, np.float64))
-        pos, rot = np.where(ok, pos, np.inf), np.where(ok, rot, np.inf)
-        good = (pos <= tol) & (rot <= tol)
-        row.update(
-            converged_pct=100.0 * float(np.mean(good)),
-            max_pos_err_m=float(np.max(np.where(good, pos, 0.0))),
-            max_rot_err_rad=float(np.max(np.where(good, rot, 0.0))),
+# ---------------------------------------------------------------------------------------
+# rows
+# ---------------------------------------------------------------------------------------
+
+
+class _Bench:
+    """Collects rows: times a solver, applies the criterion and the check against jaxkin."""
+
+    def __init__(self, dh, quick: bool, log):
+        self.dh, self.quick, self.log, self.rows = dh, quick, log, []
+        self.budget = 0.5 if quick else 2.0
+
+    def add(
+        self,
+        group,
+        library,
+        method,
+        targets,
+        T,
+        solve,
+        *,
+        seeds,
+        compile_fn=None,
+        to_q=lambda out: out,
+        ref=None,
+        threshold=THRESHOLD,
+        note="",
+    ):
+        """``solve()`` returns the solver's raw output, ``to_q`` maps it to joint angles
+        ``(N, 6)`` or ``(N, K, 6)`` (NaN = none); ``ref``: jaxkin's solutions to check against
+        (peers only). Returns the joint angles."""
+        row = dict(
+            group=group, library=library, method=method, targets=targets, n=len(T), seeds=seeds
         )
-        row["tol"] = tol
-    return row
+        if note:
+            row["note"] = note
+        try:
+            t0 = time.perf_counter()
+            q = to_q(solve())
+            first = time.perf_counter() - t0
+            row.update(criterion(self.dh, q, T, threshold))
+            if ref is not None:
+                agree = self.check(row, ref, q)
+                if not agree.all():
+                    row["status"] = "disagrees"
+                    return self._done(row, q)
+            wall, cpu, calls = bench.min_times(solve, self.budget, max_calls=50)
+        except Exception as exc:
+            row.update(status="error", why=f"{type(exc).__name__}: {exc}"[:200])
+            traceback.print_exc()
+            return self._done(row, None)
+        row.update(status="timed", run_ms=wall * 1e3, cpu_ms=cpu * 1e3, calls=calls)
+        row["per_target_us"] = wall / len(T) * 1e6
+        if compile_fn is not None:
+            row["compile_s"] = max(first - wall, 0.0)
+        return self._done(row, q)
+
+    @staticmethod
+    def check(row: dict, ref, q) -> np.ndarray:
+        """Per target, whether the peer's solutions agree with jaxkin's (recorded in ``row``).
+
+        ``ref`` all solutions ``(N, 8, 6)``: the peer's set must equal it. ``ref`` a pair
+        ``(all (N, 8, 6), chosen (N, 6))``: the peer's one solution must be one of jaxkin's
+        (its choice may follow another rule; the share equal to jaxkin's choice is recorded).
+        """
+        if isinstance(ref, tuple):
+            every, chosen = ref
+            q_all = np.asarray(q, np.float64)[:, None]
+            d = np.max(np.abs(wrap(q_all - np.asarray(every))), axis=-1)  # (N, 8)
+            agree = np.nanmin(np.where(np.isfinite(d), d, np.inf), axis=1) <= CHECK_RAD
+            row["check"] = (
+                f"each solution is one of jaxkin's closed-form ones within {CHECK_RAD:g} rad"
+            )
+            row["same_choice_pct"] = 100.0 * float(np.mean(same_solutions(chosen, q)))
+        else:
+            agree = same_solutions(ref, q)
+            row["check"] = f"solution sets equal jaxkin's within {CHECK_RAD:g} rad"
+        row["agree_pct"] = 100.0 * float(np.mean(agree))
+        return agree
+
+    def _done(self, row, q):
+        self.rows.append(row)
+        what = (
+            f"{row['run_ms']:.2f} ms, {row['converged_pct']:.2f} % converged"
+            if row.get("status") == "timed"
+            else f"{row['status'].upper()} {row.get('agree_pct', row.get('why', ''))}"
+        )
+        self.log(f"  {row['group']:<27} {row['library']:<19} {row['targets']:<7} {what}")
+        return q
+
+    def skip(self, library: str, why: str) -> None:
+        self.rows.append(dict(group="skipped", library=library, status="skipped", why=why[:200]))
+        self.log(f"  SKIPPING {library}: {why}")
 
 
-# ---------------------------------------------------------------------------------------
-# jaxkin
-# ---------------------------------------------------------------------------------------
+def _jaxkin_rows(b: _Bench, robot, T_path, q_seed, T_rand, seeds8, n_iter) -> dict:
+    """jaxkin's rows; returns its solutions for the checks of the peers."""
+    import jax
+    import jax.numpy as jnp
+
+    from jaxkin import ik as jik
+
+    def ready(f):
+        return lambda: jax.block_until_ready(f())
+
+    def all_solutions(out):
+        q, valid = (np.asarray(x) for x in out)
+        return np.where(valid[..., None], q, np.nan)
+
+    T_p, T_r = jnp.asarray(T_path), jnp.asarray(T_rand)
+    ref = {}
+    cf, sel = "closed form, all solutions", "closed form + selection"
+    for name, T_, T_np in (("path", T_p, T_path), ("random", T_r, T_rand)):
+        ref[("all", name)] = b.add(
+            cf,
+            "jaxkin",
+            "ik_analytic: 8 branches + FK round-trip validity",
+            name,
+            T_np,
+            ready(lambda T_=T_: jik.ik_analytic(robot, T_)),
+            seeds="—",
+            compile_fn=True,
+            to_q=all_solutions,
+        )
+    q_ref = jnp.asarray(q_seed)
+    for name, T_, T_np in (("path", T_p, T_path), ("random", T_r, T_rand)):
+        ref[("closest", name)] = b.add(
+            sel,
+            "jaxkin",
+            "ik: closed-form solution closest to the seed + LM polish",
+            name,
+            T_np,
+            ready(lambda T_=T_: jik.ik(robot, T_, q_ref=q_ref)),
+            seeds="1 (q_ref)",
+            compile_fn=True,
+            to_q=lambda r: _q_or_nan(r),
+        )
+    b.add(
+        sel,
+        "jaxkin",
+        "ik_path, full pose: one branch for the whole path + LM polish",
+        "path",
+        T_path,
+        ready(lambda: jik.ik_path(robot, T_p, mode="pose", q_start=q_ref)),
+        seeds="1 (q_start)",
+        compile_fn=True,
+        to_q=lambda r: _q_or_nan(r),
+    )
+    it1, it8 = "iterative, one seed", "iterative, 8 seeds"
+    q0 = jnp.broadcast_to(q_ref, (len(T_path), 6))
+    ref[("lm", "path")] = b.add(
+        it1,
+        "jaxkin",
+        "ik: Levenberg–Marquardt (Nielsen damping)",
+        "path",
+        T_path,
+        ready(lambda: jik.ik(robot, T_p, q0)),
+        seeds="1",
+        compile_fn=True,
+        to_q=lambda r: _q_or_nan(r),
+    )
+    dls = _dls(robot)
+    b.add(
+        it1,
+        "JAX baseline",
+        "naive damped least squares, 30 fixed iterations (in this file)",
+        "path",
+        T_path,
+        ready(lambda: dls(T_p, q_ref)),
+        seeds="1",
+        compile_fn=True,
+        note="a plain-JAX reference point",
+    )
+    T_ri = T_r[:n_iter]
+    s8 = jnp.broadcast_to(jnp.asarray(seeds8), (n_iter, N_SEEDS, 6))
+    ref[("lm", "random")] = b.add(
+        it8,
+        "jaxkin",
+        "ik: LM on all 8 seeds at once, per-element stop, best seed",
+        "random",
+        T_rand[:n_iter],
+        ready(lambda: jik.ik(robot, T_ri, s8)),
+        seeds="8",
+        compile_fn=True,
+        to_q=lambda r: _q_or_nan(r),
+    )
+    r32 = robot.astype(jnp.float32)
+    T32 = T_p.astype(jnp.float32)
+    b.add(
+        "float32",
+        "jaxkin",
+        "ik_path, full pose, float32",
+        "path",
+        T_path,
+        ready(lambda: jik.ik_path(r32, T32, mode="pose", q_start=q_ref.astype(jnp.float32))),
+        seeds="1 (q_start)",
+        compile_fn=True,
+        to_q=lambda r: _q_or_nan(r),
+        threshold=THRESHOLD_F32,
+    )
+    return ref
 
 
-def _jaxkin_rows(quick: bool) -> list[dict]:
+def _q_or_nan(result) -> np.ndarray:
+    """An ``IKResult``'s/``PathResult``'s joint angles, NaN where it says it did not converge."""
+    q = np.asarray(result.q, np.float64)
+    return np.where(np.asarray(result.converged)[..., None], q, np.nan)
+
+
+def _dls(robot):
     import jax
     import jax.numpy as jnp
 
     import jaxkin as jk
-    from jaxkin import ik as jik
+    from jaxkin import lie
 
-    reps = 5 if quick else 20
-    robot = jk.ur5e()
-    T = jnp.asarray(painting_targets())
-    fk64 = lambda q: np.asarray(jk.fk(robot, q))  # noqa: E731
-    rows = []
-
-    def bench(task, fn, n, *, q_of=lambda r: r.q, T_ref=T, tol=1e-10, note="", fk=fk64):
-        t0 = time.perf_counter()
-        out = jax.block_until_ready(fn())
-        first = time.perf_counter() - t0
-        run_s = _time(lambda: jax.block_until_ready(fn()), reps)
-        rows.append(
-            _row(
-                "jaxkin",
-                task,
-                n,
-                run_s,
-                compile_s=max(first - run_s, 0.0),
-                q=q_of(out),
-                T=T_ref,
-                fk=fk,
-                tol=tol,
-                note=note,
-            )
-        )
-        return out
-
-    q_all_fn = lambda: jik.ik_analytic(robot, T)  # noqa: E731
-    bench(
-        "closed form, all 8 branches (path, 301 poses)",
-        q_all_fn,
-        301,
-        q_of=lambda r: np.where(np.asarray(r[1])[..., None], np.asarray(r[0]), np.nan)[:, 0],
-        note="converged = branch 0 valid; FK round-trip check included",
-    )
-    path = bench("ik_path, full pose (path)", lambda: jik.ik_path(robot, T, mode="pose"), 301)
-    q_path = np.asarray(path.q)
-    bench("ik, closed-form seed + LM polish (path)", lambda: jik.ik(robot, T), 301)
-    q_prev = jnp.asarray(np.concatenate([q_path[:1], q_path[:-1]]))
-    bench(
-        "ik LM, warm start from the previous via-point (path)",
-        lambda: jik.ik(robot, T, q_prev),
-        301,
-        note="seed k = solution k−1",
-    )
-    bench(
-        "ik LM, one constant seed (path)",
-        lambda: jik.ik(robot, T, jnp.asarray(q_path[150])),
-        301,
-        note="seed = solution at via-point 150",
-    )
-    bench(
-        "ik_path, axis mode (path)",
-        lambda: jik.ik_path(robot, T, mode="axis"),
-        301,
-        note="rot_err = tool-axis angle; FK check is full pose (spin = target's)",
-    )
-    r32 = robot.astype(jnp.float32)
-    T32 = T.astype(jnp.float32)
-    bench(
-        "ik_path, full pose, float32 (path)",
-        lambda: jik.ik_path(r32, T32, mode="pose"),
-        301,
-        tol=1e-5,
-    )
-
-    n = 2_000 if quick else 10_000
-    rng = np.random.default_rng(0)
-    q_true = rng.uniform(np.asarray(robot.q_min) / 2, np.asarray(robot.q_max) / 2, (n, 6))
-    T_rand = jk.fk(robot, q_true)
-    bench(
-        f"ik, closed-form seed + LM ({n} random targets)",
-        lambda: jik.ik(robot, T_rand),
-        n,
-        T_ref=T_rand,
-    )
-    seeds = jnp.asarray(rng.uniform(-math.pi, math.pi, (n, 8, 6)))
-    bench(
-        f"ik LM, 8 random seeds ({n} random targets)",
-        lambda: jik.ik(robot, T_rand, seeds),
-        n,
-        T_ref=T_rand,
-        note="no closed form: LM alone",
-    )
-
-    # a naive batched damped least squares, 30 fixed iterations, one seed (baseline)
     @jax.jit
     def dls(T_t, q0):
         def body(_, q):
             T_c, J = jk.fk_and_jacobian(robot, q)
-            e = jnp.concatenate(
-                [
-                    T_t[:, :3, 3] - T_c[:, :3, 3],
-                    jk.lie.so3_log(T_t[:, :3, :3] @ jnp.swapaxes(T_c[:, :3, :3], -1, -2)),
-                ],
-                -1,
-            )
+            R_err = T_t[:, :3, :3] @ jnp.swapaxes(T_c[:, :3, :3], -1, -2)
+            e = jnp.concatenate([T_t[:, :3, 3] - T_c[:, :3, 3], lie.so3_log(R_err)], -1)
             JJt = J @ jnp.swapaxes(J, -1, -2) + 1e-4 * jnp.eye(6)
             return q + jnp.einsum("nji,nj->ni", J, jnp.linalg.solve(JJt, e[..., None])[..., 0])
 
         return jax.lax.fori_loop(0, 30, body, jnp.broadcast_to(q0, (T_t.shape[0], 6)))
 
-    bench(
-        "naive JAX DLS, 30 fixed iterations, one seed (path)",
-        lambda: dls(T, jnp.asarray(q_path[150])),
-        301,
-        q_of=lambda q: q,
-        note="baseline",
-    )
-    return rows
+    return dls
 
 
 # ---------------------------------------------------------------------------------------
 # peers
 # ---------------------------------------------------------------------------------------
 
-_UR5E_DH = dict(
-    d=(0.1625, 0, 0, 0.1333, 0.0997, 0.0996),
-    a=(0, -0.425, -0.3922, 0, 0, 0),
-    alpha=(math.pi / 2, 0, 0, math.pi / 2, -math.pi / 2, 0),
-)
+
+def _seed_loop(solve_one, T, seeds) -> np.ndarray:
+    """For each target, ``solve_one(T_k, seed)`` over the seeds in order until one returns a
+    solution (``None`` = not converged by the solver's own test); NaN where none did."""
+    q = np.full((len(T), 6), np.nan)
+    for k, Tk in enumerate(T):
+        for s in seeds:
+            sol = solve_one(Tk, s)
+            if sol is not None:
+                q[k] = sol
+                break
+    return q
 
 
-def _np_fk(q: np.ndarray) -> np.ndarray:
-    """Independent NumPy DH forward kinematics for the error columns."""
-    q = np.asarray(q, np.float64)
-    T = np.broadcast_to(np.eye(4), q.shape[:-1] + (4, 4)).copy()
-    for i in range(6):
-        c, s = np.cos(q[..., i]), np.sin(q[..., i])
-        ca, sa = math.cos(_UR5E_DH["alpha"][i]), math.sin(_UR5E_DH["alpha"][i])
-        A = np.zeros(q.shape[:-1] + (4, 4))
-        A[..., 0, :] = np.stack([c, -s * ca, s * sa, _UR5E_DH["a"][i] * c], -1)
-        A[..., 1, :] = np.stack([s, c * ca, -c * sa, _UR5E_DH["a"][i] * s], -1)
-        A[..., 2, 1], A[..., 2, 2], A[..., 2, 3], A[..., 3, 3] = sa, ca, _UR5E_DH["d"][i], 1.0
-        T = T @ A
-    return T
+def _rtb_rows(b: _Bench, dh, limits, T_path, q_seed, T_rand, seeds8):
+    ets = bench._rtb_ets(dh)
+    ets.qlim = np.asarray(limits).T  # (2, 6)
+    tol = 1e-20  # on its cost ½‖e‖²: ‖e‖ ≈ 1.4e-10 at the stop, inside THRESHOLD
 
+    def one(Tk, s):
+        sol = ets.ik_LM(Tk, q0=np.array(s), tol=tol, joint_limits=1, slimit=1)
+        return sol.q if sol.success else None
 
-def _rtb_rows(T: np.ndarray, q_start: np.ndarray, quick: bool) -> list[dict]:
-    import roboticstoolbox as rtb
-
-    qlim = [[-2 * math.pi, 2 * math.pi]] * 6
-    qlim[2] = [-math.pi, math.pi]
-    links = [
-        rtb.RevoluteDH(
-            d=_UR5E_DH["d"][i], a=_UR5E_DH["a"][i], alpha=_UR5E_DH["alpha"][i], qlim=qlim[i]
+    note = f"ik_LM (C++), tol {tol:g} on ½‖e‖², joint limits on, Python loop over targets"
+    for group, name, T, seeds, label in (
+        ("iterative, one seed", "path", T_path, [q_seed], "1"),
+        ("iterative, 8 seeds", "random", T_rand, seeds8, "8"),
+    ):
+        b.add(
+            group,
+            "Robotics Toolbox",
+            note,
+            name,
+            T,
+            lambda T=T, seeds=seeds: _seed_loop(one, T, seeds),
+            seeds=label,
         )
-        for i in range(6)
-    ]
-    robot = rtb.DHRobot(links, name="UR5e")
-    ets = robot.ets()
-    rows = []
-    for tol, label in [(1e-6, "default tol 1e-6"), (1e-12, "tol 1e-12")]:
 
-        def solve(tol=tol):
-            q = np.empty((len(T), 6))
-            prev = np.array(q_start, dtype=np.float64)  # RTB's binding rejects read-only arrays
-            for k, Tk in enumerate(T):
-                sol = ets.ik_LM(Tk, q0=prev, tol=tol, joint_limits=1)  # an int for its binding
-                q[k] = sol[0]
-                prev = q[k]
-            return q
 
-        q = solve()
-        run_s = _time(solve, 2 if quick else 5)
-        rows.append(
-            _row(
-                "Robotics Toolbox",
-                f"ik_LM (C++), warm start, {label} (path)",
-                len(T),
-                run_s,
-                q=q,
-                T=T,
-                fk=_np_fk,
-                tol=1e-4 if tol > 1e-9 else 1e-10,
-                note="converged at 1e-4 m/rad" if tol > 1e-9 else "",
-            )
+def _optik_rows(b: _Bench, dh, limits, T_path, q_seed, T_rand, seeds8):
+    import optik
+
+    with tempfile.NamedTemporaryFile("w", suffix=".urdf", delete=False) as fh:
+        fh.write(bench.dh_urdf(dh, limits))
+    robot = optik.Robot.from_urdf_file(fh.name, "base", "tool")
+    Path(fh.name).unlink()
+    robot.set_parallelism(1)
+    config = optik.SolverConfig(max_time=1.0, max_restarts=0, tol_f=1e-20)
+
+    def one(Tk, s):
+        out = robot.ik(config, Tk, list(s))
+        return None if out is None else out[0]
+
+    note = "ik (SE(3) LM, Rust), tol_f 1e-20, no random restarts, 1 thread, loop over targets"
+    for group, name, T, seeds, label in (
+        ("iterative, one seed", "path", T_path, [q_seed], "1"),
+        ("iterative, 8 seeds", "random", T_rand, seeds8, "8"),
+    ):
+        b.add(
+            group,
+            "optik",
+            note,
+            name,
+            T,
+            lambda T=T, seeds=seeds: _seed_loop(one, T, seeds),
+            seeds=label,
         )
-    return rows
 
 
-def _ur_analytic_rows(T: np.ndarray, q_start: np.ndarray, quick: bool) -> list[dict]:
-    import ur_analytic_ik
-
-    Tc = [np.ascontiguousarray(t) for t in T]
-
-    def solve():
-        q = np.full((len(T), 6), np.nan)
-        prev = q_start
-        for k, Tk in enumerate(Tc):
-            sols = ur_analytic_ik.ur5e.inverse_kinematics_closest(Tk, *prev)
-            if sols:
-                q[k] = sols[0]
-                prev = q[k]
-        return q
-
-    q = solve()
-    run_s = _time(solve, 5 if quick else 20)
-    return [
-        _row(
-            "ur-analytic-ik",
-            "closest closed-form solution, loop (path)",
-            len(T),
-            run_s,
-            q=q,
-            T=T,
-            fk=_np_fk,
-        )
-    ]
-
-
-def _urdf_from_dh() -> str:
-    parts = ['<robot name="ur5e"><link name="base"/>']
-    parent = "base"
-    for i in range(6):
-        d, a, al = _UR5E_DH["d"][i], _UR5E_DH["a"][i], _UR5E_DH["alpha"][i]
-        parts.append(f'<link name="l{i}r"/><link name="l{i}"/>')
-        parts.append(
-            f'<joint name="j{i}" type="revolute"><parent link="{parent}"/><child link="l{i}r"/>'
-            f'<origin xyz="0 0 0" rpy="0 0 0"/><axis xyz="0 0 1"/>'
-            f'<limit lower="-6.2832" upper="6.2832" effort="1" velocity="1"/></joint>'
-        )
-        parts.append(
-            f'<joint name="f{i}" type="fixed"><parent link="l{i}r"/><child link="l{i}"/>'
-            f'<origin xyz="{a} 0 {d}" rpy="{al} 0 0"/></joint>'
-        )
-        parent = f"l{i}"
-    parts.append("</robot>")
-    return "".join(parts)
-
-
-def _pk_rows(T: np.ndarray, q_seed: np.ndarray, quick: bool) -> list[dict]:
+def _pk_rows(b: _Bench, dh, limits, T_path, q_seed, T_rand, seeds8):
     import pytorch_kinematics as pk
     import torch
 
-    torch.set_num_threads(max(1, os.cpu_count() or 1))
-    chain = pk.build_serial_chain_from_urdf(_urdf_from_dh(), "l5").to(dtype=torch.float64)
-    rng = np.random.default_rng(1)
-    retry = np.concatenate([q_seed[None], rng.uniform(-math.pi, math.pi, (7, 6))])
-    lim = torch.tensor([[-2 * math.pi, 2 * math.pi]] * 6, dtype=torch.float64)
-    solver = pk.PseudoInverseIK(
-        chain,
-        max_iterations=30,
-        retry_configs=torch.tensor(retry),
-        joint_limits=lim,
-        early_stopping_any_converged=True,
-        pos_tolerance=1e-4,
-        rot_tolerance=1e-4,
-    )
-    target = pk.Transform3d(matrix=torch.tensor(T, dtype=torch.float64))
+    chain = bench.pytorch_kinematics_chain(dh, "float64", limits)
+    lim = torch.tensor(np.asarray(limits), dtype=torch.float64)
 
-    def solve():
-        sol = solver.solve(target)
-        err = sol.err_pos + sol.err_rot
-        k = torch.argmin(err, dim=1)
-        return sol.solutions[torch.arange(len(T)), k].numpy()
-
-    q = solve()
-    run_s = _time(solve, 2 if quick else 5)
-    return [
-        _row(
-            "pytorch_kinematics",
-            "PseudoInverseIK, batched, 8 retries (path)",
-            len(T),
-            run_s,
-            q=q,
-            T=T,
-            fk=_np_fk,
-            tol=1e-4,
-            note="converged at 1e-4 m/rad",
+    def solver(seeds):
+        return pk.PseudoInverseIK(
+            chain,
+            max_iterations=50,
+            retry_configs=torch.tensor(np.asarray(seeds)),
+            joint_limits=lim,
+            early_stopping_any_converged=True,
+            pos_tolerance=THRESHOLD / 10,
+            rot_tolerance=THRESHOLD / 10,
         )
-    ]
+
+    def solve(s, T):
+        target = pk.Transform3d(matrix=torch.tensor(T, dtype=torch.float64))
+        sol = s.solve(target)
+        ok = sol.converged.numpy()  # (N, seeds)
+        k = np.argmax(ok, axis=1)
+        q = sol.solutions.numpy()[np.arange(len(T)), k]
+        return np.where(ok.any(1)[:, None], q, np.nan)
+
+    note = (
+        f"PseudoInverseIK, batched, 50 iterations, tolerance {THRESHOLD / 10:g}, "
+        f"{torch.get_num_threads()} torch thread(s)"
+    )
+    s1, s8 = solver([q_seed]), solver(seeds8)
+    b.add(
+        "iterative, one seed",
+        "pytorch_kinematics",
+        note,
+        "path",
+        T_path,
+        lambda: solve(s1, T_path),
+        seeds="1",
+    )
+    b.add(
+        "iterative, 8 seeds",
+        "pytorch_kinematics",
+        note,
+        "random",
+        T_rand,
+        lambda: solve(s8, T_rand),
+        seeds="8",
+    )
 
 
-def _jaik_rows(T: np.ndarray, quick: bool) -> list[dict]:
+def _ur_analytic_rows(b: _Bench, T_path, q_seed, T_rand, ref):
+    import ur_analytic_ik
+
+    ur = ur_analytic_ik.ur5e
+
+    def all_solutions(T):
+        out = np.full((len(T), 8, 6), np.nan)
+        for k, Tk in enumerate(T):
+            for j, q in enumerate(ur.inverse_kinematics(np.ascontiguousarray(Tk))[:8]):
+                out[k, j] = q
+        return out
+
+    def closest(T):
+        out = np.full((len(T), 6), np.nan)
+        for k, Tk in enumerate(T):
+            sols = ur.inverse_kinematics_closest(np.ascontiguousarray(Tk), *q_seed)
+            if sols:
+                out[k] = sols[0]
+        return out
+
+    for name, T in (("path", T_path), ("random", T_rand)):
+        b.add(
+            "closed form, all solutions",
+            "ur-analytic-ik",
+            "inverse_kinematics (C++), Python loop over targets",
+            name,
+            T,
+            lambda T=T: all_solutions(T),
+            seeds="—",
+            ref=ref[("all", name)],
+        )
+    for name, T in (("path", T_path), ("random", T_rand)):
+        b.add(
+            "closed form + selection",
+            "ur-analytic-ik",
+            "inverse_kinematics_closest to the seed (C++; no joint limits), Python loop",
+            name,
+            T,
+            lambda T=T: closest(T),
+            seeds="1 (q_ref)",
+            ref=(ref[("all", name)], ref[("closest", name)]),
+        )
+
+
+def _jaik_rows(b: _Bench, dh, T_path, T_rand, ref):
     import jaik
     import jax
     import jax.numpy as jnp
 
-    fk, ik_full, _ = jaik.make_robot("UR5e")
+    bench._require_jaik_ur5e(dh)
+    _, ik_full, _ = jaik.make_robot("UR5e", format="T")
     solve = jax.jit(jax.vmap(ik_full))
-    R, p = jnp.asarray(T[:, :3, :3]), jnp.asarray(T[:, :3, 3])
-    t0 = time.perf_counter()
-    Q, valid = jax.block_until_ready(solve(R, p))
-    first = time.perf_counter() - t0
-    run_s = _time(lambda: jax.block_until_ready(solve(R, p)), 5 if quick else 20)
-    Q = np.asarray(Q)  # (N, 6, 8)
-    q = np.where(np.asarray(valid)[:, None, :], Q, np.nan)[..., 0]
-    return [
-        _row(
+
+    for name, T in (("path", T_path), ("random", T_rand)):
+        T_j = jnp.asarray(T)
+
+        def to_q(out):
+            Q, valid = (np.asarray(x) for x in out)  # (N, 6, 8), (N, 8)
+            return np.where(valid[:, :, None], np.swapaxes(Q, 1, 2), np.nan)
+
+        b.add(
+            "closed form, all solutions",
             "jaik",
-            "closed form, all 8 branches, jit(vmap) (path)",
-            len(T),
-            run_s,
-            compile_s=max(first - run_s, 0.0),
-            q=q,
-            T=T,
-            fk=_np_fk,
-            note="converged = branch 0 valid",
+            "ik_full: generated closed form, jit(vmap)",
+            name,
+            T,
+            lambda T_j=T_j: jax.block_until_ready(solve(T_j)),
+            seeds="—",
+            compile_fn=True,
+            to_q=to_q,
+            ref=ref[("all", name)],
         )
-    ]
 
 
-def run(quick: bool = False) -> list[dict]:
-    """All benchmark rows (dicts: library, task, n, run_ms, compile_s, converged_pct,
-    max_pos_err_m, max_rot_err_rad, note). Peers that are not installed are skipped with a
-    row saying so."""
+# ---------------------------------------------------------------------------------------
+# the run
+# ---------------------------------------------------------------------------------------
+
+
+def run(
+    quick: bool = False,
+    peers=("rtb", "optik", "pytorch_kinematics", "ur-analytic-ik", "jaik"),
+    log=print,
+) -> list[dict]:
+    """Every row (dicts: group, library, method, targets, n, seeds, status, run_ms,
+    per_target_us, compile_s, converged_pct, max errors, check/agree_pct). Peers that are not
+    installed get a row with ``status = "skipped"`` and why."""
     import jax
 
     jax.config.update("jax_enable_x64", True)
-    rows = _jaxkin_rows(quick)
-    T = painting_targets()
+    import jaxkin as jk
     from jaxkin import ik as jik
-    from jaxkin.robot import ur5e
 
-    q_path = np.asarray(jik.ik_path(ur5e(), T, mode="pose").q)
-    peers = [
-        ("Robotics Toolbox", lambda: _rtb_rows(T, q_path[0], quick)),
-        ("ur-analytic-ik", lambda: _ur_analytic_rows(T, q_path[0], quick)),
-        ("pytorch_kinematics", lambda: _pk_rows(T, q_path[150], quick)),
-        ("jaik", lambda: _jaik_rows(T, quick)),
-    ]
-    for name, fn in peers:
+    robot = jk.ur5e()
+    dh = bench.dh_table(robot)
+    limits = np.stack([np.asarray(robot.q_min), np.asarray(robot.q_max)], -1)  # (6, 2)
+    T_path = painting_targets()
+    q_seed = seed_for_path(np.asarray(jik.ik_path(robot, T_path, mode="pose").q)[0])
+    _, T_rand = random_targets(robot, N_RANDOM[quick])
+    n_iter = N_RANDOM_ITER[quick]
+    seeds8 = random_seeds()
+    b = _Bench(dh, quick, log)
+    ref = _jaxkin_rows(b, robot, T_path, q_seed, T_rand, seeds8, n_iter)
+    calls = {
+        "ur-analytic-ik": lambda: _ur_analytic_rows(b, T_path, q_seed, T_rand, ref),
+        "jaik": lambda: _jaik_rows(b, dh, T_path, T_rand, ref),
+        "rtb": lambda: _rtb_rows(b, dh, limits, T_path, q_seed, T_rand[:n_iter], seeds8),
+        "optik": lambda: _optik_rows(b, dh, limits, T_path, q_seed, T_rand[:n_iter], seeds8),
+        "pytorch_kinematics": lambda: _pk_rows(
+            b, dh, limits, T_path, q_seed, T_rand[:n_iter], seeds8
+        ),
+    }
+    for name in peers:
         try:
-            rows.extend(fn())
+            calls[name]()
         except Exception as exc:  # a peer that is missing or fails must not sink the benchmark
-            rows.append(
-                _row(name, "skipped", 0, math.nan, note=f"{type(exc).__name__}: {exc}"[:160])
-            )
-            traceback.print_exc()
-    return rows
+            b.skip(name, f"{type(exc).__name__}: {exc}".splitlines()[0])
+    return b.rows
 
 
-def _fmt(x, spec):
-    return "" if x is None or (isinstance(x, float) and math.isnan(x)) else format(x, spec)
+def targets(rows: list[dict]) -> list[dict]:
+    """Which of jaxkin's IK performance targets the rows meet."""
 
-
-def table(rows: list[dict]) -> str:
-    """Markdown table of the rows."""
-    lines = [
-        "| library | task | N | run [ms] | compile [s] | converged [%] | max pos err [m] "
-        "| max rot err [rad] | note |",
-        "| --- | --- | ---: | ---: | ---: | ---: | ---: | ---: | --- |",
-    ]
-    for r in rows:
-        lines.append(
-            f"| {r['library']} | {r['task']} | {r['n']} | {_fmt(r['run_ms'], '.3f')} | "
-            f"{_fmt(r['compile_s'], '.2f')} | {_fmt(r['converged_pct'], '.2f')} | "
-            f"{_fmt(r['max_pos_err_m'], '.1e')} | {_fmt(r['max_rot_err_rad'], '.1e')} | "
-            f"{r['note']} |"
+    def row(group, method_start, targets_):
+        return next(
+            (
+                r
+                for r in rows
+                if r["library"] == "jaxkin"
+                and r.get("group") == group
+                and r.get("targets") == targets_
+                and r["method"].startswith(method_start)
+                and r.get("status") == "timed"
+            ),
+            None,
         )
-    return "\n".join(lines)
+
+    out = []
+    checks = [
+        (
+            "ik_path, full pose, 301 via-points",
+            row("closed form + selection", "ik_path", "path"),
+            "run_ms",
+            TARGETS["path_ms"],
+            "ms",
+        ),
+        (
+            "closed form, all 8 branches, 301 poses",
+            row("closed form, all solutions", "ik_analytic", "path"),
+            "run_ms",
+            TARGETS["analytic_ms"],
+            "ms",
+        ),
+    ]
+    r = row("closed form + selection", "ik:", "random")
+    if r is not None and r["n"] == 10_000:
+        checks.append(
+            (
+                "10 000 random targets, closed-form seed + LM",
+                r,
+                "run_ms",
+                TARGETS["random_ms"],
+                "ms",
+            )
+        )
+    for name, r, key, limit, unit in checks:
+        if r is not None:
+            out.append(
+                dict(
+                    target=f"{name}: ≤ {limit:g} {unit}", got=r[key], unit=unit, met=r[key] <= limit
+                )
+            )
+    compiles = [r["compile_s"] for r in rows if r["library"] == "jaxkin" and "compile_s" in r]
+    if compiles:
+        worst = max(compiles)
+        out.append(
+            dict(
+                target=f"compile time of every jaxkin row: ≤ {TARGETS['compile_s']:g} s",
+                got=worst,
+                unit="s",
+                met=worst <= TARGETS["compile_s"],
+            )
+        )
+    return out
+
+
+RULES = {
+    "targets": "the painting path (301 poses, tool = flange) and FK of random configurations "
+    "in half the joint range (seed 0), the same for every solver",
+    "criterion": f"position ≤ {THRESHOLD:g} m and rotation ≤ {THRESHOLD:g} rad by one NumPy FK "
+    f"of the returned joint angles, every row (float32 group: {THRESHOLD_F32:g})",
+    "seeds": "path: every via-point from one seed (the path's first configuration rounded to "
+    "0.1 rad); random: the same 8 seed configurations for every target (seed 1)",
+    "check": f"closed forms: solution sets equal jaxkin's within {CHECK_RAD:g} rad, else "
+    "'disagrees' and not timed; iterative solvers: the criterion",
+    "timing": "minimum over warm calls (the first is a warm-up); jaxkin compile = first call "
+    "minus a warm one",
+    "groups": GROUPS,
+}
+
+
+def record(quick: bool, argv: list[str], log=print) -> dict:
+    """The IK benchmark's record: environment, rules, rows, targets."""
+    env = bench.environment({})
+    t0 = time.perf_counter()
+    rows = run(quick, log=log)
+    for name in (
+        "jax",
+        "jaxlib",
+        "roboticstoolbox-python",
+        "optik-py",
+        "pytorch-kinematics",
+        "torch",
+        "ur_analytic_ik",
+        "jaik",
+    ):
+        env["versions"][name] = bench._dist_version(name)
+    return dict(
+        record="bench_ik",
+        command="jaxkin bench " + " ".join(a for a in argv if a != "--in-process"),
+        quick=quick,
+        environment=bench.finish_environment(env),
+        rules=dict(RULES, threads=env["threads"]["policy"]),
+        rows=rows,
+        targets=targets(rows),
+        wall_s=time.perf_counter() - t0,
+    )
 
 
 def main(argv: list[str] | None = None) -> int:
-    """``python experiments/bench_ik.py [--quick] [--out results/bench_ik.json]``."""
+    """``python experiments/bench_ik.py [--quick] [--out DIR] [--cores 1|all]``."""
+    argv = sys.argv[1:] if argv is None else list(argv)
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--quick", action="store_true", help="fewer repeats, 2 000 random targets")
-    parser.add_argument("--out", default="results/bench_ik.json")
+    parser.add_argument("--quick", action="store_true", help="fewer targets and repeats")
+    parser.add_argument("--out", type=Path, help="record folder (default benchmarks/, results/)")
+    parser.add_argument("--cores", choices=("1", "all"), default="1")
+    parser.add_argument("--cpu", type=int)
+    parser.add_argument("--in-process", action="store_true", help=argparse.SUPPRESS)
     args = parser.parse_args(argv)
-    rows = run(args.quick)
-    print(table(rows))
-    import jax
+    if not args.in_process:
+        return bench.pinned_child(argv, "jaxkin.studies.bench_ik", args.cores, args.cpu)
+    out = (args.out or (Path("results") if args.quick else bench.RECORDS)) / "bench_ik.json"
+    rec = record(args.quick, argv, log=lambda m: print(m, file=sys.stderr, flush=True))
+    bench.write_record(out, rec)
+    from jaxkin.studies import tables
 
-    meta = dict(
-        date=time.strftime("%Y-%m-%d %H:%M:%S %Z"),
-        python=platform.python_version(),
-        jax=jax.__version__,
-        device=str(jax.devices()[0]),
-        cpu_count=os.cpu_count(),
-        load_average=os.getloadavg() if hasattr(os, "getloadavg") else None,
-        quick=args.quick,
-        targets=TARGETS,
-        timing="minimum over repeats of warm calls; jaxkin/jaik compile = first call − warm run",
-    )
-    out = Path(args.out)
-    out.parent.mkdir(parents=True, exist_ok=True)
-    out.write_text(json.dumps(dict(meta=meta, rows=rows), indent=2, default=float))
-    print(f"\nwrote {out}")
+    print(tables.render("bench-ik", {"bench_ik": rec}))
+    print(f"\nwrote {out}", file=sys.stderr)
     return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
