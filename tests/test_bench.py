@@ -1,16 +1,159 @@
-"""Smoke test of the benchmark program (numbers are not asserted: timing is not a test)."""
+"""The benchmark's rules: one core, peers checked before they are timed, one IK criterion.
+
+Timings are not asserted (timing is not a test); what makes a row comparable is.
+"""
 
 from __future__ import annotations
 
 import json
+import math
 
-from jaxkin.studies import bench
+import numpy as np
+import pytest
+from helpers import fk_numpy
+
+import jaxkin as jk
+from jaxkin.studies import bench, bench_ik
+
+DH = bench.dh_table(jk.ur5e())
 
 
-def test_bench_quick_writes_a_table_and_json(tmp_path, capsys):
-    out = tmp_path / "bench.json"
-    assert bench.main(["--sizes", "301", "--peers", "numpy", "--no-ik", "--out", str(out)]) == 0
-    report = json.loads(out.read_text())
-    assert report["sizes"] == [301]
-    table = capsys.readouterr().out
-    assert "numpy" in table.lower() and "fk" in table.lower()
+@pytest.fixture(scope="module")
+def pinned_record(tmp_path_factory):
+    """A small ``jaxkin bench`` run through the command line (pinned child process)."""
+    out = tmp_path_factory.mktemp("bench")
+    argv = ["--quick", "--sizes", "301", "--ops", "fk", "manipulability"]
+    argv += ["--peers", "numpy", "pinocchio", "--no-ik", "--out", str(out)]
+    assert bench.main(argv) == 0
+    return json.loads((out / "bench_kinematics.json").read_text())
+
+
+def test_the_run_is_pinned_to_one_core_with_xla_single_threaded(pinned_record):
+    threads = pinned_record["environment"]["threads"]
+    assert len(threads["pinned_cpus"]) == 1, threads
+    assert "--xla_cpu_multi_thread_eigen=false" in threads["xla_flags"], threads
+    assert threads["omp_num_threads"] == "1"
+    assert threads["policy"] == "every library on one CPU core"
+    env = pinned_record["environment"]
+    for key in ("cpu", "cpu_count", "timestamp_utc", "load_average_start", "load_average_end"):
+        assert env[key] is not None, key
+    assert {"numpy", "jax", "pinocchio"} <= set(env["versions"]), env["versions"]
+
+
+def test_every_timed_peer_agreed_with_jaxkin_first(pinned_record):
+    rows = pinned_record["rows"]
+    peers = [r for r in rows if r["library"] != "jaxkin"]
+    assert {r["library"] for r in peers} == {"numpy", "pinocchio"}
+    for r in peers:
+        assert r["status"] == "timed", r
+        assert r["max_abs_diff"] <= r["check_tol"] == bench.CHECK_TOL[r["dtype"]], r
+        assert r["ns"] > 0 and r["timed_n"] <= r["n"]
+    # float64-only peers never appear in a float32 row
+    assert not [r for r in peers if r["library"] == "pinocchio" and r["dtype"] == "float32"]
+
+
+def test_manipulability_closed_form_is_its_own_group(pinned_record):
+    rows = [r for r in pinned_record["rows"] if r["op"] == "manipulability"]
+    closed = [r for r in rows if r["group"] == "closed form"]
+    from_j = [r for r in rows if r["group"] == "from the Jacobian"]
+    assert {r["library"] for r in closed} == {"jaxkin"} and len(closed) == 2
+    assert {r["library"] for r in from_j} == {"jaxkin", "numpy", "pinocchio"}
+    assert "det(jk.jacobian" in next(r["method"] for r in from_j if r["library"] == "jaxkin")
+
+
+def test_a_peer_that_disagrees_is_not_timed():
+    q = np.random.default_rng(0).uniform(-np.pi, np.pi, (80, 6))
+    ref = bench.numpy_fk(DH, q)[: bench.CHECK_N]
+    wrong = dict(DH, d=DH["d"] + np.array([0, 0, 0, 1e-6, 0, 0]))  # d4 off by 1 µm
+    base = dict(op="fk", group="fk", n=80, dtype="float64")
+    row = bench._peer_row(base, "numpy", (lambda x: bench.numpy_fk(wrong, x), ""), {}, q, ref, True)
+    assert row["status"] == "disagrees" and "ns" not in row, row
+    assert 5e-7 < row["max_abs_diff"] < 2e-6
+    good = bench._peer_row(base, "numpy", (lambda x: bench.numpy_fk(DH, x), ""), {}, q, ref, True)
+    assert good["status"] == "timed" and good["max_abs_diff"] <= 1e-15
+
+
+def test_numpy_reference_fk_and_jacobian_are_right():
+    q = np.random.default_rng(1).uniform(-np.pi, np.pi, (20, 6))
+    robot = jk.ur5e()
+    T = bench.numpy_fk(DH, q)
+    for k in range(len(q)):
+        np.testing.assert_allclose(T[k], fk_numpy(robot, q[k])[0], atol=1e-14)
+    # the Jacobian against central differences of the NumPy FK (position rows)
+    J = bench.numpy_jacobian(DH, q)
+    h = 1e-6
+    for i in range(6):
+        dq = np.zeros(6)
+        dq[i] = h
+        dp = (bench.numpy_fk(DH, q + dq) - bench.numpy_fk(DH, q - dq))[:, :3, 3] / (2 * h)
+        np.testing.assert_allclose(J[:, :3, i], dp, atol=1e-8)
+    np.testing.assert_allclose(
+        bench.numpy_manipulability(DH, q), np.abs(np.linalg.det(J)), rtol=1e-12
+    )
+
+
+def _rot_z(a):
+    T = np.eye(4)
+    T[:2, :2] = [[math.cos(a), -math.sin(a)], [math.sin(a), math.cos(a)]]
+    return T
+
+
+def test_pose_errors_measure_position_and_angle():
+    T = np.stack([np.eye(4), _rot_z(0.3), _rot_z(math.pi - 1e-9)])
+    T[0, :3, 3] = [3e-3, 4e-3, 0]
+    pos, rot = bench.pose_errors(T, np.broadcast_to(np.eye(4), T.shape))
+    np.testing.assert_allclose(pos, [5e-3, 0, 0], atol=1e-18)
+    np.testing.assert_allclose(rot, [0, 0.3, math.pi - 1e-9], atol=1e-12)
+
+
+def test_ik_criterion_uses_the_numpy_fk_position_and_rotation():
+    q = np.random.default_rng(2).uniform(-2, 2, (6, 6))
+    T = bench.numpy_fk(DH, q)
+    bad = q.copy()
+    bad[1, 5] += 1e-8  # joint 6 alone: the position barely moves, the rotation by 1e-8 rad
+    bad[2] = np.nan  # no solution
+    c = bench_ik.criterion(DH, bad, T, 1e-9)
+    assert c["converged_pct"] == pytest.approx(100 * 4 / 6)
+    assert c["max_pos_err_m"] <= 1e-15 and c["max_rot_err_rad"] <= 1e-14
+    # all-solution sets: one wrong member fails its target; an empty set fails too
+    sets = np.full((6, 8, 6), np.nan)
+    sets[:, 0], sets[:, 1] = q, q
+    sets[3, 1, 0] += 0.1
+    sets[4] = np.nan
+    c = bench_ik.criterion(DH, sets, T, 1e-9)
+    assert c["converged_pct"] == pytest.approx(100 * 4 / 6)
+
+
+def test_solution_sets_compare_modulo_two_pi_and_count_members():
+    a = np.full((3, 8, 6), np.nan)
+    a[:, 0], a[:, 1] = 0.5, -1.0
+    b = a.copy()
+    b[0, 0] += 2 * math.pi  # the same angle
+    b[1, 1] += 1e-3  # a different solution
+    b[2, 2] = 0.7  # one solution more
+    np.testing.assert_array_equal(bench_ik.same_solutions(a, b), [True, False, False])
+
+
+def test_an_ik_peer_that_disagrees_with_jaxkin_is_not_timed():
+    q = np.random.default_rng(3).uniform(-2, 2, (5, 6))
+    T = bench.numpy_fk(DH, q)
+    ref = np.full((5, 8, 6), np.nan)
+    ref[:, 0] = q
+    b = bench_ik._Bench(DH, quick=True, log=lambda _: None)
+    other = ref.copy()
+    other[2, 0, 3] += 0.5
+    b.add("closed form, all solutions", "peer", "", "t", T, lambda: other, seeds="—", ref=ref)
+    b.add("closed form, all solutions", "peer", "", "t", T, lambda: ref, seeds="—", ref=ref)
+    bad, good = b.rows
+    assert bad["status"] == "disagrees" and "run_ms" not in bad and bad["agree_pct"] == 80.0
+    assert good["status"] == "timed" and good["agree_pct"] == 100.0 and good["run_ms"] > 0
+    # a one-solution row must be one of jaxkin's solutions; its choice is only reported
+    b.add("closed form + selection", "peer", "", "t", T, lambda: q, seeds="1", ref=(ref, q + 1))
+    row = b.rows[-1]
+    assert row["status"] == "timed" and row["same_choice_pct"] == 0.0, row
+
+
+def test_seeds_are_the_same_for_everyone_and_not_solutions():
+    np.testing.assert_array_equal(bench_ik.random_seeds(), bench_ik.random_seeds())
+    q0 = np.array([0.123, -1.26, 2.04, -0.71, 1.5701, 0.049])
+    np.testing.assert_array_equal(bench_ik.seed_for_path(q0), [0.1, -1.3, 2.0, -0.7, 1.6, 0.0])

@@ -30,3 +30,13 @@ def test_first_screen_has_the_two_fresh_machine_commands():
     assert len(commands) == 2, commands
     assert commands[0].endswith("jaxkin paint")
     assert commands[1].endswith("python -m pytest -q")
+
+
+def test_readme_and_docs_stand_on_their_own():
+    """No reference to files outside the repository or to issue numbers."""
+    docs = [README, *sorted((README.parent / "docs").glob("*.md"))]
+    for path in docs:
+        text = path.read_text()
+        assert "DESIGN.md" not in text and "STYLE.md" not in text, path.name
+        hits = re.findall(r"\b[Ii]ssues? ?#?\d+", text)
+        assert not hits, (path.name, hits)

@@ -155,24 +155,39 @@ def _finite(x):
 def pinned_child(argv: list[str], module: str, cores: str, cpu: int | None) -> int:
     """Re-runs ``python -m module argv --in-process`` with the thread budget applied.
 
-    ``cores == "1"``: the child is pinned to one CPU before it starts (every thread it creates
-    inherits the affinity), XLA's intra-op pool is off and OpenMP/MKL pools have one thread.
+    ``cores == "1"``: the child pins itself (every thread it has, and so every thread it will
+    create) to one CPU before any work (:func:`apply_pin`), XLA's intra-op pool is off and
+    OpenMP/MKL pools have one thread. No ``preexec_fn``: forking a process that runs JAX
+    threads is unsafe.
     """
     env = dict(os.environ)
-    preexec = None
+    env.pop(_PIN_ENV, None)
     if cores == "1":
         allowed = sorted(os.sched_getaffinity(0))
         target = allowed[-1] if cpu is None else cpu
         if target not in allowed:
             raise SystemExit(f"--cpu must be one of {allowed}, got {target}")
+        env[_PIN_ENV] = str(target)
         env["XLA_FLAGS"] = (env.get("XLA_FLAGS", "") + " " + XLA_ONE_THREAD).strip()
         env.update(OMP_NUM_THREADS="1", MKL_NUM_THREADS="1", OPENBLAS_NUM_THREADS="1")
-
-        def preexec() -> None:
-            os.sched_setaffinity(0, {target})
-
     cmd = [sys.executable, "-m", module, *argv, "--in-process"]
-    return subprocess.run(cmd, env=env, preexec_fn=preexec, check=False).returncode
+    return subprocess.run(cmd, env=env, check=False).returncode
+
+
+_PIN_ENV = "JAXKIN_BENCH_CPU"
+
+
+def apply_pin() -> None:
+    """In the child: pins every thread of this process to the CPU named by the parent."""
+    cpu = os.environ.get(_PIN_ENV)
+    if cpu is None:
+        return
+    for tid in os.listdir("/proc/self/task"):
+        try:
+            os.sched_setaffinity(int(tid), {int(cpu)})
+        except (ProcessLookupError, PermissionError):  # a thread that just ended
+            pass
+    os.sched_setaffinity(0, {int(cpu)})
 
 
 # ---------------------------------------------------------------------------------------
@@ -753,6 +768,7 @@ def main(argv: list[str] | None = None) -> int:
     args = parser.parse_args(argv)
     if not args.in_process:
         return pinned_child(argv, "jaxkin.studies.bench", args.cores, args.cpu)
+    apply_pin()
     sizes = tuple(args.sizes) if args.sizes else (QUICK_SIZES if args.quick else FULL_SIZES)
     out = args.out or (Path("results") if args.quick else RECORDS)
 

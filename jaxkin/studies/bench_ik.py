@@ -739,6 +739,7 @@ def main(argv: list[str] | None = None) -> int:
     args = parser.parse_args(argv)
     if not args.in_process:
         return bench.pinned_child(argv, "jaxkin.studies.bench_ik", args.cores, args.cpu)
+    bench.apply_pin()
     out = (args.out or (Path("results") if args.quick else bench.RECORDS)) / "bench_ik.json"
     rec = record(args.quick, argv, log=lambda m: print(m, file=sys.stderr, flush=True))
     bench.write_record(out, rec)

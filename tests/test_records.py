@@ -1,0 +1,102 @@
+"""The committed benchmark records and the README/docs tables generated from them agree."""
+
+from __future__ import annotations
+
+import copy
+import re
+
+import pytest
+
+from jaxkin.studies import bench, bench_ik, tables
+
+RECORDS = tables.load_records()
+DOCS = tables.documents()
+
+
+def test_the_records_exist():
+    assert {"bench_kinematics", "bench_ik"} <= set(RECORDS), sorted(RECORDS)
+
+
+@pytest.mark.parametrize("path", DOCS, ids=lambda p: p.name)
+def test_generated_blocks_equal_the_records(path):
+    stale = tables.stale_blocks(path, RECORDS)
+    assert not stale, (
+        f"{path.name}: blocks {stale} differ from benchmarks/*.json; "
+        "run `python -m jaxkin.studies.tables`"
+    )
+
+
+def test_every_block_is_known_and_closed():
+    for path in DOCS:
+        text = path.read_text()
+        opened = re.findall(r"<!-- table:([\w-]+) -->", text)
+        closed = re.findall(r"<!-- /table:([\w-]+) -->", text)
+        assert opened == closed, (path.name, opened, closed)
+        assert set(opened) <= set(tables.RENDERERS), (path.name, opened)
+    readme = DOCS[0].read_text()
+    for name in ("bench-fk", "bench-jacobian", "bench-manipulability", "bench-ik"):
+        assert f"<!-- table:{name} -->" in readme, name
+
+
+def test_a_changed_record_makes_the_readme_stale():
+    rec = copy.deepcopy(RECORDS)
+    row = next(r for r in rec["bench_kinematics"]["rows"] if r["library"] == "jaxkin")
+    row["ns"] *= 1.5
+    assert tables.stale_blocks(DOCS[0], rec), "a changed jaxkin time went unnoticed"
+    rec = copy.deepcopy(RECORDS)
+    row = next(r for r in rec["bench_ik"]["rows"] if r.get("status") == "timed")
+    row["converged_pct"] -= 1.0
+    assert tables.stale_blocks(DOCS[0], rec), "a changed IK convergence went unnoticed"
+
+
+@pytest.mark.parametrize("name", ["bench_kinematics", "bench_ik"])
+def test_records_carry_their_environment(name):
+    rec = RECORDS[name]
+    env = rec["environment"]
+    for key in ("timestamp_utc", "cpu", "cpu_count", "load_average_start", "load_average_end"):
+        assert env.get(key) is not None, key
+    assert {"numpy", "jax"} <= set(env["versions"])
+    assert env["threads"]["policy"] == rec["rules"]["threads"]
+    assert rec["command"].startswith("jaxkin bench")
+
+
+def test_kinematics_rows_follow_the_rules():
+    rec = RECORDS["bench_kinematics"]
+    for r in rec["rows"]:
+        if r["library"] == "jaxkin":
+            assert r["status"] == "timed" and r["timed_n"] == r["n"], r
+            continue
+        assert r["check_tol"] == bench.CHECK_TOL[r["dtype"]], r
+        if r["status"] == "timed":
+            assert r["max_abs_diff"] <= r["check_tol"], r
+            assert r["timed_n"] <= r["n"]
+        else:
+            assert "ns" not in r, r
+        assert r["group"] != "closed form", "a peer in jaxkin's closed-form group"
+        if r["library"] in ("pinocchio", "rtb"):
+            assert r["dtype"] == "float64", r
+    if not rec["quick"]:
+        assert rec["sizes"] == list(bench.FULL_SIZES)
+
+
+def test_ik_rows_follow_the_rules():
+    rec = RECORDS["bench_ik"]
+    rows = [r for r in rec["rows"] if r["status"] != "skipped"]
+    for r in rows:
+        assert r["group"] in bench_ik.GROUPS, r["group"]
+        expected = bench_ik.THRESHOLD_F32 if r["group"] == "float32" else bench_ik.THRESHOLD
+        if r["status"] in ("timed", "disagrees"):
+            assert r["threshold"] == expected, r
+        if r["library"] not in ("jaxkin", "JAX baseline") and r["group"].startswith("closed"):
+            assert "agree_pct" in r, f"{r['library']} was not checked against jaxkin"
+            if r["status"] == "timed":
+                assert r["agree_pct"] == 100.0, r
+        if r["status"] != "timed":
+            assert "run_ms" not in r, r
+    # the same seeds within a group, and targets of one kind have one size per group
+    for group in bench_ik.GROUPS:
+        here = [r for r in rows if r["group"] == group]
+        for targets in {r["targets"] for r in here}:
+            assert len({r["n"] for r in here if r["targets"] == targets}) == 1, (group, targets)
+        if group.startswith("iterative"):
+            assert len({r["seeds"] for r in here}) == 1, group
