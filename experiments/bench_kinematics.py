@@ -1,10 +1,10 @@
-"""Benchmark FK, Jacobian and manipulability against the peer libraries (``jaxkin bench``).
+"""Benchmark FK, Jacobian, manipulability and IK against the peer libraries (``jaxkin bench``).
 
     python experiments/bench_kinematics.py            # N = 301, 10 000, 1 000 000; float32/64
-    python experiments/bench_kinematics.py --quick    # a small smoke run
+    python experiments/bench_kinematics.py --quick    # a small smoke run (writes to results/)
 
-Writes ``results/bench_kinematics.json`` and prints the Markdown table
-(see :mod:`jaxkin.studies.bench`).
+Writes ``benchmarks/bench_kinematics.json`` and ``benchmarks/bench_ik.json`` and prints the
+tables (see :mod:`jaxkin.studies.bench` and ``docs/benchmarks.md``).
 """
 
 import sys

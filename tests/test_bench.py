@@ -151,6 +151,11 @@ def test_an_ik_peer_that_disagrees_with_jaxkin_is_not_timed():
     b.add("closed form + selection", "peer", "", "t", T, lambda: q, seeds="1", ref=(ref, q + 1))
     row = b.rows[-1]
     assert row["status"] == "timed" and row["same_choice_pct"] == 0.0, row
+    off = q.copy()
+    off[4, 1] += 1e-3  # not a closed-form solution of target 4
+    b.add("closed form + selection", "peer", "", "t", T, lambda: off, seeds="1", ref=(ref, q))
+    row = b.rows[-1]
+    assert row["status"] == "disagrees" and row["agree_pct"] == 80.0 and "run_ms" not in row
 
 
 def test_seeds_are_the_same_for_everyone_and_not_solutions():

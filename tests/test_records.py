@@ -57,7 +57,7 @@ def test_records_carry_their_environment(name):
         assert env.get(key) is not None, key
     assert {"numpy", "jax"} <= set(env["versions"])
     assert env["threads"]["policy"] == rec["rules"]["threads"]
-    assert rec["command"].startswith("jaxkin bench")
+    assert rec["command"].startswith(("jaxkin bench", "python experiments/bench_ik.py"))
 
 
 def test_kinematics_rows_follow_the_rules():

@@ -51,6 +51,13 @@ TARGETS_NS = {  # performance targets at N = 1 000 000 (per configuration)
 }
 TARGET_N301_FK_US = 50.0
 PEERS = ("numpy", "pinocchio", "rtb", "pytorch_kinematics", "jaik")
+PEER_DISTRIBUTIONS = {
+    "numpy": ("numpy",),
+    "pinocchio": ("pin",),
+    "rtb": ("roboticstoolbox-python",),
+    "pytorch_kinematics": ("pytorch-kinematics", "torch"),
+    "jaik": ("jaik",),
+}
 CHECK_N = 64  # configurations on which every peer is compared with jaxkin
 CHECK_TOL = {"float64": 1e-9, "float32": 1e-4}  # max |peer − jaxkin| over every entry
 LOOP_LIMIT = {False: 2_000, True: 200}  # per-configuration Python loops: timed on this many
@@ -68,20 +75,22 @@ def min_times(fn: Callable[[], object], budget_s: float, max_calls: int = 2_000)
     """``(min wall, min process CPU, calls)`` of ``fn()`` [s] over warm calls.
 
     The first call is a warm-up and not counted; then calls until ``max_calls`` or
-    ``budget_s`` seconds (at least two timed calls). ``fn`` must block until its result is
-    ready. The process CPU time counts every thread; far below the wall time it shows a wait
-    for the core on a shared machine.
+    ``budget_s`` seconds (at least two timed calls, one if the warm-up alone took longer than
+    the budget). ``fn`` must block until its result is ready. The process CPU time counts
+    every thread; far below the wall time it shows a wait for the core on a shared machine.
     """
+    t0 = time.perf_counter()
     fn()
+    least = 1 if time.perf_counter() - t0 > budget_s else 2
     best_wall = best_cpu = float("inf")
     start, calls = time.perf_counter(), 0
-    while calls < max(max_calls, 2):
+    while calls < max(max_calls, least):
         t, c = time.perf_counter(), time.process_time()
         fn()
         best_wall = min(best_wall, time.perf_counter() - t)
         best_cpu = min(best_cpu, time.process_time() - c)
         calls += 1
-        if calls >= 2 and time.perf_counter() - start > budget_s:
+        if calls >= least and time.perf_counter() - start > budget_s:
             break
     return best_wall, best_cpu, calls
 
@@ -162,6 +171,8 @@ def pinned_child(argv: list[str], module: str, cores: str, cpu: int | None) -> i
     """
     env = dict(os.environ)
     env.pop(_PIN_ENV, None)
+    root = str(Path(__file__).resolve().parents[2])  # the child imports this same jaxkin
+    env["PYTHONPATH"] = os.pathsep.join(p for p in (root, env.get("PYTHONPATH")) if p)
     if cores == "1":
         allowed = sorted(os.sched_getaffinity(0))
         target = allowed[-1] if cpu is None else cpu
@@ -551,7 +562,7 @@ def _peer_limit(peer: str, op: str, quick: bool) -> int:
     """Largest number of configurations a peer is timed on (per-item time is reported)."""
     if peer == "pinocchio" or (peer == "rtb" and op != "fk"):
         return LOOP_LIMIT[quick]
-    if peer == "pytorch_kinematics":
+    if peer in ("numpy", "pytorch_kinematics"):
         return BATCH_LIMIT
     return 10**9
 
@@ -594,7 +605,8 @@ def _load_peers(peers, dh, log):
             except Exception as exc:  # a peer that does not install or import is skipped
                 skipped[peer] = f"{type(exc).__name__}: {exc}".splitlines()[0][:200]
                 break
-            ops, versions[peer] = out[0], out[1]
+            ops = out[0]
+            versions.update({d: _dist_version(d) for d in PEER_DISTRIBUTIONS[peer]})
             if ops is not None:
                 loaded[(peer, dtype)] = (ops, out[2] if len(out) > 2 else {})
     for peer, why in skipped.items():

@@ -50,6 +50,13 @@ TARGETS = {  # performance targets of jaxkin (after compilation)
     "random_ms": 50.0,  # 10 000 random targets, closed-form seed + LM
     "compile_s": 2.0,
 }
+
+
+def _e(x: float) -> str:
+    """``1e-09`` → ``1e-9``."""
+    return f"{x:g}".replace("e-0", "e-")
+
+
 GROUPS = {
     "closed form, all solutions": "every solution of each target; converged = at least one "
     "returned and every returned one meets the criterion",
@@ -58,7 +65,7 @@ GROUPS = {
     "iterative, one seed": "every via-point starts from the same seed configuration",
     "iterative, 8 seeds": "the same 8 seed configurations for every target, tried until one "
     "converges",
-    "float32": f"jaxkin in float32, criterion {THRESHOLD_F32:g} m and rad",
+    "float32": f"jaxkin in float32, criterion {_e(THRESHOLD_F32)} m and rad",
 }
 
 _R_DOOR = np.array([[1.0, 0, 0], [0, 0, 1], [0, -1, 0]])  # tool z = +y (at the door), x = +x
@@ -213,14 +220,14 @@ class _Bench:
             every, chosen = ref
             q_all = np.asarray(q, np.float64)[:, None]
             d = np.max(np.abs(wrap(q_all - np.asarray(every))), axis=-1)  # (N, 8)
-            agree = np.nanmin(np.where(np.isfinite(d), d, np.inf), axis=1) <= CHECK_RAD
-            row["check"] = (
-                f"each solution is one of jaxkin's closed-form ones within {CHECK_RAD:g} rad"
-            )
+            agree = np.min(np.where(np.isfinite(d), d, np.inf), axis=1) <= CHECK_RAD
+            none = ~np.all(np.isfinite(q_all[:, 0]), -1) & ~np.isfinite(every).all(-1).any(-1)
+            agree |= none  # neither has a solution
+            row["check"] = f"each solution is one of jaxkin's within {_e(CHECK_RAD)} rad"
             row["same_choice_pct"] = 100.0 * float(np.mean(same_solutions(chosen, q)))
         else:
             agree = same_solutions(ref, q)
-            row["check"] = f"solution sets equal jaxkin's within {CHECK_RAD:g} rad"
+            row["check"] = f"solution sets equal jaxkin's within {_e(CHECK_RAD)} rad"
         row["agree_pct"] = 100.0 * float(np.mean(agree))
         return agree
 
@@ -687,11 +694,11 @@ def targets(rows: list[dict]) -> list[dict]:
 RULES = {
     "targets": "the painting path (301 poses, tool = flange) and FK of random configurations "
     "in half the joint range (seed 0), the same for every solver",
-    "criterion": f"position ≤ {THRESHOLD:g} m and rotation ≤ {THRESHOLD:g} rad by one NumPy FK "
-    f"of the returned joint angles, every row (float32 group: {THRESHOLD_F32:g})",
+    "criterion": f"position ≤ {_e(THRESHOLD)} m and rotation ≤ {_e(THRESHOLD)} rad by one NumPy "
+    f"FK of the returned joint angles, every row (float32 group: {_e(THRESHOLD_F32)})",
     "seeds": "path: every via-point from one seed (the path's first configuration rounded to "
     "0.1 rad); random: the same 8 seed configurations for every target (seed 1)",
-    "check": f"closed forms: solution sets equal jaxkin's within {CHECK_RAD:g} rad, else "
+    "check": f"closed forms: solution sets equal jaxkin's within {_e(CHECK_RAD)} rad, else "
     "'disagrees' and not timed; iterative solvers: the criterion",
     "timing": "minimum over warm calls (the first is a warm-up); jaxkin compile = first call "
     "minus a warm one",
@@ -699,8 +706,9 @@ RULES = {
 }
 
 
-def record(quick: bool, argv: list[str], log=print) -> dict:
-    """The IK benchmark's record: environment, rules, rows, targets."""
+def record(quick: bool, argv: list[str], log=print, prog: str = "jaxkin bench") -> dict:
+    """The IK benchmark's record: environment, rules, rows, targets (``prog argv``: the
+    command that ran it)."""
     env = bench.environment({})
     t0 = time.perf_counter()
     rows = run(quick, log=log)
@@ -717,7 +725,7 @@ def record(quick: bool, argv: list[str], log=print) -> dict:
         env["versions"][name] = bench._dist_version(name)
     return dict(
         record="bench_ik",
-        command="jaxkin bench " + " ".join(a for a in argv if a != "--in-process"),
+        command=" ".join([prog, *(a for a in argv if a != "--in-process")]),
         quick=quick,
         environment=bench.finish_environment(env),
         rules=dict(RULES, threads=env["threads"]["policy"]),
@@ -741,7 +749,12 @@ def main(argv: list[str] | None = None) -> int:
         return bench.pinned_child(argv, "jaxkin.studies.bench_ik", args.cores, args.cpu)
     bench.apply_pin()
     out = (args.out or (Path("results") if args.quick else bench.RECORDS)) / "bench_ik.json"
-    rec = record(args.quick, argv, log=lambda m: print(m, file=sys.stderr, flush=True))
+    rec = record(
+        args.quick,
+        argv,
+        log=lambda m: print(m, file=sys.stderr, flush=True),
+        prog="python experiments/bench_ik.py",
+    )
     bench.write_record(out, rec)
     from jaxkin.studies import tables
 

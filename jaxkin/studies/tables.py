@@ -125,9 +125,10 @@ def _op_table(record: dict, op: str, group: str) -> str:
 def _rules_line(record: dict) -> str:
     rules = record["rules"]
     return (
-        f"Per configuration, wall time [ns]; {rules['threads']}; {rules['configurations']}; "
-        f"{rules['check']}; {rules['timing']}. A float32 row lists only libraries that computed "
-        "in float32. (×k): the peer's time over jaxkin's in the same row."
+        f"Per configuration, wall time [ns]. Thread budget: {rules['threads']}. Inputs: "
+        f"{rules['configurations']}. Check: {rules['check']}. Timing: {rules['timing']}. A "
+        "float32 row lists only libraries that computed in float32. (×k): the peer's time over "
+        "jaxkin's in the same row."
     )
 
 
@@ -193,8 +194,8 @@ def bench_ik(records: dict) -> str:
     rules = rec["rules"]
     out = [
         f"Success criterion for every row: {rules['criterion']}. Seeds: {rules['seeds']}. "
-        f"Checks: {rules['check']}. {rules['threads']}; {rules['timing']}. Rows compare "
-        "within their group only."
+        f"Checks: {rules['check']}. Thread budget: {rules['threads']}. Timing: "
+        f"{rules['timing']}. Rows compare within their group only."
     ]
     order = list(rules["groups"])
     for group in order:
@@ -294,13 +295,15 @@ def bench_environment(records: dict) -> str:
         ],
         rows,
     )
-    versions: dict[str, str] = {}
+    lines = []
     for name in ("bench_kinematics", "bench_ik"):
-        versions.update(records.get(name, {}).get("environment", {}).get("versions", {}))
-    ver = ", ".join(f"{k} {v}" for k, v in sorted(versions.items()))
+        versions = records.get(name, {}).get("environment", {}).get("versions", {})
+        if versions:
+            ver = ", ".join(f"{k} {v}" for k, v in sorted(versions.items()))
+            lines.append(f"- versions in `{name}.json`: {ver}")
     skipped = records.get("bench_kinematics", {}).get("skipped", {})
-    skip = "".join(f"\n- skipped {k}: {v}" for k, v in skipped.items())
-    return table + f"\n\nVersions: {ver}." + skip
+    lines += [f"- skipped {k}: {v}" for k, v in skipped.items()]
+    return table + "\n\n" + "\n".join(lines)
 
 
 # ---------------------------------------------------------------------------------------
@@ -357,10 +360,13 @@ def paint_checks(records: dict) -> str:
 
 def paint_seed(records: dict) -> str:
     b = records["paint"]["data"]["baseline"]
+    tau = b["dynamic_peak_Nm"]
+    k = max(range(len(tau)), key=lambda i: abs(tau[i]))
+    limit = next(c for c in b["checks"] if c["name"] == "torque")["limit"][k]
     return (
         f"the seed's constant-speed law needs peaks of {_peak(b['qdd_peak'], 'rad/s²')} and "
-        f"{_peak(b['dynamic_peak_Nm'], 'N·m')} (limits 150 N·m on joints 1–3), while its "
-        f"static-gravity check sees at most {_peak(b['static_gravity_peak_Nm'], 'N·m')}."
+        f"{_peak(tau, 'N·m')} against a limit of {limit:.0f} N·m, while its static-gravity "
+        f"check sees at most {_peak(b['static_gravity_peak_Nm'], 'N·m')}."
     )
 
 
@@ -479,7 +485,7 @@ def placement_speed(records: dict) -> str:
     d = records["placement_speed"]["data"]
     best = d["fastest_feasible_speed"]
     return (
-        f"the share of {d['candidates']} random placements that pass every check at "
+        f"The share of {d['candidates']} random placements that pass every check at "
         f"T = {d['T']:g} s — {_limit_rows(records['placement_speed'], 'speed', 'm/s')}. "
         f"The fastest speed with a feasible placement found is **{best:.2f} m/s** (a random "
         f"search: a lower bound of the limit){_beyond(d['rows'], 'speed', best)}."
@@ -505,7 +511,8 @@ def _beyond(rows: list[dict], key: str, best: float) -> str:
     if not past:
         return ""
     r = min(past, key=lambda r: abs(r[key] - best))
-    return f"; beyond it the {r['limiting']} margin fails most often"
+    where = "beyond" if key == "speed" else "below"
+    return f"; {where} it the {r['limiting']} margin fails most often"
 
 
 _SWEEP_OPS = {
@@ -535,8 +542,8 @@ def singularity_run(records: dict) -> str:
     d = records["singularities"]["data"]
     j, c = d["joint_space"], d["cartesian"]
     return (
-        f"{j['cells']:,} joint cells, {c['cells']:,} Cartesian cells and the door-plane slice "
-        f"take {d['seconds_total_compute']:.0f} s in the committed run"
+        f"{j['cells']:,} joint cells, {c['cells']:,} Cartesian cells and the door-plane slice; "
+        f"the committed run, timing rows included, computed for {d['seconds_total_compute']:.0f} s"
     )
 
 
@@ -617,7 +624,10 @@ def render(name: str, records: dict) -> str:
     """The Markdown of block ``name`` from ``records`` (``{stem: record}``)."""
     if name not in RENDERERS:
         raise ValueError(f"unknown table {name!r}; known: {sorted(RENDERERS)}")
-    return RENDERERS[name](records).rstrip("\n")
+    try:
+        return RENDERERS[name](records).rstrip("\n")
+    except KeyError as exc:
+        raise ValueError(f"table {name!r}: the records in benchmarks/ lack {exc}") from exc
 
 
 def regenerate(text: str, records: dict) -> str:
