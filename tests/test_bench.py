@@ -37,7 +37,7 @@ def test_the_run_is_pinned_to_one_core_with_xla_single_threaded(pinned_record):
     env = pinned_record["environment"]
     for key in ("cpu", "cpu_count", "timestamp_utc", "load_average_start", "load_average_end"):
         assert env[key] is not None, key
-    assert {"numpy", "jax", "pinocchio"} <= set(env["versions"]), env["versions"]
+    assert {"numpy", "jax", "pin"} <= set(env["versions"]), env["versions"]
 
 
 def test_every_timed_peer_agreed_with_jaxkin_first(pinned_record):
@@ -162,3 +162,15 @@ def test_seeds_are_the_same_for_everyone_and_not_solutions():
     np.testing.assert_array_equal(bench_ik.random_seeds(), bench_ik.random_seeds())
     q0 = np.array([0.123, -1.26, 2.04, -0.71, 1.5701, 0.049])
     np.testing.assert_array_equal(bench_ik.seed_for_path(q0), [0.1, -1.3, 2.0, -0.7, 1.6, 0.0])
+
+
+def test_a_peer_that_does_not_import_is_skipped_loudly(monkeypatch):
+    def missing(dh, dtype):
+        raise ImportError("No module named 'roboticstoolbox'")
+
+    monkeypatch.setattr(bench, "rtb_ops", missing)
+    said = []
+    loaded, versions, skipped = bench._load_peers(["numpy", "rtb"], DH, said.append)
+    assert set(skipped) == {"rtb"} and "roboticstoolbox" in skipped["rtb"]
+    assert any("SKIPPING rtb" in line for line in said), said
+    assert {p for p, _ in loaded} == {"numpy"} and "numpy" in versions
