@@ -396,8 +396,8 @@ def paint_timing(records: dict) -> str:
         _table(
             ["`jaxkin paint` in a fresh process", "wall", "CPU", "target", "met"], rows, "lrrrl"
         )  # fmt: skip
-        + f"\n\nPersistent compilation cache: {cache} (a warm cache skips most of the "
-        "compilation); machine and load of this run: docs/benchmarks.md."
+        + f"\n\nPersistent compilation cache: {cache} (the report does not say whether it "
+        "was already warm); machine and load of this run: docs/benchmarks.md."
     )
 
 
