@@ -1,17 +1,12 @@
-"""Trajectories: piecewise polynomials, cubic splines, quintic segments, time scaling, checks.
+"""Trajectories: piecewise polynomials, cubic splines, quintic segments, a time law, derivatives.
 
-Everything is a pure function of arrays. A trajectory of ``D`` channels (for a robot, the six
-joints) through ``N`` knots is a :class:`PPoly` — knot times ``breaks (N,)`` and coefficients
-``coef (N-1, K+1, *trail)`` of the local polynomial ``Σ_k coef[i, k]·(t − breaks[i])^k`` —
-so cubic splines, quintic lead-in/lead-out segments and their concatenation share one
-evaluator, :func:`ppoly_eval`, which takes any array of times and returns positions or any
-derivative (velocity, acceleration, jerk). Trailing dims ``*trail`` are arbitrary (``(6,)``
-for joints, ``(3,)`` for a Cartesian path, ``(B, 6)`` for a batch of trajectories sharing knot
-times); other batch axes are handled with ``jax.vmap``.
-
-Time scaling of a path given by arc length ``s ∈ [0, L]`` (:class:`SpeedProfile`): the
-constant-speed baseline and a corner-aware profile that slows to a chosen fraction of the
-cruise speed around given corner arc lengths, within the same total time.
+A trajectory of ``D`` channels (for a robot, the six joints) through ``N`` knots is a
+:class:`PPoly` — knot times ``breaks (N,)`` and coefficients ``coef (N-1, K+1, *trail)`` of the
+local polynomial ``Σ_k coef[i, k]·(t − breaks[i])^k`` — so cubic splines, quintic lead-in /
+lead-out segments and their concatenation share one evaluator, :func:`ppoly_eval`. Trailing dims
+``*trail`` are arbitrary (``(6,)`` for joints, ``(3,)`` for a Cartesian path); other batch axes
+are handled with ``jax.vmap``. :func:`polyline_progress` is the time law along a polyline (rest
+at the vertices, or constant speed); :func:`unwrap_joints` is :func:`jaxkin.angles.unwrap`.
 
 Units: times [s]; positions in the units of ``y`` (rad for joints, m for paths); derivatives
 in those units per second, per second², per second³.
@@ -27,9 +22,7 @@ import jax.numpy as jnp
 import numpy as np
 from jax.lax.linalg import tridiagonal_solve
 
-from jaxkin.dynamics import GRAVITY, inverse_dynamics
-from jaxkin.kinematics import check_q
-from jaxkin.robot import Robot, validate_robot
+from jaxkin.angles import unwrap as unwrap_joints
 
 _BCS = ("clamped", "natural", "not-a-knot", "periodic")
 
@@ -339,6 +332,48 @@ def _cubic_coef(t, Y, v0, v1, bc):
     return jnp.stack([Y[:-1], s[:-1], c2, c3], axis=1)
 
 
+def natural_spline_derivatives(y, dt) -> tuple[jax.Array, jax.Array]:
+    """First and second derivatives at the knots of the natural cubic spline through samples
+    at uniform spacing.
+
+    The same spline as :func:`cubic_spline` with ``bc="natural"`` on the knots ``k·dt``, solved
+    for the knot second derivatives (the ``[1, 4, 1]`` system of a uniform grid) instead of
+    building a :class:`PPoly`: the cheap path when only the knot values are needed (e.g. peak
+    joint velocities of many candidate paths).
+
+    Args:
+        y: ``(..., N, D)`` samples along axis ``-2``, ``N ≥ 3`` (e.g. joint angles [rad]).
+        dt: static scalar knot spacing [s] (> 0).
+    Returns:
+        ``(yd, ydd)``, each ``(..., N, D)`` [units of y / s, / s²]; ``ydd = 0`` at both ends
+        (natural end conditions). Linear in ``y`` (one tridiagonal solve), so differentiable.
+    Raises:
+        ValueError: fewer than 3 samples, ``dt`` not positive, non-finite concrete ``y``.
+    """
+    y = _as_float(y, "y")
+    n = y.shape[-2] if y.ndim >= 2 else 0
+    if n < 3:
+        raise ValueError(f"y must have shape (..., N, D) with N ≥ 3 samples, got {y.shape}")
+    h = float(dt)
+    if not h > 0:
+        raise ValueError(f"dt must be > 0, got {h}")
+    rhs = (6.0 / h**2) * (y[..., 2:, :] - 2.0 * y[..., 1:-1, :] + y[..., :-2, :])
+    m = n - 2
+    batch = rhs.shape[:-2]
+    ones = jnp.ones(m - 1, y.dtype)
+    zero1 = jnp.zeros(1, y.dtype)
+    dl = jnp.broadcast_to(jnp.concatenate([zero1, ones]), batch + (m,))
+    du = jnp.broadcast_to(jnp.concatenate([ones, zero1]), batch + (m,))
+    dd = jnp.broadcast_to(jnp.full(m, 4.0, y.dtype), batch + (m,))
+    M_in = tridiagonal_solve(dl, dd, du, rhs)
+    zero = jnp.zeros_like(y[..., :1, :])
+    M = jnp.concatenate([zero, M_in, zero], axis=-2)
+    slope = (y[..., 1:, :] - y[..., :-1, :]) / h
+    yd_left = slope - h * (2.0 * M[..., :-1, :] + M[..., 1:, :]) / 6.0
+    yd_last = slope[..., -1:, :] + h * (M[..., -2:-1, :] + 2.0 * M[..., -1:, :]) / 6.0
+    return jnp.concatenate([yd_left, yd_last], axis=-2), M
+
+
 # ---------------------------------------------------------------------------------------
 # quintic segments
 # ---------------------------------------------------------------------------------------
@@ -383,237 +418,75 @@ def hermite_quintic(t0, t1, y0, v0, a0, y1, v1, a1) -> PPoly:
 
 
 # ---------------------------------------------------------------------------------------
-# time scaling along a path parametrised by arc length
+# time law along a polyline
 # ---------------------------------------------------------------------------------------
-# dip shape b(u) = ((1 + cos πu)/2)² on |u| < 1, 0 outside: b(0) = 1, C³ at |u| = 1 (so the
-# path speed is C³, the path jerk C¹), area ∫b = 3/4, antiderivative B(u) in closed form.
-
-_DIP_AREA = 0.75
 
 
-def _dip(u):
-    inside = jnp.abs(u) < 1.0
-    pu = jnp.pi * jnp.clip(u, -1.0, 1.0)
-    b = 0.375 + 0.5 * jnp.cos(pu) + 0.125 * jnp.cos(2 * pu)
-    db = -0.5 * jnp.pi * jnp.sin(pu) - 0.25 * jnp.pi * jnp.sin(2 * pu)
-    ddb = -0.5 * jnp.pi**2 * (jnp.cos(pu) + jnp.cos(2 * pu))
-    uc = jnp.clip(u, -1.0, 1.0)
-    B = 0.375 * (uc + 1.0) + jnp.sin(pu) / (2 * jnp.pi) + jnp.sin(2 * pu) / (16 * jnp.pi)
-    zero = jnp.zeros_like(u)
-    return B, jnp.where(inside, b, zero), jnp.where(inside, db, zero), jnp.where(inside, ddb, zero)
+def _smoothstep5(u):
+    return u**3 * (10.0 + u * (-15.0 + 6.0 * u))
 
 
-@jax.tree_util.register_dataclass
-@dataclasses.dataclass(frozen=True)
-class SpeedProfile:
-    """Time scaling ``s(t)`` of a path of length ``L`` covered in time ``T`` (a pytree).
-
-    ``ṡ(t) = V·(1 − (1 − f)·Σ_c b((t − t_c)/w))``: cruise speed ``V``, dipping to ``f·V`` at
-    each corner time ``t_c``, the time at which ``s(t_c)`` equals the corner's arc length;
-    ``b`` is a smooth bump of half-width ``w`` (see :func:`corner_slowdown`).
-
-    Attributes:
-        length: ``()`` path length L [m].
-        duration: ``()`` total time T [s].
-        cruise_speed: ``()`` V [m/s] (equals ``L/T`` without corners).
-        corner_s: ``(K,)`` arc lengths of the corners [m].
-        corner_t: ``(K,)`` times at which the path passes them [s].
-        min_speed_ratio: ``()`` f, the corner speed as a fraction of V.
-        half_width: ``()`` w, the half-width of each dip [s].
-        residual: ``()`` max |s(t_c) − s_c|, |s(T) − L| after the solve [m].
-        valid: ``()`` bool: solve converged, dips do not overlap (so the speed stays ≥ f·V > 0).
-    """
-
-    length: jax.Array
-    duration: jax.Array
-    cruise_speed: jax.Array
-    corner_s: jax.Array
-    corner_t: jax.Array
-    min_speed_ratio: jax.Array
-    half_width: jax.Array
-    residual: jax.Array
-    valid: jax.Array
-
-    @property
-    def nominal_speed(self) -> jax.Array:
-        """``L / T`` [m/s], the constant-speed baseline."""
-        return self.length / self.duration
-
-    @property
-    def corner_speed(self) -> jax.Array:
-        """``f·V`` [m/s], the speed at each corner (when dips do not overlap)."""
-        return self.min_speed_ratio * self.cruise_speed
+def _smoothstep5_integral(u):
+    # ∫₀ᵘ S(x) dx = 2.5u⁴ − 3u⁵ + u⁶, equal to 1/2 at u = 1
+    return u**4 * (2.5 + u * (-3.0 + u))
 
 
-def _unit_s(t, t_c, f, w):
-    """``s(t)/V`` and its time derivatives for given corner times, s(0) = 0."""
-    u = (t[..., None] - t_c) / w
-    B, b, db, ddb = _dip(u)
-    B0 = _dip(-t_c / w)[0]
-    depth = 1.0 - f
-    s = t - depth * w * jnp.sum(B - B0, axis=-1)
-    sd = 1.0 - depth * jnp.sum(b, axis=-1)
-    sdd = -depth / w * jnp.sum(db, axis=-1)
-    sddd = -depth / (w * w) * jnp.sum(ddb, axis=-1)
-    return s, sd, sdd, sddd
+def polyline_progress(t, duration, n_edges: int, edge_length, blend=None):
+    """Where a point walking a polyline of equal edges is at time ``t``: edge, distance, speed.
 
+    The ``n_edges`` edges of length ``L`` are walked one after the other in
+    ``duration``, each in ``Te = duration / n_edges``.
 
-def corner_slowdown(
-    length, duration, corner_s, min_speed_ratio, half_width, *, iterations: int = 30
-) -> SpeedProfile:
-    """A speed profile that slows to ``min_speed_ratio × V`` around each corner, in time ``T``.
-
-    The speed ``ṡ = V·(1 − (1 − f)·Σ_c b((t − t_c)/w))`` uses the bump
-    ``b(u) = ((1 + cos πu)/2)²`` for ``|u| < 1`` (zero outside): ``b(0) = 1`` so the speed at
-    each corner is exactly ``f·V``; it is C³, so acceleration and jerk along the path are
-    continuous. The cruise speed ``V`` and the corner times ``t_c`` solve
-    ``s(T) = L`` and ``s(t_c) = s_c`` (Newton's method, warm-started from the closed form for
-    non-overlapping dips; the gradient with respect to every input is the implicit one,
-    from a final Newton step on the stopped solution). ``s(t)`` is then closed-form.
+    * ``blend=None``: constant speed ``L / Te``; the velocity turns instantly at each vertex.
+    * ``blend = τ_b`` in ``(0, Te/2]``: rest at every vertex. Along each edge the speed rises
+      from 0 to the cruise speed ``v_c = L / (Te − τ_b)`` over ``τ_b`` with the quintic
+      smoothstep ``S(u) = 10u³ − 15u⁴ + 6u⁵``, cruises, and falls back to 0 symmetrically, so
+      distance, speed, acceleration and jerk are continuous and the last three vanish at
+      every vertex.
 
     Args:
-        length: ``()`` path length L [m] (> 0).
-        duration: ``()`` total time T [s] (> 0).
-        corner_s: ``(K,)`` increasing corner arc lengths in ``[0, L]`` [m] (K may be 0).
-        min_speed_ratio: ``()`` f in ``(0, 1]``: corner speed / cruise speed.
-        half_width: ``()`` w > 0, half-width of each dip [s].
-        iterations: static Newton iteration count.
+        t: ``(...,)`` times [s]; clipped to ``[0, duration]``.
+        duration: total time [s] (> 0).
+        n_edges: static number of edges (≥ 1).
+        edge_length: ``()`` length of every edge [m] (any length unit).
+        blend: ``()`` speed-up / slow-down time at each vertex [s], or None.
     Returns:
-        :class:`SpeedProfile`; evaluate with :func:`time_scaling_eval`. ``valid`` is False
-        (a flag, not an error, so it can be used under ``jit``) when the dips overlap or the
-        solve did not converge; lower ``half_width`` then.
+        ``(edge (...,) int32 in [0, n_edges), s (...,) distance along that edge in [0, L],
+        speed (...,) ds/dt)`` [m, m/s].
     Raises:
-        ValueError: for concrete inputs out of range.
+        ValueError: ``n_edges < 1``; for concrete values, ``duration ≤ 0``, ``blend`` outside
+            ``(0, Te/2]``, non-finite ``t``.
     """
-    length, duration, corner_s = jnp.asarray(length), jnp.asarray(duration), jnp.asarray(corner_s)
-    f, w = jnp.asarray(min_speed_ratio), jnp.asarray(half_width)
-    dtype = _float_dtype(length, duration, corner_s, f, w)
-    L = _as_float(length, "length", dtype)
-    T = _as_float(duration, "duration", dtype)
-    s_c = _as_float(corner_s, "corner_s", dtype)
-    f = _as_float(f, "min_speed_ratio", dtype)
-    w = _as_float(w, "half_width", dtype)
-    for name, x in (("length", L), ("duration", T), ("min_speed_ratio", f), ("half_width", w)):
-        if x.ndim:
-            raise ValueError(f"{name} must be a scalar, got shape {x.shape}")
-    if s_c.ndim != 1:
-        raise ValueError(f"corner_s must have shape (K,), got {tuple(s_c.shape)}")
-    if _concrete(L, T, s_c, f, w):
-        Lf, Tf, ff, wf = float(L), float(T), float(f), float(w)
-        if Lf <= 0 or Tf <= 0:
-            raise ValueError(f"length and duration must be > 0, got {Lf} and {Tf}")
-        if not 0.0 < ff <= 1.0:
-            raise ValueError(f"min_speed_ratio must be in (0, 1], got {ff}")
-        if wf <= 0:
-            raise ValueError(f"half_width must be > 0 [s], got {wf}")
-        sc = np.asarray(s_c)
-        if sc.size and (np.any(np.diff(sc) <= 0) or sc.min() < 0 or sc.max() > Lf):
-            raise ValueError(f"corner_s must be increasing within [0, {Lf}], got {sc.tolist()}")
-    return _solve_profile(L, T, s_c, f, w, iterations)
-
-
-@jax.jit(static_argnames=("iterations",))
-def _solve_profile(L, T, s_c, f, w, iterations):
-    """Newton solve of ``s(T) = L``, ``s(t_c) = s_c`` for ``(V, t_c)``; jitted once per shape."""
-    dtype = L.dtype
-    K = s_c.shape[0]
-    depth = 1.0 - f
-
-    def residual(x, L, T, s_c, f, w):
-        V, t_c = x[0], x[1:]
-        sT = _unit_s(T[None], t_c, f, w)[0][0]
-        sc_now = _unit_s(t_c, t_c, f, w)[0]
-        return jnp.concatenate([(V * sT - L)[None], V * sc_now - s_c])
-
-    # closed form for non-overlapping dips entirely inside [0, T]
-    V0 = L / (T - depth * w * _DIP_AREA * K)
-    k = jnp.arange(K, dtype=dtype)
-    t0 = s_c / V0 + depth * w * _DIP_AREA * (k + 0.5)
-    x0 = jnp.concatenate([V0[None], t0])
-    args = (L, T, s_c, f, w)
-    jac = jax.jacfwd(residual)
-
-    def newton(x, args):
-        return x - jnp.linalg.solve(jac(x, *args), residual(x, *args))
-
-    x0 = jax.lax.stop_gradient(x0)
-    x_stop = jax.lax.fori_loop(0, iterations, lambda i, x: newton(x, args), x0)
-    x_stop = jax.lax.stop_gradient(x_stop)
-    x = newton(x_stop, args)  # value unchanged at convergence; carries the implicit gradient
-    res = jnp.max(jnp.abs(residual(x_stop, *args)))
-    V, t_c = x[0], x[1:]
-    tol = 1e3 * jnp.finfo(dtype).eps * jnp.maximum(L, 1.0)
-    ok = (res <= tol) & jnp.isfinite(V) & (V > 0)
-    if K > 1:
-        ok = ok & jnp.all(jnp.diff(t_c) >= 2.0 * w * (1.0 - 1e-9))
-    return SpeedProfile(
-        length=L,
-        duration=T,
-        cruise_speed=V,
-        corner_s=s_c,
-        corner_t=t_c,
-        min_speed_ratio=f,
-        half_width=w,
-        residual=res,
-        valid=ok,
-    )
-
-
-def constant_speed(length, duration) -> SpeedProfile:
-    """The baseline: ``s(t) = L·t/T``, constant speed ``L/T`` [m/s] (no corners)."""
-    length, duration = jnp.asarray(length), jnp.asarray(duration)
-    dtype = _float_dtype(length, duration)
-    return corner_slowdown(
-        length, duration, jnp.zeros((0,), dtype), jnp.asarray(1.0, dtype), jnp.asarray(1.0, dtype)
-    )
-
-
-def time_scaling_eval(profile: SpeedProfile, t) -> tuple[jax.Array, ...]:
-    """Arc length and its derivatives at times ``t``.
-
-    Args:
-        profile: from :func:`corner_slowdown` or :func:`constant_speed`.
-        t: times [s], any shape ``S`` (meant for ``[0, T]``; the formula extends smoothly).
-    Returns:
-        ``(s, ṡ, s̈, s⃛)``, each ``S`` [m, m/s, m/s², m/s³].
-    """
-    t = _as_float(t, "t", profile.cruise_speed.dtype)
-    return _scaling_eval(profile, t)
-
-
-@jax.jit
-def _scaling_eval(profile: SpeedProfile, t):
-    V = profile.cruise_speed
-    s, sd, sdd, sddd = _unit_s(t, profile.corner_t, profile.min_speed_ratio, profile.half_width)
-    return V * s, V * sd, V * sdd, V * sddd
+    if not isinstance(n_edges, int) or n_edges < 1:
+        raise ValueError(f"n_edges must be a positive int, got {n_edges!r}")
+    t = _as_float(t, "t")
+    L = _as_float(edge_length, "edge_length", t.dtype)
+    if _concrete(duration) and not float(duration) > 0:
+        raise ValueError(f"duration must be > 0 [s], got {float(duration)}")
+    Te = duration / n_edges
+    t = jnp.clip(t, 0.0, duration)
+    edge = jnp.clip(jnp.floor(t / Te), 0, n_edges - 1)
+    tau = t - edge * Te
+    if blend is None:
+        speed = jnp.full_like(tau, 1.0) * (L / Te)
+        return edge.astype(jnp.int32), tau * (L / Te), speed
+    tb = _as_float(blend, "blend", t.dtype)
+    if _concrete(tb, duration) and not 0.0 < float(tb) <= float(Te) / 2:
+        raise ValueError(f"blend must be in (0, Te/2] = (0, {float(Te) / 2:g}] s, got {float(tb)}")
+    vc = L / (Te - tb)
+    u_in = jnp.clip(tau / tb, 0.0, 1.0)
+    u_out = jnp.clip((Te - tau) / tb, 0.0, 1.0)
+    s_in = vc * tb * _smoothstep5_integral(u_in)
+    s_out = L - vc * tb * _smoothstep5_integral(u_out)
+    s_mid = vc * (tau - tb / 2)
+    s = jnp.where(tau < tb, s_in, jnp.where(tau > Te - tb, s_out, s_mid))
+    speed = vc * jnp.minimum(_smoothstep5(u_in), _smoothstep5(u_out))
+    return edge.astype(jnp.int32), s, speed
 
 
 # ---------------------------------------------------------------------------------------
-# joint-space helpers and limit checks
+# joint-space helpers
 # ---------------------------------------------------------------------------------------
-
-
-def unwrap_joints(q, axis: int = -2, reference=None) -> jax.Array:
-    """Remove 2π jumps between consecutive samples of joint angles.
-
-    Args:
-        q: ``(..., N, 6)`` (or any array; ``axis`` is the sample axis) [rad].
-        axis: static sample axis (default ``-2``).
-        reference: optional ``(6,)`` (broadcastable to one sample) angles [rad]; the whole
-            unwrapped trajectory is then shifted by a multiple of 2π per joint so that its
-            first sample lies within π of ``reference`` (e.g. the middle of the joint range).
-    Returns:
-        Array of ``q``'s shape with ``|q[k+1] − q[k]| ≤ π`` along ``axis``; every sample
-        equals the input modulo 2π.
-    """
-    q = _as_float(q, "q")
-    out = jnp.unwrap(q, axis=axis, period=2 * jnp.pi)
-    if reference is not None:
-        ref = _as_float(reference, "reference", q.dtype)
-        first = jnp.take(out, jnp.array([0]), axis=axis)
-        shift = 2 * jnp.pi * jnp.round((ref - first) / (2 * jnp.pi))
-        out = out + shift
-    return out
 
 
 def finite_difference(y, dt, axis: int = 0) -> jax.Array:
@@ -652,91 +525,17 @@ def finite_differences(y, dt, order: int = 3, axis: int = 0) -> tuple[jax.Array,
     return tuple(out)
 
 
-def limit_margins(
-    robot: Robot,
-    q,
-    qd,
-    qdd=None,
-    tau=None,
-    *,
-    T_world_base=None,
-    gravity=GRAVITY,
-    axis=None,
-) -> dict:
-    """Per-joint margins to the robot's position, velocity and torque limits, with pass flags.
-
-    Args:
-        robot: the arm (``q_min``, ``q_max``, ``qd_max``, ``tau_max``).
-        q: ``(..., 6)`` joint angles [rad] (e.g. ``(N, 6)`` samples of a trajectory).
-        qd: ``(..., 6)`` joint velocities [rad/s].
-        qdd: optional ``(..., 6)`` accelerations [rad/s²]; with it (and no ``tau``) the torques
-            are computed by :func:`jaxkin.dynamics.inverse_dynamics` (``T_world_base``,
-            ``gravity`` as there).
-        tau: optional ``(..., 6)`` joint torques [N·m].
-        axis: leading axes to reduce over (static int or tuple); default all leading axes,
-            giving ``(6,)`` margins. E.g. ``axis=-2`` on ``(C, N, 6)`` gives ``(C, 6)``.
-    Returns:
-        ``{"position": {...}, "velocity": {...}, "torque": {...} (when known), "ok": bool}``;
-        each entry holds ``margin`` (per joint: limit minus the worst value over the reduced
-        axes; negative = violated) [rad, rad/s, N·m], ``ratio`` (worst |value| / limit; for
-        position the worst distance from the range centre / half the range, so 1 = at the
-        limit), ``peak`` (worst |value|; for position the worst angle nearest a limit) and
-        ``ok`` (all margins ≥ 0).
-    """
-    validate_robot(robot)
-    q = check_q(q)
-    dtype = q.dtype
-    robot = robot.astype(dtype) if robot.dtype != dtype else robot
-    qd = check_q(qd, "qd").astype(dtype)
-    if axis is None:
-        axes = tuple(range(q.ndim - 1))
-    else:
-        axes = tuple(a % q.ndim for a in ((axis,) if isinstance(axis, int) else axis))
-        if any(a == q.ndim - 1 for a in axes):
-            raise ValueError("axis must not include the joint axis (-1)")
-
-    def worst(x):
-        return jnp.max(x, axis=axes) if axes else x
-
-    centre = 0.5 * (robot.q_max + robot.q_min)
-    half = 0.5 * (robot.q_max - robot.q_min)
-    pos_margin = -worst(jnp.abs(q - centre) - half)
-    excursion = worst(jnp.abs(q - centre))  # largest distance from the range centre [rad]
-    out = {"position": {"margin": pos_margin, "ratio": excursion / half, "peak": excursion}}
-    vel = worst(jnp.abs(qd))
-    out["velocity"] = {"margin": robot.qd_max - vel, "ratio": vel / robot.qd_max, "peak": vel}
-    if tau is None and qdd is not None:
-        tau = inverse_dynamics(robot, q, qd, qdd, T_world_base, gravity)
-    if tau is not None:
-        tau = check_q(tau, "tau").astype(dtype)
-        peak = worst(jnp.abs(tau))
-        out["torque"] = {
-            "margin": robot.tau_max - peak,
-            "ratio": peak / robot.tau_max,
-            "peak": peak,
-        }
-    ok = None
-    for entry in out.values():
-        entry["ok"] = jnp.all(entry["margin"] >= 0, axis=-1)
-        ok = entry["ok"] if ok is None else ok & entry["ok"]
-    out["ok"] = ok
-    return out
-
-
 __all__ = [
     "PPoly",
-    "SpeedProfile",
-    "constant_speed",
-    "corner_slowdown",
     "cubic_spline",
     "finite_difference",
     "finite_differences",
     "hermite_quintic",
-    "limit_margins",
+    "natural_spline_derivatives",
+    "polyline_progress",
     "ppoly_concat",
     "ppoly_derivative",
     "ppoly_derivatives",
     "ppoly_eval",
-    "time_scaling_eval",
     "unwrap_joints",
 ]

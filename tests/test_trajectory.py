@@ -1,6 +1,4 @@
-"""Splines against SciPy and their own conditions; quintic ends; time scaling; limit checks."""
-
-import math
+"""Splines against SciPy and their own conditions; quintic ends; the polyline time law."""
 
 import jax
 import jax.numpy as jnp
@@ -9,22 +7,18 @@ import pytest
 from jax.test_util import check_grads
 from scipy.interpolate import CubicSpline
 
-from jaxkin.dynamics import inverse_dynamics
-from jaxkin.robot import ur5e
 from jaxkin.trajectory import (
     PPoly,
-    constant_speed,
-    corner_slowdown,
     cubic_spline,
     finite_difference,
     finite_differences,
     hermite_quintic,
-    limit_margins,
+    natural_spline_derivatives,
+    polyline_progress,
     ppoly_concat,
     ppoly_derivative,
     ppoly_derivatives,
     ppoly_eval,
-    time_scaling_eval,
     unwrap_joints,
 )
 
@@ -173,6 +167,32 @@ def test_spline_float32():
     assert err < 1e-4
 
 
+def test_natural_spline_derivatives_are_the_natural_cubic_spline_at_its_knots():
+    rng = np.random.default_rng(2)
+    y = np.cumsum(rng.normal(size=(2, 31, 6)) * 0.05, axis=1)
+    dt = 0.01
+    yd, ydd = natural_spline_derivatives(jnp.asarray(y), dt)
+    assert yd.shape == ydd.shape == (2, 31, 6)
+    t = np.arange(31) * dt
+    for k in range(2):
+        # the same spline as cubic_spline(..., "natural") and as SciPy's
+        pp = cubic_spline(t, y[k], "natural")
+        ref = CubicSpline(t, y[k], bc_type="natural", axis=0)
+        for nu, got in ((1, yd[k]), (2, ydd[k])):
+            scale = float(np.abs(ref(t, nu)).max())
+            assert np.abs(np.asarray(got) - ref(t, nu)).max() < 1e-11 * scale, nu
+            assert float(jnp.max(jnp.abs(got - ppoly_eval(pp, t, nu)))) < 1e-11 * scale, nu
+    # linear in y: exact gradients forward and reverse; float32 stays float32
+    check_grads(lambda x: natural_spline_derivatives(x, dt)[1], (jnp.asarray(y[0, :8]),), 1)
+    yd32, ydd32 = natural_spline_derivatives(jnp.asarray(y, jnp.float32), dt)
+    assert yd32.dtype == ydd32.dtype == jnp.float32
+    assert np.abs(np.asarray(yd32, np.float64) - np.asarray(yd)).max() < 1e-4
+    with pytest.raises(ValueError, match="N ≥ 3"):
+        natural_spline_derivatives(jnp.zeros((2, 6)), dt)
+    with pytest.raises(ValueError, match="dt must be > 0"):
+        natural_spline_derivatives(jnp.zeros((5, 6)), 0.0)
+
+
 # ---------------------------------------------------------------------------------------
 # quintic segments and concatenation
 # ---------------------------------------------------------------------------------------
@@ -221,110 +241,70 @@ def test_lead_in_spline_lead_out_concatenation_is_c2():
 
 
 # ---------------------------------------------------------------------------------------
-# time scaling
+# the polyline time law
 # ---------------------------------------------------------------------------------------
 
-L_PATH, T_PAINT = 1.2, 3.0
-CORNERS = np.array([0.4, 0.8])
+_progress = jax.jit(polyline_progress, static_argnums=(1, 2))
 
 
-def test_corner_slowdown_covers_path_in_time_and_dips_at_corners():
-    f, w = 0.35, 0.25
-    prof = corner_slowdown(L_PATH, T_PAINT, CORNERS, f, w)
-    assert bool(prof.valid) and float(prof.residual) < 1e-12
-    t = jnp.linspace(0.0, T_PAINT, 3001)
-    s, sd, sdd, sddd = time_scaling_eval(prof, t)
-    assert abs(float(s[0])) < 1e-15 and abs(float(s[-1]) - L_PATH) < 1e-12
-    # independent: the trapezoid integral of the speed is the path length
-    integral = float(jnp.sum(0.5 * (sd[1:] + sd[:-1]) * jnp.diff(t)))
-    assert abs(integral - L_PATH) < 1e-6
-    s_c, sd_c, sdd_c, _ = time_scaling_eval(prof, prof.corner_t)
-    assert np.abs(np.asarray(s_c) - CORNERS).max() < 1e-12  # the dips are at the corners
-    assert np.abs(np.asarray(sd_c) - f * float(prof.cruise_speed)).max() < 1e-14
-    assert np.abs(np.asarray(sdd_c)).max() < 1e-12  # speed minimum: zero acceleration there
-    assert float(jnp.min(sd)) >= float(prof.corner_speed) - 1e-12
-    assert float(jnp.max(sd)) <= float(prof.cruise_speed) + 1e-12
-    assert float(prof.cruise_speed) > L_PATH / T_PAINT  # faster between corners
-    # closed form for non-overlapping dips: V = L / (T − (1 − f)·w·¾·K)
-    assert abs(float(prof.cruise_speed) - L_PATH / (T_PAINT - (1 - f) * w * 0.75 * 2)) < 1e-12
-    # derivatives agree with autodiff of s(t) and with finite differences
-    ts = jnp.array([0.3, 0.9, 1.1, 2.05, 2.7])
-    # d/dt of (s, ṡ, s̈) by autodiff must be (ṡ, s̈, s⃛)
-    d_auto = jax.jit(jax.vmap(jax.jacfwd(lambda x: jnp.stack(time_scaling_eval(prof, x)[:3]))))
-    _, sd_t, sdd_t, sddd_t = time_scaling_eval(prof, ts)
-    d = d_auto(ts)
-    assert float(jnp.max(jnp.abs(d[:, 0] - sd_t))) < 1e-13
-    assert float(jnp.max(jnp.abs(d[:, 1] - sdd_t))) < 1e-12
-    assert float(jnp.max(jnp.abs(d[:, 2] - sddd_t))) < 1e-11
-    # jerk is continuous: no jump larger than its slope times the step on the fine grid
-    assert float(jnp.max(jnp.abs(jnp.diff(sddd)))) < 0.05 * float(jnp.max(jnp.abs(sddd)))
+@pytest.mark.parametrize("n_edges, duration, L, blend", [(3, 3.0, 0.4, 0.09), (4, 2.0, 0.5, 0.25)])
+def test_polyline_progress_rests_at_vertices_and_covers_each_edge(n_edges, duration, L, blend):
+    Te = duration / n_edges
+    t = np.linspace(0.0, duration, 40 * n_edges + 1)  # hits every vertex time k·Te
+    edge, s, speed = (np.asarray(x) for x in _progress(t, duration, n_edges, L, blend))
+    vertex = np.isclose(np.mod(t + 1e-9, Te), 0.0, atol=1e-6)
+    assert edge.dtype == np.int32 and edge.min() == 0 and edge.max() == n_edges - 1
+    assert np.abs(speed[vertex]).max() < 1e-12  # at rest at every vertex
+    vc = L / (Te - blend)
+    assert abs(speed.max() - vc) < 1e-12 * vc and speed.min() >= 0.0
+    # each edge is covered exactly: the arc length at the last sample and the integral of speed
+    assert abs(s[-1] - L) < 1e-12 and abs(s[0]) < 1e-15
+    tf = np.linspace(0.0, Te, 20001)
+    _, _, sp = _progress(tf, duration, n_edges, L, blend)
+    assert abs(np.trapezoid(np.asarray(sp), tf) - L) < 1e-8
+    # speed is ds/dt (autodiff), and its own derivative (the acceleration) is continuous and
+    # vanishes at the vertices: the quintic smoothstep S(u) = 10u³ − 15u⁴ + 6u⁵
+    tt = jnp.asarray([1e-4 * blend, 0.3 * blend, 0.5 * Te, Te - 0.6 * blend, Te + 0.2 * blend])
+    ds = jax.vmap(jax.grad(lambda x: _progress(x, duration, n_edges, L, blend)[1]))(tt)
+    dv = jax.vmap(jax.grad(lambda x: _progress(x, duration, n_edges, L, blend)[2]))(tt)
+    _, _, sp = _progress(tt, duration, n_edges, L, blend)
+    assert np.abs(np.asarray(ds - sp)).max() < 1e-12
+    u = np.array([1e-4, 0.3, 1.0, 0.6, 0.2])
+    slope = 30 * u**2 * (1 - u) ** 2 * vc / blend * np.array([1, 1, 0, -1, 1])
+    assert np.abs(np.asarray(dv) - slope).max() < 1e-9 * vc / blend
 
 
-def test_constant_speed_baseline():
-    prof = constant_speed(L_PATH, T_PAINT)
-    t = jnp.linspace(0, T_PAINT, 7)
-    s, sd, sdd, sddd = time_scaling_eval(prof, t)
-    assert np.abs(np.asarray(s) - L_PATH * np.asarray(t) / T_PAINT).max() < 1e-15
-    assert np.abs(np.asarray(sd) - 0.4).max() < 1e-15
-    assert float(jnp.max(jnp.abs(sdd))) == 0.0 and float(jnp.max(jnp.abs(sddd))) == 0.0
-    assert bool(prof.valid) and abs(float(prof.nominal_speed) - 0.4) < 1e-15
+def test_polyline_progress_constant_law_and_dtypes():
+    t = np.linspace(0.0, 3.0, 31)
+    edge, s, speed = (np.asarray(x) for x in _progress(t, 3.0, 3, 0.4, None))
+    assert np.abs(speed - 0.4).max() < 1e-15
+    expected = np.where(t < 3.0, np.mod(t, 1.0), 1.0) * 0.4
+    assert np.abs(s - expected).max() < 1e-12
+    assert edge.tolist() == [min(int(x + 1e-9), 2) for x in t]
+    # times outside the window are clipped; float32 in, float32 out
+    _, s_out, _ = _progress(np.array([-1.0, 4.0]), 3.0, 3, 0.4, 0.09)
+    assert np.allclose(np.asarray(s_out), [0.0, 0.4], atol=1e-12)
+    _, s32, v32 = polyline_progress(t.astype(np.float32), 3.0, 3, np.float32(0.4), np.float32(0.09))
+    assert s32.dtype == jnp.float32 and v32.dtype == jnp.float32
+    _, s64, _ = _progress(t, 3.0, 3, 0.4, 0.09)
+    assert np.abs(np.asarray(s32, np.float64) - np.asarray(s64)).max() < 1e-6
 
 
-def test_corner_slowdown_end_corners_and_overlap_flag():
-    # corners at the ends of the path (start and finish on a vertex) are half dips
-    prof = corner_slowdown(L_PATH, T_PAINT, np.array([0.0, 0.4, 0.8, 1.2]), 0.5, 0.2)
-    assert bool(prof.valid)
-    s, sd, _, _ = time_scaling_eval(prof, jnp.array([0.0, T_PAINT]))
-    assert abs(float(s[1]) - L_PATH) < 1e-12
-    assert np.abs(np.asarray(sd) - prof.corner_speed).max() < 1e-12
-    # dips wider than the gap between corners overlap: flagged, not silent
-    wide = corner_slowdown(L_PATH, T_PAINT, CORNERS, 0.5, 0.8)
-    assert not bool(wide.valid)
-
-
-def test_corner_slowdown_gradients_are_implicit_and_jittable():
-    def solution(fw):  # (V, t_c1, t_c2) as a function of (f, w)
-        prof = corner_slowdown(L_PATH, T_PAINT, CORNERS, fw[0], fw[1])
-        return jnp.concatenate([prof.cruise_speed[None], prof.corner_t])
-
-    fw = jnp.array([0.3, 0.2])
-    jac = jax.jacrev(solution)(fw)  # (3, 2), through the implicit final Newton step
-    h = 1e-6
-    for j in range(2):
-        e = jnp.zeros(2).at[j].set(h)
-        fd = (solution(fw + e) - solution(fw - e)) / (2 * h)
-        err = float(jnp.max(jnp.abs(jac[:, j] - fd)))
-        assert err < 1e-7, f"d(V, t_c)/d{'fw'[j]}: |autodiff − FD| = {err:.2e}"
-    jitted = jax.jit(lambda f: corner_slowdown(L_PATH, T_PAINT, CORNERS, f, 0.2))(0.3)
-    assert abs(float(jitted.cruise_speed) - float(solution(fw)[0])) < 1e-14
-
-
-def test_corner_slowdown_float32():
-    prof = corner_slowdown(
-        np.float32(L_PATH), np.float32(T_PAINT), CORNERS.astype(np.float32), 0.3, 0.2
-    )
-    s, sd, _, _ = time_scaling_eval(prof, jnp.linspace(0, T_PAINT, 301, dtype=jnp.float32))
-    assert s.dtype == jnp.float32 and bool(prof.valid)
-    assert abs(float(s[-1]) - L_PATH) < 1e-5
-    sd_c = time_scaling_eval(prof, prof.corner_t)[1]
-    assert np.abs(np.asarray(sd_c) - float(prof.corner_speed)).max() < 1e-6
-
-
-def test_time_scaling_bad_inputs():
-    with pytest.raises(ValueError, match="min_speed_ratio"):
-        corner_slowdown(L_PATH, T_PAINT, CORNERS, 0.0, 0.2)
-    with pytest.raises(ValueError, match="half_width"):
-        corner_slowdown(L_PATH, T_PAINT, CORNERS, 0.5, -0.1)
-    with pytest.raises(ValueError, match="corner_s must be increasing"):
-        corner_slowdown(L_PATH, T_PAINT, np.array([0.8, 0.4]), 0.5, 0.1)
-    with pytest.raises(ValueError, match="corner_s must be increasing"):
-        corner_slowdown(L_PATH, T_PAINT, np.array([0.4, 1.5]), 0.5, 0.1)
-    with pytest.raises(ValueError, match="length and duration must be > 0"):
-        constant_speed(L_PATH, 0.0)
+def test_polyline_progress_bad_inputs():
+    with pytest.raises(ValueError, match="blend must be in"):
+        polyline_progress(0.5, 3.0, 3, 0.4, 0.6)
+    with pytest.raises(ValueError, match="blend must be in"):
+        polyline_progress(0.5, 3.0, 3, 0.4, 0.0)
+    with pytest.raises(ValueError, match="n_edges must be"):
+        polyline_progress(0.5, 3.0, 0, 0.4)
+    with pytest.raises(ValueError, match="duration must be > 0"):
+        polyline_progress(0.5, 0.0, 3, 0.4)
+    with pytest.raises(ValueError, match="t must be finite"):
+        polyline_progress(np.array([0.1, np.nan]), 3.0, 3, 0.4)
 
 
 # ---------------------------------------------------------------------------------------
-# joint helpers and limits
+# joint helpers
 # ---------------------------------------------------------------------------------------
 
 
@@ -360,40 +340,6 @@ def test_finite_difference_exact_for_quadratics_and_second_order():
         finite_difference(y, 0.0)
     with pytest.raises(ValueError, match="≥ 3 samples"):
         finite_difference(y[:2], dt)
-
-
-def test_limit_margins_by_hand_and_with_dynamics():
-    robot = ur5e(payload_mass=1.0)
-    q = np.zeros((4, 6))
-    q[1, 2] = 3.0  # elbow limit is ±π
-    q[2, 0] = -6.0  # base limit ±2π
-    qd = np.zeros((4, 6))
-    qd[3, 4] = -3.5  # over π rad/s
-    tau = np.zeros((4, 6))
-    tau[0, 1] = 140.0
-    tau[2, 3] = -30.0  # over 28 N·m
-    m = limit_margins(robot, q, qd, tau=tau)
-    pos = np.asarray(m["position"]["margin"])
-    assert abs(pos[2] - (math.pi - 3.0)) < 1e-12 and abs(pos[0] - (2 * math.pi - 6.0)) < 1e-12
-    assert abs(pos[1] - 2 * math.pi) < 1e-12 and bool(m["position"]["ok"])
-    assert abs(float(m["position"]["ratio"][2]) - 3.0 / math.pi) < 1e-12
-    vel = np.asarray(m["velocity"]["margin"])
-    assert abs(vel[4] - (math.pi - 3.5)) < 1e-12 and not bool(m["velocity"]["ok"])
-    assert abs(float(m["velocity"]["ratio"][4]) - 3.5 / math.pi) < 1e-12
-    tq = np.asarray(m["torque"]["margin"])
-    assert abs(tq[1] - 10.0) < 1e-12 and abs(tq[3] + 2.0) < 1e-12
-    assert not bool(m["torque"]["ok"]) and not bool(m["ok"])
-    # without torques there is no torque entry; with qdd they come from inverse dynamics
-    assert "torque" not in limit_margins(robot, q, np.zeros_like(qd))
-    rng = np.random.default_rng(8)
-    qq, vv, aa = rng.uniform(-1, 1, (3, 5, 6))
-    md = limit_margins(robot, qq, vv, aa)
-    peak = np.abs(np.asarray(inverse_dynamics(robot, qq, vv, aa))).max(axis=0)
-    assert np.abs(np.asarray(md["torque"]["peak"]) - peak).max() < 1e-12
-    # per-candidate margins: reduce only over the time axis
-    mc = limit_margins(robot, np.stack([q, q]), np.stack([qd, 0 * qd]), axis=-2)
-    assert mc["velocity"]["margin"].shape == (2, 6)
-    assert np.asarray(mc["velocity"]["ok"]).tolist() == [False, True]
 
 
 # ---------------------------------------------------------------------------------------
