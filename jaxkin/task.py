@@ -1,26 +1,21 @@
 """The painting task: the door on the conveyor, the triangle on the door, the tool targets.
 
-Frames (DESIGN.md): the world has z up; the door surface is the plane ``y = door_y`` with its
-normal ``−y`` towards the robot. The door-local frame has its origin on the door surface at
-world height 0, at world ``x = x0 + direction·v·t`` (``t = 0`` when the spray opens), and axes
-parallel to the world's (door-local x along world x, z up). The triangle lies in the door
-plane, described by door-local ``(x, z)`` coordinates; its vertices are V1 (apex),
-V2 (bottom right, +x), V3 (bottom left), painted V1 → V2 → V3 → V1.
+Frames: the world has z up; the door surface is the plane ``y = door_y`` with its normal ``−y``
+towards the robot. The door-local frame has its origin on the door surface at world height 0,
+at world ``x = x0 + direction·v·t`` (``t = 0`` when the spray opens), and axes parallel to the
+world's (door-local x along world x, z up). The triangle lies in the door plane, described by
+door-local ``(x, z)`` coordinates; its vertices are V1 (apex), V2 (bottom right, +x), V3
+(bottom left), painted V1 → V2 → V3 → V1, each edge in ``T/3``.
 
 The nozzle (tool) target at time ``t`` is the triangle point ``stand-off`` metres in front of
 the door, with the tool z-axis along ``+y`` (perpendicular to the door, pointing at it); the
-spin about that axis is free, and the returned rotation fixes it with tool x along world x
-only so that targets are full poses (IK in axis mode ignores it).
+spin about that axis is free, and the targets fix it (tool x along world x, turned by an
+optional ``spin``) only so that they are full poses (IK in axis mode ignores it).
 
-Timing laws along the perimeter (relative to the door), each edge taking ``T/3``:
-
-* ``"constant"`` (the seed's): constant speed ``P/T`` everywhere, so the velocity turns by
-  120° instantly at each vertex — not executable by a real arm (see :mod:`jaxkin.paint`).
-* ``"corner"``: each edge starts and ends at rest relative to the door; the speed rises from
-  0 to the cruise speed ``v_c = L/(T/3 − τ_b)`` over the blend time ``τ_b`` with the quintic
-  smoothstep ``S(u) = 10u³ − 15u⁴ + 6u⁵``, so arc length, speed, acceleration and jerk along
-  the path are continuous and the last three vanish at every vertex (the nozzle then moves
-  exactly with the door there, and the world path is C³ through the corners).
+Timing laws along the perimeter (relative to the door), :func:`jaxkin.trajectory.polyline_progress`:
+``"corner"`` rests at each vertex (quintic smoothstep speed-up and slow-down over the scene's
+``corner_blend``); ``"constant"`` (the seed's) keeps the speed ``P/T``, so the velocity turns by
+120° instantly at each vertex — not executable by a real arm.
 
 Every function is pure ``jnp``, jittable and differentiable with respect to the scene's leaves
 (``x0``, ``conveyor_speed``, ``base_xyz``, ...), which can also be passed as arrays.
@@ -31,7 +26,9 @@ from __future__ import annotations
 import jax
 import jax.numpy as jnp
 
+from jaxkin import lie
 from jaxkin.scene import Scene
+from jaxkin.trajectory import polyline_progress
 
 
 def _dtype(*xs):
@@ -75,8 +72,7 @@ def door_origin(scene: Scene, t, x0=None, conveyor_speed=None) -> jax.Array:
 def T_world_door(scene: Scene, t, x0=None) -> jax.Array:
     """``(..., 4, 4)`` pose of the door-local frame (axes parallel to the world's)."""
     p = door_origin(scene, t, x0)
-    T = jnp.broadcast_to(jnp.eye(4, dtype=p.dtype), p.shape[:-1] + (4, 4))
-    return T.at[..., :3, 3].set(p)
+    return lie.make_pose(jnp.eye(3, dtype=p.dtype), p)
 
 
 def triangle_vertices(scene: Scene, dtype=None) -> jax.Array:
@@ -119,17 +115,9 @@ def fine_times(scene: Scene, *, with_leads: bool = True) -> jax.Array:
     return k * h
 
 
-def _smoothstep5(u):
-    return u**3 * (10.0 + u * (-15.0 + 6.0 * u))
-
-
-def _smoothstep5_integral(u):
-    # ∫₀ᵘ S(x) dx = 2.5u⁴ − 3u⁵ + u⁶, equal to 1/2 at u = 1
-    return u**4 * (2.5 + u * (-3.0 + u))
-
-
 def edge_progress(scene: Scene, t, law: str | None = None):
-    """Which edge is being painted at ``t`` and how far along it, under the timing law.
+    """Which edge is being painted at ``t`` and how far along it, under the timing law
+    (:func:`jaxkin.trajectory.polyline_progress` on the triangle's three edges).
 
     Args:
         scene: the scene (``law`` overrides ``scene.law``: "corner" or "constant").
@@ -142,24 +130,9 @@ def edge_progress(scene: Scene, t, law: str | None = None):
     if law not in ("corner", "constant"):
         raise ValueError(f"law must be 'corner' or 'constant', got {law!r}")
     dtype = _dtype(t)
-    Te = scene.T / 3
-    L = jnp.asarray(scene.side, dtype)
-    t = jnp.clip(jnp.asarray(t, dtype), 0.0, scene.T)
-    edge = jnp.clip(jnp.floor(t / Te), 0, 2)
-    tau = t - edge * Te
-    if law == "constant":
-        speed = jnp.full_like(tau, 1.0) * (L / Te)
-        return edge.astype(jnp.int32), tau * (L / Te), speed
-    tb = jnp.asarray(scene.corner_blend, dtype)
-    vc = L / (Te - tb)
-    u_in = jnp.clip(tau / tb, 0.0, 1.0)
-    u_out = jnp.clip((Te - tau) / tb, 0.0, 1.0)
-    s_in = vc * tb * _smoothstep5_integral(u_in)
-    s_out = L - vc * tb * _smoothstep5_integral(u_out)
-    s_mid = vc * (tau - tb / 2)
-    s = jnp.where(tau < tb, s_in, jnp.where(tau > Te - tb, s_out, s_mid))
-    speed = vc * jnp.minimum(_smoothstep5(u_in), _smoothstep5(u_out))
-    return edge.astype(jnp.int32), s, speed
+    side = jnp.asarray(scene.side, dtype)
+    blend = jnp.asarray(scene.corner_blend, dtype) if law == "corner" else None
+    return polyline_progress(jnp.asarray(t, dtype), scene.T, 3, side, blend)
 
 
 def triangle_point_local(scene: Scene, t, law: str | None = None) -> jax.Array:
@@ -205,23 +178,23 @@ def tool_rotation(scene: Scene) -> jax.Array:
 
 
 def base_pose(scene: Scene, base_xyz=None, base_yaw=None) -> jax.Array:
-    """``(4, 4)`` robot base in the world: translation ``base_xyz`` and yaw about world z."""
+    """``(..., 4, 4)`` robot base in the world: translation ``base_xyz (..., 3)`` [m] and yaw
+    ``(...,)`` [rad] about world z (default the scene's)."""
     xyz = jnp.asarray(scene.base_xyz if base_xyz is None else base_xyz)
     yaw = jnp.asarray(scene.base_yaw if base_yaw is None else base_yaw)
     dtype = _dtype(xyz, yaw)
-    c, s = jnp.cos(yaw), jnp.sin(yaw)
-    zero, one = 0.0 * c, 1.0 + 0.0 * c
-    rows = [
-        jnp.stack([c, -s, zero, xyz[0]]),
-        jnp.stack([s, c, zero, xyz[1]]),
-        jnp.stack([zero, zero, one, xyz[2]]),
-        jnp.stack([zero, zero, zero, one]),
-    ]
-    return jnp.stack(rows).astype(dtype)
+    return lie.make_pose(lie.rot_z(yaw.astype(dtype)), xyz.astype(dtype))
 
 
 def tool_targets(
-    scene: Scene, t=None, *, x0=None, T_world_base=None, standoff=None, law: str | None = None
+    scene: Scene,
+    t=None,
+    *,
+    x0=None,
+    T_world_base=None,
+    standoff=None,
+    law: str | None = None,
+    spin=None,
 ) -> jax.Array:
     """Tool target poses on the moving triangle.
 
@@ -233,27 +206,37 @@ def tool_targets(
             (``T_base_tool = T_world_base⁻¹ · T_world_tool``); default world frame.
         standoff: nozzle distance from the door [m] (default the nominal).
         law: timing law override.
+        spin: optional tool rotation about its own z-axis (the nozzle) [rad], a scalar or
+            broadcastable to ``t``'s shape; default none (tool x along world x).
     Returns:
         ``(..., 4, 4)``; the z-axis of each target (column 2) is the nozzle direction.
     """
     t = via_times(scene) if t is None else t
     p = nozzle_position(scene, t, x0=x0, standoff=standoff, law=law)
     R = jnp.broadcast_to(tool_rotation(scene).astype(p.dtype), p.shape[:-1] + (3, 3))
-    top = jnp.concatenate([R, p[..., None]], axis=-1)
-    bottom = jnp.broadcast_to(jnp.array([0.0, 0.0, 0.0, 1.0], p.dtype), p.shape[:-1] + (1, 4))
-    T = jnp.concatenate([top, bottom], axis=-2)
+    if spin is not None:
+        R = R @ lie.rot_z(jnp.asarray(spin, p.dtype))
+    T = lie.make_pose(R, p)
     if T_world_base is None:
         return T
-    Tb = jnp.asarray(T_world_base, T.dtype)
-    Rt = jnp.swapaxes(Tb[..., :3, :3], -1, -2)
-    T_base_world = jnp.concatenate(
+    return lie.pose_inverse(jnp.asarray(T_world_base, T.dtype)) @ T
+
+
+def obstacle_planes(scene: Scene, dtype=None) -> jax.Array:
+    """``(2, 4)`` the door surface and the floor as planes ``n·x = c``, rows ``(n, c)`` with the
+    unit normal ``n`` towards the robot's side (the input of
+    :func:`jaxkin.clearance.capsule_plane_clearance`): door ``(0, −1, 0, −door_y)``, floor
+    ``(0, 0, 1, floor_z)``."""
+    dtype = jnp.zeros(()).dtype if dtype is None else dtype
+    door = jnp.asarray(scene.door_y, dtype)
+    floor = jnp.asarray(scene.floor_z, dtype)
+    zero, one = 0.0 * door, 1.0 + 0.0 * door
+    return jnp.stack(
         [
-            jnp.concatenate([Rt, -(Rt @ Tb[..., :3, 3:4])], axis=-1),
-            jnp.broadcast_to(jnp.array([[0.0, 0.0, 0.0, 1.0]], T.dtype), Tb.shape[:-2] + (1, 4)),
-        ],
-        axis=-2,
+            jnp.stack([zero, -one, zero, -door]),
+            jnp.stack([zero, zero, one, floor]),
+        ]
     )
-    return T_base_world @ T
 
 
 def door_local(scene: Scene, p_world, t, x0=None) -> jax.Array:

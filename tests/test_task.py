@@ -144,3 +144,25 @@ def test_distance_to_perimeter_against_brute_force():
     brute = np.min(np.linalg.norm(xz[:, None] - pts[None], axis=-1), axis=1)
     d = np.asarray(task.distance_to_perimeter(SCENE, xz))
     assert np.allclose(d, brute, atol=3e-5)
+
+
+def test_base_pose_spin_and_obstacle_planes_by_hand():
+    yaw, xyz = 0.7, np.array([0.1, -0.2, 0.05])
+    c, s = np.cos(yaw), np.sin(yaw)
+    ref = np.array([[c, -s, 0, xyz[0]], [s, c, 0, xyz[1]], [0, 0, 1, xyz[2]], [0, 0, 0, 1]])
+    assert np.abs(np.asarray(task.base_pose(SCENE, xyz, yaw)) - ref).max() < 1e-15
+    # spin turns the tool about its own z-axis (the nozzle): same points, same nozzle axis
+    t = np.array([0.0, 0.5, 1.7])
+    plain = np.asarray(task.tool_targets(SCENE, t))
+    spun = np.asarray(task.tool_targets(SCENE, t, spin=0.4))
+    rz = np.array([[np.cos(0.4), -np.sin(0.4), 0], [np.sin(0.4), np.cos(0.4), 0], [0, 0, 1]])
+    assert np.abs(spun[:, :3, :3] - plain[:, :3, :3] @ rz).max() < 1e-15
+    assert np.array_equal(spun[:, :3, 3], plain[:, :3, 3]) and np.array_equal(
+        spun[:, 3], plain[:, 3]
+    )
+    # the planes: signed distance n·x − c is 0 on the door / floor, positive on the robot's side
+    planes = np.asarray(task.obstacle_planes(SCENE))
+    pts = np.array([[0.3, 0.40, 0.2], [0.0, -0.5, -0.5], [0.0, 0.1, 0.0]])
+    dist = pts @ planes[:, :3].T - planes[:, 3]
+    assert np.allclose(dist, [[0.0, 0.7], [0.9, 0.0], [0.3, 0.5]], atol=1e-15)
+    assert np.allclose(np.linalg.norm(planes[:, :3], axis=1), 1.0)
