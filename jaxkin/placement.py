@@ -25,13 +25,14 @@ The path of a placement
 -----------------------
 The 301 tool targets come from :func:`jaxkin.task.tool_targets` (door, triangle, timing law);
 the joint path is the UR closed form on one fixed branch (static, see
-:data:`jaxkin.ik.BRANCH_LABELS`), unwrapped along the path. Its dependence on ``z`` is attached
-by the **implicit function theorem**: with the residual ``r(q, z) = pose_error(fk(q; z), T(z))``
-and the converged ``q*`` (no gradient), ``q(z) = q* + J(q*)⁻¹·r(q*, z)`` with the Jacobian held
-constant. Its value is ``q*`` (plus one Newton correction of size ``|r| ≈ 1e-15``) and its
-derivative is exactly ``dq/dz = −(∂r/∂q)⁻¹·∂r/∂z`` at the solution — no iterations are unrolled
-and nothing is finite-differenced. (``∂r/∂q = −J`` at zero error: the ``so3_log`` Jacobian is the
-identity there.)
+:data:`jaxkin.ik.BRANCH_LABELS`), unwrapped along the path (:func:`jaxkin.angles.unwrap`).
+Its dependence on ``z`` is attached by the **implicit function theorem**: with the residual
+``r(q, z) = pose_error(fk(q; z), T(z))`` and the converged ``q*`` (no gradient),
+``q(z) = q* + J(q*)⁻¹·r(q*, z)`` with the Jacobian held constant. Its value is ``q*`` (plus one
+Newton correction of size ``|r| ≈ 1e-15``) and its derivative is exactly
+``dq/dz = −(∂r/∂q)⁻¹·∂r/∂z`` at the solution — no iterations are unrolled and nothing is
+finite-differenced. (``∂r/∂q = −J`` at zero error: the ``so3_log`` Jacobian is the identity
+there.)
 
 Metrics (:func:`metrics`)
 -------------------------
@@ -45,24 +46,26 @@ Metrics (:func:`metrics`)
   healthy elbow hide a wrist about to flip. It is cheap (three closed forms per via-point),
   which matters for the 100 000-candidate sweep.
 * **peak joint-velocity ratio** ``max_{j,t} |q̇ⱼ(t)| / q̇ⱼ,max`` from the interpolating cubic
-  spline of the joint path (natural end conditions, velocities at the via-points, from one
-  tridiagonal solve), not from finite differences of via-points.
+  spline of the joint path (natural end conditions, velocities at the via-points:
+  :func:`jaxkin.trajectory.natural_spline_derivatives`), not from finite differences.
 * **feasibility margins** (feasible iff all ``≥ 0``): reach (the closed form's ``acos``
   arguments, ``1 − max|·|``), joint limits [rad], peak velocity ``1 − ratio``, torque
   ``1 − max |τⱼ|/τⱼ,max`` (full inverse dynamics with the spline's q̇, q̈, the scene's
-  payload), clearance of every link capsule to the door plane and the floor minus the scene's
-  margin [m], stand-off inside its band [m], and the IK residual (reported).
+  payload; the three from :func:`jaxkin.limits.limit_margins`), clearance of every link
+  capsule to the door plane and the floor minus the scene's margin [m]
+  (:func:`jaxkin.clearance.capsule_plane_clearance`), stand-off inside its band [m], and the
+  IK residual (reported).
 
 Exact values use ``min``/``max``. The optimiser uses smooth surrogates:
 ``softmin_τ(x) = −τ·log Σ exp(−x/τ)`` and ``softmax_τ(x) = τ·log Σ exp(x/τ)`` (log-sum-exp),
 conservative (``softmin ≤ min``, ``softmax ≥ max``, gap ``≤ τ·log n``), at temperatures
-:data:`TEMPERATURES` in each metric's units; :func:`metrics` returns both and their gap.
+:data:`TEMPERATURES` in each metric's units; :func:`metrics` returns both.
 
 Objective and optimiser
 -----------------------
 ``f(z) = −w_m·margin + w_v·peak_ratio + ρ·Σ_c relu(−g_c / s_c)²`` (smooth surrogates, penalty
 on each margin ``g_c`` with scale ``s_c``); the exact objective swaps in the exact values.
-:func:`optimise` runs optax Adam with a cosine-decay schedule on the normalised variables
+:func:`make_optimiser` runs optax Adam with a cosine-decay schedule on the normalised variables
 ``u = (z − lo)/(hi − lo) ∈ [0, 1]`` (projection by clipping after each step) for several starts
 at once (``vmap``), the loop one ``lax.scan``, and returns the best feasible iterate per start.
 :func:`sweep` evaluates the exact metrics for any number of candidates through
@@ -80,12 +83,15 @@ import numpy as np
 import optax
 
 from jaxkin import lie, task
-from jaxkin.dynamics import inverse_dynamics
+from jaxkin.angles import unwrap
+from jaxkin.clearance import capsule_plane_clearance, chain_points
 from jaxkin.kinematics import fk, fk_frames, jacobian
+from jaxkin.limits import limit_margins
 from jaxkin.robot import Robot
 from jaxkin.scene import Scene
 from jaxkin.sharding import sharded_map
 from jaxkin.singularity import singularity_factors
+from jaxkin.trajectory import natural_spline_derivatives
 
 VARIABLES: tuple[str, ...] = ("x", "y", "z", "yaw", "x0", "standoff", "spin")
 N_VARS = len(VARIABLES)
@@ -162,7 +168,7 @@ def seed_variables(scene: Scene, spin: float = 0.0) -> np.ndarray:
     )
 
 
-def check_variables(z, name: str = "z") -> jax.Array:
+def _check_variables(z, name: str = "z") -> jax.Array:
     """Validate placement variables: floating ``(..., 7)``, finite when concrete."""
     z = jnp.asarray(z)
     if not jnp.issubdtype(z.dtype, jnp.floating):
@@ -174,18 +180,15 @@ def check_variables(z, name: str = "z") -> jax.Array:
     return z
 
 
-def base_pose(z: jax.Array) -> jax.Array:
-    """``(..., 4, 4)`` base pose in the world from ``z (..., 7)`` (translation, yaw about z)."""
-    return lie.make_pose(lie.rot_z(z[..., 3]), z[..., :3])
+def _T_world_base(scene: Scene, z: jax.Array) -> jax.Array:
+    """``(4, 4)`` base pose in the world of one placement ``z (7,)`` (translation, yaw)."""
+    return task.base_pose(scene, z[:3], z[3])
 
 
-def tool_targets(scene: Scene, z: jax.Array) -> jax.Array:
-    """World tool targets ``(N, 4, 4)`` of one placement ``z (7,)`` (door offset, stand-off,
-    spin); the geometry is :func:`jaxkin.task.tool_targets`'s, the spin turns the tool frame
-    about its own z-axis (the nozzle)."""
-    T = task.tool_targets(scene, x0=z[4], standoff=z[5]).astype(z.dtype)
-    R = T[..., :3, :3] @ lie.rot_z(z[6])
-    return lie.make_pose(R, T[..., :3, 3])
+def _T_world_tool(scene: Scene, z: jax.Array) -> jax.Array:
+    """``(N, 4, 4)`` world tool targets of one placement ``z (7,)`` (door offset, stand-off,
+    spin about the nozzle)."""
+    return task.tool_targets(scene, x0=z[4], standoff=z[5], spin=z[6]).astype(z.dtype)
 
 
 # ---------------------------------------------------------------------------------------
@@ -255,19 +258,6 @@ def _branch_theta(robot: Robot, T06: jax.Array, branch: int):
     return theta, jnp.stack([arg1, arg5, arg3], -1)
 
 
-def _wrap(x):
-    return (x + math.pi) % (2 * math.pi) - math.pi
-
-
-def _unwrap_path(q: jax.Array) -> jax.Array:
-    """Make a path ``(..., N, 6)`` continuous (steps wrapped into [−π, π)), then shift each
-    joint by a multiple of 2π so that its mean lies in [−π, π)."""
-    steps = _wrap(jnp.diff(q, axis=-2))
-    q = jnp.concatenate([q[..., :1, :], q[..., :1, :] + jnp.cumsum(steps, axis=-2)], axis=-2)
-    mean = jnp.mean(q, axis=-2, keepdims=True)
-    return q - 2 * math.pi * jnp.round(mean / (2 * math.pi))
-
-
 def _flange_targets(robot: Robot, T_world_base, T_world_tool):
     T = lie.pose_inverse(T_world_base) @ T_world_tool
     return T @ lie.pose_inverse(robot.T_flange_tool)
@@ -289,11 +279,12 @@ def solve_path(robot: Robot, scene: Scene, z: jax.Array, branch: int, *, implici
     """
     if not 0 <= int(branch) < 8:
         raise ValueError(f"branch must be an integer in [0, 8), got {branch!r}")
-    Tb = base_pose(z)
-    T_world_tool = tool_targets(scene, z)
+    Tb = _T_world_base(scene, z)
+    T_world_tool = _T_world_tool(scene, z)
     T06 = _flange_targets(robot, Tb, T_world_tool)
     theta, reach = _branch_theta(robot, jax.lax.stop_gradient(T06), int(branch))
-    q_star = _unwrap_path(theta - robot.theta_offset)
+    # continuous along the path, each joint's mean in [−π, π)
+    q_star = unwrap(theta - robot.theta_offset, axis=-2, reference=0.0, anchor="mean")
     # the reach arguments depend on z directly (differentiable), the angles only through q
     _, reach = _branch_theta(robot, T06, int(branch))
     if not implicit:
@@ -308,91 +299,42 @@ def solve_path(robot: Robot, scene: Scene, z: jax.Array, branch: int, *, implici
 
 
 # ---------------------------------------------------------------------------------------
-# trajectory derivatives (cubic spline through the via-points)
-# ---------------------------------------------------------------------------------------
-
-
-def spline_derivatives(q: jax.Array, dt: float) -> tuple[jax.Array, jax.Array]:
-    """Velocities and accelerations at the knots of the natural cubic spline through ``q``.
-
-    Args:
-        q: ``(..., N, 6)`` via-points at uniform spacing ``dt`` [s], ``N ≥ 3``.
-        dt: knot spacing [s] (static).
-    Returns:
-        ``(qd (..., N, 6) [rad/s], qdd (..., N, 6) [rad/s²])``: the spline's first and second
-        derivatives at the knots (``q̈ = 0`` at both ends: natural end conditions). Linear in
-        ``q`` (one tridiagonal solve), so differentiable.
-    """
-    n = q.shape[-2]
-    if n < 3:
-        raise ValueError(f"q must have at least 3 via-points along axis -2, got shape {q.shape}")
-    h = float(dt)
-    rhs = (6.0 / h**2) * (q[..., 2:, :] - 2.0 * q[..., 1:-1, :] + q[..., :-2, :])
-    m = n - 2
-    batch = rhs.shape[:-2]
-    ones = jnp.ones(m - 1, q.dtype)
-    zero1 = jnp.zeros(1, q.dtype)
-    dl = jnp.broadcast_to(jnp.concatenate([zero1, ones]), batch + (m,))
-    du = jnp.broadcast_to(jnp.concatenate([ones, zero1]), batch + (m,))
-    dd = jnp.broadcast_to(jnp.full(m, 4.0, q.dtype), batch + (m,))
-    M_in = jax.lax.linalg.tridiagonal_solve(dl, dd, du, rhs)
-    zero = jnp.zeros_like(q[..., :1, :])
-    M = jnp.concatenate([zero, M_in, zero], axis=-2)
-    slope = (q[..., 1:, :] - q[..., :-1, :]) / h
-    qd_left = slope - h * (2.0 * M[..., :-1, :] + M[..., 1:, :]) / 6.0
-    qd_last = slope[..., -1:, :] + h * (M[..., -2:-1, :] + 2.0 * M[..., -1:, :]) / 6.0
-    return jnp.concatenate([qd_left, qd_last], axis=-2), M
-
-
-# ---------------------------------------------------------------------------------------
 # metrics
 # ---------------------------------------------------------------------------------------
 
 
-def softmin(x: jax.Array, tau: float) -> jax.Array:
+def _smooth_min(x: jax.Array, tau: float) -> jax.Array:
     """``−τ·log Σ exp(−x/τ)`` over all elements: a smooth lower bound of ``min x``."""
     return -tau * jax.nn.logsumexp(-x.ravel() / tau)
 
 
-def softmax(x: jax.Array, tau: float) -> jax.Array:
+def _smooth_max(x: jax.Array, tau: float) -> jax.Array:
     """``τ·log Σ exp(x/τ)`` over all elements: a smooth upper bound of ``max x``."""
     return tau * jax.nn.logsumexp(x.ravel() / tau)
 
 
-def _clearances(robot: Robot, scene: Scene, q, Tb):
-    """``(N, 7, 2)`` clearance [m] of each link capsule to the door plane and to the floor,
-    minus the scene's margin. Capsules join consecutive DH frame origins (base → shoulder →
-    ... → flange) and the flange to the nozzle, with the scene's ``link_radii``; the distance
-    of a segment to a plane is the smaller of its endpoints' distances."""
-    frames = fk_frames(robot, q, Tb)  # (N, 7, 4, 4)
-    o = frames[..., :3, 3]
-    nozzle = o[..., 6, :] + frames[..., 6, :3, :3] @ robot.T_flange_tool[:3, 3]
-    pts = jnp.concatenate([o, nozzle[..., None, :]], axis=-2)  # (N, 8, 3)
-    a, b = pts[..., :-1, :], pts[..., 1:, :]
-    radii = jnp.asarray(scene.link_radii, q.dtype)
-    door = scene.door_y - jnp.maximum(a[..., 1], b[..., 1]) - radii
-    floor = jnp.minimum(a[..., 2], b[..., 2]) - scene.floor_z - radii
-    return jnp.stack([door, floor], -1) - scene.margin, nozzle
-
-
 def _path_quantities(robot: Robot, scene: Scene, z, branch: int, implicit: bool):
     """The raw per-via-point arrays behind every metric of one placement."""
-    Tb = base_pose(z)
+    Tb = _T_world_base(scene, z)
     q, reach = solve_path(robot, scene, z, branch, implicit=implicit)
-    qd, qdd = spline_derivatives(q, scene.dt)
+    qd, qdd = natural_spline_derivatives(q, scene.dt)
     wrist, elbow, shoulder = singularity_factors(robot, q)
     a2, a3, d5 = jnp.abs(robot.a[1]), jnp.abs(robot.a[2]), jnp.abs(robot.d[4])
     factors = jnp.stack([jnp.abs(wrist), jnp.abs(elbow), jnp.abs(shoulder) / (a2 + a3 + d5)], -1)
-    vel = jnp.abs(qd) / robot.qd_max
-    tau = inverse_dynamics(robot, q, qd, qdd, Tb)
-    torque = jnp.abs(tau) / robot.tau_max
-    lim = jnp.minimum(q - robot.q_min, robot.q_max - q) - scene.q_margin
-    clear, nozzle = _clearances(robot, scene, q, Tb)
+    limits = limit_margins(
+        robot, q, qd, qdd, T_world_base=Tb, q_margin=scene.q_margin, axis=()
+    )  # per via-point; torques by inverse dynamics with the spline's q̇, q̈
+    # link capsules (DH frame origins, then flange → nozzle) to the door plane and the floor
+    chain = chain_points(fk_frames(robot, q, Tb), robot.T_flange_tool)  # (N, 8, 3)
+    radii = jnp.asarray(scene.link_radii, q.dtype)
+    planes = task.obstacle_planes(scene, q.dtype)
+    clear = capsule_plane_clearance(chain, radii, planes) - scene.margin  # (N, 7, 2)
     reach_m = 1.0 - jnp.abs(reach)
     stand = jnp.stack([z[5] - scene.standoff_min, scene.standoff_max - z[5]])
     return dict(
-        q=q, Tb=Tb, factors=factors, vel=vel, torque=torque, lim=lim, clear=clear,
-        reach=reach_m, standoff=stand, nozzle=nozzle,
+        q=q, Tb=Tb, factors=factors, vel=limits["velocity"]["ratio"],
+        torque=limits["torque"]["ratio"], lim=limits["position"]["margin"], clear=clear,
+        reach=reach_m, standoff=stand, nozzle=chain[:, -1],
     )  # fmt: skip
 
 
@@ -416,11 +358,11 @@ def metrics(robot: Robot, scene: Scene, z, branch: int, *, implicit: bool = True
     t = TEMPERATURES
     P = _path_quantities(robot, scene, z, branch, implicit)
     manip = jnp.min(P["factors"])
-    manip_s = softmin(P["factors"], t["manipulability"])
+    manip_s = _smooth_min(P["factors"], t["manipulability"])
     f = P["factors"]
     yosh = jnp.min(f[:, 0] * f[:, 1] * f[:, 2])
     peak = jnp.max(P["vel"])
-    peak_s = softmax(P["vel"], t["velocity"])
+    peak_s = _smooth_max(P["vel"], t["velocity"])
     exact = jnp.stack(
         [
             jnp.min(P["reach"]),
@@ -433,15 +375,15 @@ def metrics(robot: Robot, scene: Scene, z, branch: int, *, implicit: bool = True
     )
     smooth = jnp.stack(
         [
-            softmin(P["reach"], t["reach"]),
-            softmin(P["lim"], t["joint_limits"]),
+            _smooth_min(P["reach"], t["reach"]),
+            _smooth_min(P["lim"], t["joint_limits"]),
             1.0 - peak_s,
-            1.0 - softmax(P["torque"], t["torque"]),
-            softmin(P["clear"], t["clearance"]),
+            1.0 - _smooth_max(P["torque"], t["torque"]),
+            _smooth_min(P["clear"], t["clearance"]),
             jnp.min(P["standoff"]),
         ]
     )
-    T_target = tool_targets(scene, z)
+    T_target = _T_world_tool(scene, z)
     res = jnp.max(jnp.linalg.norm(P["nozzle"] - T_target[..., :3, 3], axis=-1))
     return dict(
         manipulability=manip,
@@ -651,7 +593,7 @@ def make_optimiser(
     batched = jax.jit(jax.vmap(one_start))
 
     def run(z_starts, weights: Weights = Weights(), *, devices=None):
-        z_starts = check_variables(z_starts, "z_starts")
+        z_starts = _check_variables(z_starts, "z_starts")
         if z_starts.ndim != 2:
             raise ValueError(f"z_starts must have shape (S, {N_VARS}), got {z_starts.shape}")
         S = z_starts.shape[0]
@@ -666,3 +608,28 @@ def make_optimiser(
 
     run.batched = batched
     return run
+
+
+__all__ = [
+    "ALL_FREE",
+    "BASE_ONLY",
+    "DEFAULT_BRANCH",
+    "EFFECTIVE",
+    "MARGINS",
+    "MARGIN_SCALES",
+    "N_VARS",
+    "SWEEP_FIELDS",
+    "TEMPERATURES",
+    "VARIABLES",
+    "Weights",
+    "bounds",
+    "exact_objective",
+    "grid",
+    "make_evaluator",
+    "make_optimiser",
+    "metrics",
+    "objective",
+    "seed_variables",
+    "solve_path",
+    "sweep",
+]

@@ -1,4 +1,4 @@
-"""Placement: closed-form branch, spline derivatives, invariances, implicit gradients vs central
+"""Placement: closed-form branch, invariances, smooth bounds, implicit gradients vs central
 differences, the optimiser against a small exhaustive grid, sharded == unsharded sweeps."""
 
 from __future__ import annotations
@@ -14,6 +14,7 @@ from helpers import run_on_four_cpu_devices
 
 from jaxkin import placement as pl
 from jaxkin import scene as sc
+from jaxkin.angles import wrap
 from jaxkin.ik import ik_analytic
 from jaxkin.kinematics import fk
 
@@ -63,7 +64,7 @@ def test_branch_closed_form_matches_ik_analytic(setup, dtype):
         ok = np.asarray(valid[:, b])
         assert ok.mean() > 0.5, ok.mean()
         # same angles as ik_analytic's branch b (mod 2π) where that branch exists
-        d = np.abs(np.asarray(pl._wrap(theta - q_all[:, b])))[ok]
+        d = np.abs(np.asarray(wrap(theta - q_all[:, b])))[ok]
         assert d.max() < tol, (b, d.max())
         # and reachability agrees with the reach arguments
         inside = np.all(np.abs(np.asarray(reach)) <= 1.0, axis=-1)
@@ -72,37 +73,13 @@ def test_branch_closed_form_matches_ik_analytic(setup, dtype):
         assert err[ok].max() < (1e-10 if dtype == jnp.float64 else 1e-4), err[ok].max()
 
 
-def test_spline_derivatives_match_scipy_natural_spline():
-    from scipy.interpolate import CubicSpline
-
-    rng = np.random.default_rng(2)
-    q = np.cumsum(rng.normal(size=(2, 31, 6)) * 0.05, axis=1)
-    dt = 0.01
-    qd, qdd = pl.spline_derivatives(jnp.asarray(q), dt)
-    t = np.arange(31) * dt
-    for k in range(2):
-        cs = CubicSpline(t, q[k], bc_type="natural", axis=0)
-        np.testing.assert_allclose(np.asarray(qd[k]), cs(t, 1), rtol=1e-9, atol=1e-9)
-        np.testing.assert_allclose(np.asarray(qdd[k]), cs(t, 2), rtol=1e-8, atol=1e-7)
-    with pytest.raises(ValueError, match="at least 3 via-points"):
-        pl.spline_derivatives(jnp.zeros((2, 6)), dt)
-
-
-def test_soft_min_max_bound_the_exact_values():
-    x = jnp.asarray(np.random.default_rng(3).uniform(0, 1, 500))
-    for tau in (0.001, 0.01, 0.1):
-        lo = pl.softmin(x, tau)
-        hi = pl.softmax(x, tau)
-        assert x.min() - tau * np.log(x.size) - 1e-12 <= lo <= x.min() + 1e-12
-        assert x.max() - 1e-12 <= hi <= x.max() + tau * np.log(x.size) + 1e-12
-
-
 def test_input_validation(setup):
     scene, robot = setup
-    with pytest.raises(ValueError, match=r"shape \(\.\.\., 7\)"):
-        pl.check_variables(np.zeros(6))
-    with pytest.raises(ValueError, match="finite"):
-        pl.check_variables(np.full(7, np.nan))
+    run = pl.make_optimiser(robot, scene, BRANCH, steps=1)  # validates before compiling
+    with pytest.raises(ValueError, match=r"z_starts must have shape \(\.\.\., 7\)"):
+        run(np.zeros(6))
+    with pytest.raises(ValueError, match="z_starts must be finite"):
+        run(np.full((2, 7), np.nan))
     with pytest.raises(ValueError, match="branch must be"):
         pl.solve_path(robot, scene, jnp.asarray(Z_GOOD), 8)
     with pytest.raises(ValueError, match="Z must have shape"):
@@ -124,12 +101,19 @@ def test_metrics_feasible_point_and_invariances(setup, evaluator):
         assert abs(m[key][0] - m[key][1]) < 1e-9, (key, m[key][:2])
     keep = [i for i, name in enumerate(pl.MARGINS) if name != "joint_limits"]
     np.testing.assert_allclose(m["margins"][0, keep], m["margins"][1, keep], atol=1e-9)
-    # ik residual of the exact metrics, and smooth ≤ exact margins (conservative surrogates)
+    # ik residual of the exact metrics; the smooth surrogates are conservative and within
+    # τ·log n of the exact values (n = 301 via-points × 3 factors, × 6 joints, × 14 capsules)
     full = pl.metrics(robot, scene, jnp.asarray(z), BRANCH)
     assert float(full["ik_residual"]) < 1e-9
-    assert float(full["manipulability_smooth"]) <= float(full["manipulability"]) + 1e-12
-    assert float(full["peak_velocity_smooth"]) >= float(full["peak_velocity"]) - 1e-12
-    assert np.all(np.asarray(full["margins_smooth"]) <= np.asarray(full["margins"]) + 1e-12)
+    t = pl.TEMPERATURES
+    gap = float(full["manipulability"]) - float(full["manipulability_smooth"])
+    assert -1e-12 <= gap <= t["manipulability"] * np.log(301 * 3) + 1e-12, gap
+    gap = float(full["peak_velocity_smooth"]) - float(full["peak_velocity"])
+    assert -1e-12 <= gap <= t["velocity"] * np.log(301 * 6) + 1e-12, gap
+    gaps = np.asarray(full["margins"]) - np.asarray(full["margins_smooth"])
+    n = np.array([301 * 3, 301 * 6, 301 * 6, 301 * 6, 301 * 14, 2])
+    taus = np.array([t["reach"], t["joint_limits"], t["velocity"], t["torque"], t["clearance"], 0])
+    assert np.all(gaps >= -1e-12) and np.all(gaps <= taus * np.log(n) + 1e-12), gaps
 
 
 def test_objective_gradient_matches_central_differences(setup):
