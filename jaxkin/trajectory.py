@@ -6,7 +6,7 @@ local polynomial ``Σ_k coef[i, k]·(t − breaks[i])^k`` — so cubic splines, 
 lead-out segments and their concatenation share one evaluator, :func:`ppoly_eval`. Trailing dims
 ``*trail`` are arbitrary (``(6,)`` for joints, ``(3,)`` for a Cartesian path); other batch axes
 are handled with ``jax.vmap``. :func:`polyline_progress` is the time law along a polyline (rest
-at the vertices, or constant speed); :func:`unwrap_joints` is :func:`jaxkin.angles.unwrap`.
+at the vertices, or constant speed). Angle unwrapping is :func:`jaxkin.angles.unwrap`.
 
 Units: times [s]; positions in the units of ``y`` (rad for joints, m for paths); derivatives
 in those units per second, per second², per second³.
@@ -21,8 +21,6 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 from jax.lax.linalg import tridiagonal_solve
-
-from jaxkin.angles import unwrap as unwrap_joints
 
 _BCS = ("clamped", "natural", "not-a-knot", "periodic")
 
@@ -537,5 +535,4 @@ __all__ = [
     "ppoly_derivative",
     "ppoly_derivatives",
     "ppoly_eval",
-    "unwrap_joints",
 ]

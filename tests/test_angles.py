@@ -13,7 +13,7 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 from jax.test_util import check_grads
 
-from jaxkin import angles, trajectory
+from jaxkin import angles
 
 TWO_PI = 2.0 * math.pi
 Q_MIN = np.array([-2 * np.pi] * 6)
@@ -118,11 +118,10 @@ def test_wrap_range_and_wrap_into_limits():
     assert np.allclose(np.asarray(out), [0.5])  # 6.78 is nearest 6.5 but outside: one turn down
 
 
-def test_unwrap_gradient_passes_through_and_alias():
+def test_unwrap_gradient_passes_through():
     rng = np.random.default_rng(3)
     q = jnp.asarray(np.cumsum(rng.normal(scale=0.3, size=(7, 6)), axis=0))
     check_grads(lambda x: angles.unwrap(x, 0, 0.0, anchor="mean"), (q,), 1, modes=("fwd", "rev"))
-    assert trajectory.unwrap_joints is angles.unwrap
 
 
 def test_unwrap_bad_inputs():

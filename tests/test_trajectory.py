@@ -7,6 +7,7 @@ import pytest
 from jax.test_util import check_grads
 from scipy.interpolate import CubicSpline
 
+from jaxkin import angles
 from jaxkin.trajectory import (
     PPoly,
     cubic_spline,
@@ -19,7 +20,6 @@ from jaxkin.trajectory import (
     ppoly_derivative,
     ppoly_derivatives,
     ppoly_eval,
-    unwrap_joints,
 )
 
 
@@ -308,16 +308,16 @@ def test_polyline_progress_bad_inputs():
 # ---------------------------------------------------------------------------------------
 
 
-def test_unwrap_joints_removes_two_pi_jumps():
+def test_unwrap_removes_two_pi_jumps():
     t = np.linspace(0, 1, 50)
     q = np.stack([np.sin(2 * np.pi * t + k) * 2.5 + 4.0 * t for k in range(6)], -1)
     wrapped = (q + np.pi) % (2 * np.pi) - np.pi
-    un = np.asarray(unwrap_joints(wrapped, reference=q[0]))
+    un = np.asarray(angles.unwrap(wrapped, reference=q[0]))
     assert np.abs(un - q).max() < 1e-12
     assert np.abs(np.diff(un, axis=0)).max() <= np.pi
     # batched over leading dims; without a reference, the first sample is kept
     batch = np.stack([wrapped, wrapped + 2 * np.pi])
-    out = np.asarray(unwrap_joints(batch))
+    out = np.asarray(angles.unwrap(batch))
     assert out.shape == (2, 50, 6) and np.abs(out[:, 0] - batch[:, 0]).max() == 0.0
     assert np.abs(np.diff(out, axis=-2)).max() <= np.pi
 

@@ -54,9 +54,12 @@ import jax.numpy as jnp
 import numpy as np
 
 from jaxkin import singularity
+from jaxkin.angles import unwrap
+from jaxkin.clearance import capsule_plane_clearance, chain_points
 from jaxkin.dynamics import inverse_dynamics
 from jaxkin.ik import ik_analytic
-from jaxkin.kinematics import fk_frames
+from jaxkin.kinematics import fk_and_jacobian, fk_frames
+from jaxkin.limits import limit_margins
 from jaxkin.painting import task
 from jaxkin.painting.scene import Scene
 from jaxkin.robot import Robot
@@ -67,7 +70,6 @@ from jaxkin.trajectory import (
     ppoly_concat,
     ppoly_derivatives,
     ppoly_eval,
-    unwrap_joints,
 )
 
 #: names and units of the checks, in report order
@@ -195,17 +197,16 @@ def solve_via_points(
         ],
         axis=-2,
     )  # (N, 8, 8, 3): frame origins 0..6 and the nozzle
-    radii = jnp.asarray(scene.link_radii, q_all.dtype)
-    door = scene.door_y - jnp.maximum(pts[..., :-1, 1], pts[..., 1:, 1]) - radii
-    floor = jnp.minimum(pts[..., :-1, 2], pts[..., 1:, 2]) - scene.floor_z - radii
-    clear = jnp.min(jnp.minimum(door, floor), axis=-1) - scene.margin  # (N, 8)
+    planes = task.obstacle_planes(scene, q_all.dtype)
+    clear = capsule_plane_clearance(pts, scene.link_radii, planes)  # (N, 8, 7, 2)
+    clear = jnp.min(clear, axis=(-2, -1)) - scene.margin  # (N, 8)
     valid_f = valid_all.astype(q_all.dtype)
     n_valid = jnp.sum(valid_f, axis=0)
     clear_ok = jnp.all(jnp.where(valid_all, clear >= 0, False), axis=0)
     worst = jnp.min(jnp.where(valid_all, jnp.minimum(sing, 10.0), 0.0), axis=0)  # (8,)
     key = n_valid * 100.0 + clear_ok * 20.0 + worst
     branch = jnp.argmax(key)
-    q = unwrap_joints(q_all[:, branch, :], axis=0)
+    q = unwrap(q_all[:, branch, :], axis=0)
     valid = valid_all[:, branch]
     if hold_spin:
         q = q.at[:, 5].set(q[0, 5])
@@ -297,19 +298,6 @@ def joint_state(p: Plan, t: jax.Array):
 # ---------------------------------------------------------------------------------------
 
 
-def _kinematics(robot: Robot, q: jax.Array, T_world_base: jax.Array):
-    """From one pass of :func:`fk_frames`: tool pose ``(T, 4, 4)``, linear Jacobian of the tool
-    point ``(T, 3, 6)`` and the 7 link capsules' end points ``(T, 7, 2, 3)``."""
-    frames = fk_frames(robot, q, T_world_base)  # (T, 7, 4, 4)
-    T_tool = frames[:, 6] @ robot.T_flange_tool
-    origins = frames[..., :3, 3]
-    p = T_tool[:, :3, 3]
-    z = frames[:, :6, :3, 2]  # joint axes z_0..z_5
-    J_v = jnp.swapaxes(jnp.cross(z, p[:, None, :] - origins[:, :6]), -1, -2)
-    ends = jnp.concatenate([origins[:, 1:], p[:, None]], axis=1)  # frame 1..6, tool
-    return T_tool, J_v, jnp.stack([origins, ends], axis=-2)
-
-
 def _check(value, limit, margin, passed):
     return dict(value=value, limit=limit, margin=margin, passed=passed)
 
@@ -341,7 +329,9 @@ def verify(scene: Scene, p: Plan, robots: Robot, *, law: str | None = None, p_id
     # the barrier keeps XLA from fusing (and re-evaluating) the spline inside every consumer
     q, qd, qdd, qddd = jax.lax.optimization_barrier(joint_state(p, t))
 
-    T_tool, J_v, seg = _kinematics(robot, q, T_world_base)
+    T_tool, J = fk_and_jacobian(robot, q, T_world_base)  # (T, 4, 4), (T, 6, 6)
+    J_v = J[:, :3]
+    chain = chain_points(fk_frames(robot, q, T_world_base), robot.T_flange_tool)  # (T, 8, 3)
     p_noz = T_tool[:, :3, 3]
     z_noz = T_tool[:, :3, 2]
     if p_ideal is None:
@@ -371,9 +361,8 @@ def verify(scene: Scene, p: Plan, robots: Robot, *, law: str | None = None, p_id
     tau, tau_static = tau_all[:n_fine], tau_all[n_fine:]
     tau_rated = inverse_dynamics(robot_rated, q, qd, qdd, T_world_base)
 
-    radii = jnp.asarray(scene.link_radii, dtype)
-    door_clear = jnp.min(scene.door_y - seg[..., 1], axis=-1) - radii
-    floor_clear = jnp.min(seg[..., 2] - scene.floor_z, axis=-1) - radii
+    clear = capsule_plane_clearance(chain, scene.link_radii, task.obstacle_planes(scene, dtype))
+    door_clear, floor_clear = clear[..., 0], clear[..., 1]  # (T, 7) each
     wrist, elbow, shoulder = singularity_factors(robot, q)
     family_dist = singularity.family_distances(robot, q)  # (T, 3) joint-space distances [rad]
 
@@ -403,20 +392,21 @@ def verify(scene: Scene, p: Plan, robots: Robot, *, law: str | None = None, p_id
     a = spray_max(angle)
     tol = scene.nozzle_angle_tol
     checks["nozzle_angle"] = _check(a, tol, tol - a, a <= tol)
-    q_lo = robot.q_min + scene.q_margin
-    q_hi = robot.q_max - scene.q_margin
-    qm = jnp.min(jnp.minimum(q - q_lo, q_hi - q), axis=0)  # (6,)
-    checks["q_limits"] = _check(jnp.max(jnp.abs(q), axis=0), q_hi, qm, jnp.all(qm >= 0))
-    for name, x, lim in (
-        ("qd_limits", qd, robot.qd_max),
-        ("qdd_limits", qdd, jnp.full(6, scene.qdd_max, dtype)),
-        ("qddd_limits", qddd, jnp.full(6, scene.qddd_max, dtype)),
-        ("torque", tau, robot.tau_max),
-        ("torque_rated", tau_rated, robot.tau_max),
+    limits = dict(
+        qdd_max=jnp.full(6, scene.qdd_max, dtype), qddd_max=jnp.full(6, scene.qddd_max, dtype)
+    )
+    lm = limit_margins(robot, q, qd, qdd, tau, qddd=qddd, q_margin=scene.q_margin, axis=0, **limits)
+    lm["torque_rated"] = limit_margins(robot_rated, q, qd, tau=tau_rated, axis=0)["torque"]
+    pos = lm["position"]
+    checks["q_limits"] = _check(pos["peak"], robot.q_max - scene.q_margin, pos["margin"], pos["ok"])
+    for name, key, lim in (
+        ("qd_limits", "velocity", robot.qd_max),
+        ("qdd_limits", "acceleration", limits["qdd_max"]),
+        ("qddd_limits", "jerk", limits["qddd_max"]),
+        ("torque", "torque", robot.tau_max),
+        ("torque_rated", "torque_rated", robot.tau_max),
     ):
-        peak = jnp.max(jnp.abs(x), axis=0)
-        margin = lim - peak
-        checks[name] = _check(peak, lim, margin, jnp.all(margin >= 0))
+        checks[name] = _check(lm[key]["peak"], lim, lm[key]["margin"], lm[key]["ok"])
     for name, clear in (("door_clearance", door_clear), ("floor_clearance", floor_clear)):
         per_link = jnp.min(clear, axis=0) - scene.margin  # (7,)
         checks[name] = _check(
@@ -459,7 +449,7 @@ def verify(scene: Scene, p: Plan, robots: Robot, *, law: str | None = None, p_id
         wrist=wrist,
         elbow=elbow,
         shoulder=shoulder,
-        chain=jnp.concatenate([seg[:, :, 0], seg[:, 6:, 1]], axis=1),  # frames 0..6 + nozzle
+        chain=chain,  # frame origins 0..6 and the nozzle
         static_peak=jnp.max(jnp.abs(tau_static), axis=0),
         family_dist_min=jnp.min(family_dist, axis=0),
         path_error_max=spray_max(path_dist),
