@@ -1,7 +1,8 @@
-"""The ``jaxkin`` command: ``jaxkin {paint,place,singularities,bench} [options]``.
+"""The ``jaxkin`` command: ``jaxkin {paint,place,singularities,bench,tables} [options]``.
 
-Each sub-command is a study in :mod:`jaxkin.studies`, imported only when asked for, and the
-same program the matching script in ``experiments/`` runs. Exit codes: 0 success, 1 an
+Each sub-command is a program in :mod:`jaxkin.studies`, imported only when asked for
+(``tables`` regenerates, or with ``--check`` verifies, the README's and docs' tables from the
+records in ``benchmarks/``). Exit codes: 0 success, 1 an
 infeasible plan (``paint``), 2 bad input or an output that cannot be written, 3 an internal
 error (a bug), 130 interrupted; every failure is one line on stderr
 (:func:`jaxkin.studies._io.guarded`).
@@ -17,6 +18,7 @@ COMMANDS = {
     "place": ("jaxkin.studies.place", "optimise the robot base placement and the door offset"),
     "singularities": ("jaxkin.studies.singularities", "singularity maps over workspace grids"),
     "bench": ("jaxkin.studies.bench", "benchmarks against the peer libraries"),
+    "tables": ("jaxkin.studies.tables", "regenerate (--check: verify) the tables in README/docs"),
 }
 
 

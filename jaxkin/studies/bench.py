@@ -26,17 +26,15 @@ row; ``python -m jaxkin.studies.tables`` turns records into the README's tables.
 from __future__ import annotations
 
 import argparse
-import json
 import os
-import platform
 import subprocess
 import sys
-import time
 import traceback
-from collections.abc import Callable
 from pathlib import Path
 
 import numpy as np
+
+from jaxkin.studies import _common
 
 OPS = ("fk", "jacobian", "manipulability")
 DTYPES = ("float32", "float64")
@@ -67,32 +65,8 @@ RECORDS = Path("benchmarks")
 
 
 # ---------------------------------------------------------------------------------------
-# timing, environment, records (shared with bench_ik)
+# thread budget and environment (shared with bench_ik)
 # ---------------------------------------------------------------------------------------
-
-
-def min_times(fn: Callable[[], object], budget_s: float, max_calls: int = 2_000):
-    """``(min wall, min process CPU, calls)`` of ``fn()`` [s] over warm calls.
-
-    The first call is a warm-up and not counted; then calls until ``max_calls`` or
-    ``budget_s`` seconds (at least two timed calls, one if the warm-up alone took longer than
-    the budget). ``fn`` must block until its result is ready. The process CPU time counts
-    every thread; far below the wall time it shows a wait for the core on a shared machine.
-    """
-    t0 = time.perf_counter()
-    fn()
-    least = 1 if time.perf_counter() - t0 > budget_s else 2
-    best_wall = best_cpu = float("inf")
-    start, calls = time.perf_counter(), 0
-    while calls < max(max_calls, least):
-        t, c = time.perf_counter(), time.process_time()
-        fn()
-        best_wall = min(best_wall, time.perf_counter() - t)
-        best_cpu = min(best_cpu, time.process_time() - c)
-        calls += 1
-        if calls >= least and time.perf_counter() - start > budget_s:
-            break
-    return best_wall, best_cpu, calls
 
 
 def thread_budget() -> dict:
@@ -112,53 +86,9 @@ def thread_budget() -> dict:
 
 
 def environment(versions: dict | None = None) -> dict:
-    """The machine and software of this run: CPU, cores, load, versions, threads, time (UTC)."""
-    info = {
-        "timestamp_utc": time.strftime("%Y-%m-%dT%H:%M:%SZ", time.gmtime()),
-        "cpu": platform.processor() or "unknown",
-        "cpu_count": os.cpu_count(),
-        "platform": platform.platform(),
-        "python": platform.python_version(),
-        "threads": thread_budget(),
-    }
-    try:
-        with open("/proc/cpuinfo") as fh:
-            info["cpu"] = next(ln.split(":", 1)[1].strip() for ln in fh if "model name" in ln)
-    except (OSError, StopIteration):
-        pass
-    try:
-        info["load_average_start"] = [round(x, 2) for x in os.getloadavg()]
-    except OSError:
-        info["load_average_start"] = None
-    info["versions"] = {"numpy": np.__version__, **(versions or {})}
-    return info
-
-
-def finish_environment(env: dict) -> dict:
-    """Adds the load average at the end of the run to ``env`` (in place) and returns it."""
-    try:
-        env["load_average_end"] = [round(x, 2) for x in os.getloadavg()]
-    except OSError:
-        env["load_average_end"] = None
-    return env
-
-
-def write_record(path: Path, record: dict) -> None:
-    """Writes a record as indented JSON (non-finite floats as ``null``)."""
-    path.parent.mkdir(parents=True, exist_ok=True)
-    path.write_text(json.dumps(_finite(record), indent=1, ensure_ascii=False) + "\n")
-
-
-def _finite(x):
-    if isinstance(x, float):
-        return x if np.isfinite(x) else None
-    if isinstance(x, dict):
-        return {k: _finite(v) for k, v in x.items()}
-    if isinstance(x, (list, tuple)):
-        return [_finite(v) for v in x]
-    if isinstance(x, np.generic):
-        return _finite(x.item())
-    return x
+    """The shared environment record (:func:`jaxkin.studies._common.environment`) and the
+    thread budget in force (``threads``, :func:`thread_budget`)."""
+    return dict(_common.environment(versions), threads=thread_budget())
 
 
 def pinned_child(argv: list[str], module: str, cores: str, cpu: int | None) -> int:
@@ -497,7 +427,7 @@ def pytorch_kinematics_ops(dh, dtype: str):
 
     how = f"batched torch on the CPU, {torch.get_num_threads()} thread(s)"
     ops = {"fk": (fk, how), "jacobian": (jac, how), "manipulability": (manip, how + " + det")}
-    version = getattr(pk, "__version__", None) or _dist_version("pytorch-kinematics")
+    version = getattr(pk, "__version__", None) or _common.dist_version("pytorch-kinematics")
     return ops, f"{version}, torch {torch.__version__}"
 
 
@@ -517,7 +447,7 @@ def jaik_ops(dh, dtype: str):
 
     ops = {"fk": (fk, "generated closed form, jit(vmap)")}
     extra = {"to_device": lambda q: jnp.asarray(q, dtype)}
-    return ops, f"{_dist_version('jaik')} (UR5e)", extra
+    return ops, f"{_common.dist_version('jaik')} (UR5e)", extra
 
 
 def _require_jaik_ur5e(dh) -> None:
@@ -538,15 +468,6 @@ def _require_jaik_ur5e(dh) -> None:
             raise ValueError(f"jaik's UR5e {key} {p[key]} differs from jaxkin's {dh[key]}")
     if not np.allclose(dh["T_flange_tool"], np.eye(4)):
         raise ValueError("the jaik adapter assumes tool = flange")
-
-
-def _dist_version(name: str) -> str:
-    from importlib import metadata
-
-    try:
-        return metadata.version(name)
-    except metadata.PackageNotFoundError:
-        return "unknown"
 
 
 # ---------------------------------------------------------------------------------------
@@ -606,7 +527,7 @@ def _load_peers(peers, dh, log):
                 skipped[peer] = f"{type(exc).__name__}: {exc}".splitlines()[0][:200]
                 break
             ops = out[0]
-            versions.update({d: _dist_version(d) for d in PEER_DISTRIBUTIONS[peer]})
+            versions.update({d: _common.dist_version(d) for d in PEER_DISTRIBUTIONS[peer]})
             if ops is not None:
                 loaded[(peer, dtype)] = (ops, out[2] if len(out) > 2 else {})
     for peer, why in skipped.items():
@@ -619,10 +540,9 @@ def run(sizes, quick: bool, peers=PEERS, ops=OPS, log=print) -> dict:
     "skipped"}``. Each row: ``op, group, n, dtype, library, method, status`` (``timed``,
     ``disagrees``, ``error``) and, when timed, ``ns`` / ``cpu_ns`` per configuration,
     ``timed_n``, ``calls``, ``max_abs_diff`` and ``check_tol``; jaxkin's rows add
-    ``compile_s`` and ``call_us`` (one call, dispatch included)."""
+    ``compile_s`` and ``call_us`` (one call, dispatch included). float64 rows need
+    ``jax_enable_x64`` (set by :func:`main`)."""
     import jax
-
-    jax.config.update("jax_enable_x64", True)
     import jax.numpy as jnp
 
     import jaxkin as jk
@@ -639,7 +559,7 @@ def run(sizes, quick: bool, peers=PEERS, ops=OPS, log=print) -> dict:
     robot64 = jk.ur5e()
     dh = dh_table(robot64)
     loaded, versions, skipped = _load_peers(peers, dh, log)
-    versions.update(jax=jax.__version__, jaxlib=_dist_version("jaxlib"))
+    versions.update(jax=jax.__version__, jaxlib=_common.dist_version("jaxlib"))
     rows = []
     for (op, group), (fn, how) in _jaxkin_fns().items():
         if op not in ops:
@@ -650,12 +570,13 @@ def run(sizes, quick: bool, peers=PEERS, ops=OPS, log=print) -> dict:
                 robot = robot64.astype(dtype)
                 q = jnp.asarray(q_np)
                 f = jax.jit(fn)
-                t0 = time.perf_counter()
-                ref = f(robot, q).block_until_ready()  # trace, compile, run
-                first_s = time.perf_counter() - t0
-                wall, cpu, calls = min_times(
-                    lambda f=f, q=q, r=robot: f(r, q).block_until_ready(), _budget(quick, n)
-                )
+
+                def call(f=f, q=q, r=robot):
+                    return f(r, q).block_until_ready()
+
+                ref, first = _common.call_timed(call, block=False)  # trace, compile, run
+                timing = _common.best_of(call, budget_s=_budget(quick, n), first=first, block=False)
+                wall, cpu, calls = timing.run_s, timing.run_cpu_s, timing.calls
                 base = dict(op=op, group=group, n=n, dtype=dtype)
                 rows.append(
                     dict(
@@ -668,7 +589,7 @@ def run(sizes, quick: bool, peers=PEERS, ops=OPS, log=print) -> dict:
                         timed_n=n,
                         calls=calls,
                         call_us=wall * 1e6,
-                        compile_s=max(first_s - wall, 0.0),
+                        compile_s=timing.compile_s,
                     )
                 )
                 log(_row_line(rows[-1]))
@@ -696,7 +617,8 @@ def _peer_row(base, peer, op_fn, extra, q_np, ref, quick) -> dict:
             row["status"] = "disagrees"
             return row
         qp = to_device(q_np[:m])
-        wall, cpu, calls = min_times(lambda: fn(qp), _budget(quick, m))
+        timing = _common.best_of(lambda: fn(qp), budget_s=_budget(quick, m), block=False)
+        wall, cpu, calls = timing.run_s, timing.run_cpu_s, timing.calls
     except Exception:
         row.update(status="error", why=traceback.format_exc().splitlines()[-1][:200])
         return row
@@ -781,6 +703,7 @@ def main(argv: list[str] | None = None) -> int:
     if not args.in_process:
         return pinned_child(argv, "jaxkin.studies.bench", args.cores, args.cpu)
     apply_pin()
+    _common.enable_x64()
     sizes = tuple(args.sizes) if args.sizes else (QUICK_SIZES if args.quick else FULL_SIZES)
     out = args.out or (Path("results") if args.quick else RECORDS)
 
@@ -789,7 +712,7 @@ def main(argv: list[str] | None = None) -> int:
 
     env = environment()
     log(f"jaxkin bench: N = {sizes}, {env['threads']['policy']}, {env['cpu']}")
-    t0 = time.perf_counter()
+    clock = _common.Stopwatch()
     report = run(sizes, args.quick, peers=args.peers, ops=args.ops, log=log)
     env["versions"].update(report["versions"])
     record = dict(
@@ -797,14 +720,14 @@ def main(argv: list[str] | None = None) -> int:
         command="jaxkin bench " + " ".join(a for a in argv if a != "--in-process"),
         quick=args.quick,
         sizes=list(sizes),
-        environment=finish_environment(env),
+        environment=_common.finish_environment(env),
         rules=dict(RULES, threads=env["threads"]["policy"]),
         skipped=report["skipped"],
         rows=report["rows"],
         targets=targets(report["rows"]),
     )
-    record["wall_s"] = time.perf_counter() - t0
-    write_record(out / "bench_kinematics.json", record)
+    record["wall_s"] = clock.wall_s
+    _common.write_json(out / "bench_kinematics.json", record)
     log(f"wrote {out / 'bench_kinematics.json'} ({record['wall_s']:.0f} s)")
     from jaxkin.studies import tables
 
@@ -812,7 +735,7 @@ def main(argv: list[str] | None = None) -> int:
         from jaxkin.studies import bench_ik
 
         ik_record = bench_ik.record(args.quick, argv, log=log)
-        write_record(out / "bench_ik.json", ik_record)
+        _common.write_json(out / "bench_ik.json", ik_record)
         log(f"wrote {out / 'bench_ik.json'} ({ik_record['wall_s']:.0f} s)")
     for name in ("bench-fk", "bench-jacobian", "bench-manipulability", "bench-targets"):
         print(tables.render(name, {"bench_kinematics": record}) + "\n")

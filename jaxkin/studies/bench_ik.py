@@ -30,13 +30,12 @@ import argparse
 import math
 import sys
 import tempfile
-import time
 import traceback
 from pathlib import Path
 
 import numpy as np
 
-from jaxkin.studies import bench
+from jaxkin.studies import _common, bench
 
 THRESHOLD = 1e-9  # [m] and [rad], every float64 row
 THRESHOLD_F32 = 1e-5  # the float32 group
@@ -68,30 +67,23 @@ GROUPS = {
     "float32": f"jaxkin in float32, criterion {_e(THRESHOLD_F32)} m and rad",
 }
 
-_R_DOOR = np.array([[1.0, 0, 0], [0, 0, 1], [0, -1, 0]])  # tool z = +y (at the door), x = +x
-
 
 def painting_targets(dtype=np.float64) -> np.ndarray:
     """The default painting path as 301 world tool poses (tool = flange), ``(301, 4, 4)``.
 
-    Triangle side 0.40 m, bottom-edge centre at door-local (0, −0.10 m), path apex → bottom
-    right → bottom left → apex at constant speed over 3 s (dt = 0.01 s), door offset
-    x0 = −0.15 m moving at 0.10 m/s along +x, door plane y = 0.40 m, stand-off 0.10 m, tool z
-    into the door (``docs/task.md``).
+    The default scene (:func:`jaxkin.painting.scene.default_scene`: triangle side 0.40 m,
+    door plane y = 0.40 m, stand-off 0.10 m, door moving 0.10 m/s along +x from x0 = −0.15 m)
+    painted apex → bottom right → bottom left → apex at the seed's constant speed over 3 s,
+    one pose per dt = 0.01 s, tool z into the door (:func:`jaxkin.painting.task.tool_targets`
+    with ``law="constant"``). Computed in float64 when ``jax_enable_x64`` is set (as
+    :func:`main` does), else in float32.
     """
-    side, h = 0.40, 0.40 * math.sqrt(3) / 2
-    verts = np.array([[0.0, -0.10 + h], [0.20, -0.10], [-0.20, -0.10], [0.0, -0.10 + h]])
-    t = np.arange(301) * 0.01
-    s = 3 * side * np.arange(301) / 300
-    seg = np.minimum((s / side).astype(int), 2)
-    u = (s / side - seg)[:, None]
-    xz = verts[seg] * (1 - u) + verts[seg + 1] * u
-    T = np.tile(np.eye(4), (301, 1, 1))
-    T[:, :3, :3] = _R_DOOR
-    T[:, 0, 3] = -0.15 + 0.10 * t + xz[:, 0]
-    T[:, 1, 3] = 0.30
-    T[:, 2, 3] = xz[:, 1]
-    return T.astype(dtype)
+    from jaxkin.painting import task
+    from jaxkin.painting.scene import default_scene
+
+    scene = default_scene()
+    T = task.tool_targets(scene, task.via_times(scene), law="constant")
+    return np.asarray(T, dtype)
 
 
 def random_targets(robot, n: int) -> tuple[np.ndarray, np.ndarray]:
@@ -188,24 +180,26 @@ class _Bench:
         if note:
             row["note"] = note
         try:
-            t0 = time.perf_counter()
-            q = to_q(solve())
-            first = time.perf_counter() - t0
+            out, first = _common.call_timed(solve, block=False)
+            q = to_q(out)
             row.update(criterion(self.dh, q, T, threshold))
             if ref is not None:
                 agree = self.check(row, ref, q)
                 if not agree.all():
                     row["status"] = "disagrees"
                     return self._done(row, q)
-            wall, cpu, calls = bench.min_times(solve, self.budget, max_calls=50)
+            timing = _common.best_of(
+                solve, budget_s=self.budget, max_calls=50, first=first, block=False
+            )
         except Exception as exc:
             row.update(status="error", why=f"{type(exc).__name__}: {exc}"[:200])
             traceback.print_exc()
             return self._done(row, None)
-        row.update(status="timed", run_ms=wall * 1e3, cpu_ms=cpu * 1e3, calls=calls)
-        row["per_target_us"] = wall / len(T) * 1e6
+        wall = timing.run_s
+        row.update(status="timed", run_ms=wall * 1e3, cpu_ms=timing.run_cpu_s * 1e3)
+        row.update(calls=timing.calls, per_target_us=wall / len(T) * 1e6)
         if compile_fn is not None:
-            row["compile_s"] = max(first - wall, 0.0)
+            row["compile_s"] = timing.compile_s
         return self._done(row, q)
 
     @staticmethod
@@ -591,10 +585,8 @@ def run(
 ) -> list[dict]:
     """Every row (dicts: group, library, method, targets, n, seeds, status, run_ms,
     per_target_us, compile_s, converged_pct, max errors, check/agree_pct). Peers that are not
-    installed get a row with ``status = "skipped"`` and why."""
-    import jax
-
-    jax.config.update("jax_enable_x64", True)
+    installed get a row with ``status = "skipped"`` and why. float64 (``jax_enable_x64``, set
+    by the entry point)."""
     import jaxkin as jk
     from jaxkin import ik as jik
 
@@ -710,7 +702,7 @@ def record(quick: bool, argv: list[str], log=print, prog: str = "jaxkin bench") 
     """The IK benchmark's record: environment, rules, rows, targets (``prog argv``: the
     command that ran it)."""
     env = bench.environment({})
-    t0 = time.perf_counter()
+    clock = _common.Stopwatch()
     rows = run(quick, log=log)
     for name in (
         "jax",
@@ -722,16 +714,16 @@ def record(quick: bool, argv: list[str], log=print, prog: str = "jaxkin bench") 
         "ur_analytic_ik",
         "jaik",
     ):
-        env["versions"][name] = bench._dist_version(name)
+        env["versions"][name] = _common.dist_version(name)
     return dict(
         record="bench_ik",
         command=" ".join([prog, *(a for a in argv if a != "--in-process")]),
         quick=quick,
-        environment=bench.finish_environment(env),
+        environment=_common.finish_environment(env),
         rules=dict(RULES, threads=env["threads"]["policy"]),
         rows=rows,
         targets=targets(rows),
-        wall_s=time.perf_counter() - t0,
+        wall_s=clock.wall_s,
     )
 
 
@@ -748,6 +740,7 @@ def main(argv: list[str] | None = None) -> int:
     if not args.in_process:
         return bench.pinned_child(argv, "jaxkin.studies.bench_ik", args.cores, args.cpu)
     bench.apply_pin()
+    _common.enable_x64()
     out = (args.out or (Path("results") if args.quick else bench.RECORDS)) / "bench_ik.json"
     rec = record(
         args.quick,
@@ -755,7 +748,7 @@ def main(argv: list[str] | None = None) -> int:
         log=lambda m: print(m, file=sys.stderr, flush=True),
         prog="python experiments/bench_ik.py",
     )
-    bench.write_record(out, rec)
+    _common.write_json(out, rec)
     from jaxkin.studies import tables
 
     print(tables.render("bench-ik", {"bench_ik": rec}))

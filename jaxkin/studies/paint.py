@@ -1,43 +1,24 @@
 """``jaxkin paint``: plan, verify and export the UR5e painting a triangle on a moving door.
 
 Computes first (one jitted call of :func:`jaxkin.painting.planner.plan_and_verify` for the plan
-and the
-seed's baseline), draws the figures and the animation, then publishes the run's files together
-in ``<out>/paint/`` (:class:`jaxkin.studies._io.RunFolder`): the report (JSON, Markdown), the
-trajectory CSV, the fine-grid NPZ, ``manifest.json`` and — only when every gating check passes —
-the URScript program ``paint.script``. Exit code 0 when every gating check passes, 1 when the
-plan is infeasible (the failing checks are named with their margins; the report is written, no
-robot program), 2 for a bad command line, configuration or output folder (checked before the
-computation; nothing is written), 3 for an internal error.
+and the seed's baseline), draws the figures and the animation, then publishes the run's files
+together in ``<out>/paint/`` (:class:`jaxkin.studies._io.RunFolder`): the report (JSON,
+Markdown), the trajectory CSV, the fine-grid NPZ, ``manifest.json`` and — only when every gating
+check passes — the URScript program ``paint.script``. Exit code 0 when every gating check
+passes, 1 when the plan is infeasible (the failing checks are named with their margins; the
+report is written, no robot program), 2 for a bad command line, configuration or output folder
+(checked before the computation; nothing is written), 3 for an internal error.
 """
 
 from __future__ import annotations
 
-import time
+import argparse
+import csv
+import os
+import sys
+from pathlib import Path
 
-_T_IMPORT = time.perf_counter()
-
-import argparse  # noqa: E402
-import csv  # noqa: E402
-import json  # noqa: E402
-import os  # noqa: E402
-import platform  # noqa: E402
-import sys  # noqa: E402
-from pathlib import Path  # noqa: E402
-
-import numpy as np  # noqa: E402
-
-
-def _process_age() -> float:
-    """Seconds since this process started (Linux /proc; else since this module's import)."""
-    try:
-        with open("/proc/self/stat") as fh:
-            start_ticks = float(fh.read().rsplit(")", 1)[1].split()[19])
-        with open("/proc/uptime") as fh:
-            uptime = float(fh.read().split()[0])
-        return uptime - start_ticks / os.sysconf("SC_CLK_TCK")
-    except (OSError, ValueError, IndexError):
-        return time.perf_counter() - _T_IMPORT
+import numpy as np
 
 
 def default_cache_dir() -> Path:
@@ -83,13 +64,12 @@ def _parser() -> argparse.ArgumentParser:
 
 
 class _Log:
-    def __init__(self, quiet: bool):
-        self.quiet = quiet
-        self.t0 = time.perf_counter()
+    def __init__(self, quiet: bool, clock):
+        self.quiet, self.clock = quiet, clock
 
     def __call__(self, msg: str):
         if not self.quiet:
-            print(f"[{time.perf_counter() - self.t0:6.2f} s] {msg}", flush=True)
+            print(f"[{self.clock.wall_s:6.2f} s] {msg}", flush=True)
 
 
 def _cache_folder(args) -> Path | None:
@@ -411,10 +391,9 @@ def compute(scene, robot, robot_rated, hold_spin: bool = False):
     """Everything the study needs from JAX, as one function to jit (one compilation).
 
     Returns ``(out, extras)``: ``out`` from :func:`jaxkin.painting.planner.plan_and_verify`;
-    ``extras``
-    the joint samples at the via-point rate over the whole motion (``t_csv``, ``q_csv``,
-    ``qd_csv``, ``qdd_csv``), the robot chain points (frames 0..6 + nozzle) at the snapshot and
-    animation times, and the reachable-workspace grid in the nozzle plane.
+    ``extras`` the joint samples at the via-point rate over the whole motion (``t_csv``,
+    ``q_csv``, ``qd_csv``, ``qdd_csv``) and the robot chain points (frames 0..6 + nozzle) at the
+    snapshot and animation times (``chain``, ``chain_t``).
     """
     import jax
     import jax.numpy as jnp
@@ -447,36 +426,9 @@ def compute(scene, robot, robot_rated, hold_spin: bool = False):
     return out, extras
 
 
-def workspace(scene, robot):
-    """Reachable nozzle positions in the nozzle plane (axis perpendicular to the door).
-
-    Closed-form IK on a 61 × 56 grid of world (x, z) at ``y = door_y − stand-off`` in one
-    batched call. Returns ``(X, Z, count)`` with ``count`` the number of valid solutions.
-    """
-    import jax.numpy as jnp
-
-    from jaxkin.ik import ik_analytic
-    from jaxkin.painting import task
-
-    dtype = robot.dtype
-    T_world_base = task.base_pose(scene).astype(dtype)
-    gx = np.linspace(-0.6, 0.6, 61)
-    gz = np.linspace(-0.5, 0.6, 56)
-    X, Z = np.meshgrid(gx, gz)
-    p = jnp.stack(
-        [jnp.asarray(X), jnp.full(X.shape, scene.door_y - scene.standoff_nominal), jnp.asarray(Z)],
-        axis=-1,
-    ).astype(dtype)
-    R = jnp.broadcast_to(task.tool_rotation(scene).astype(dtype), X.shape + (3, 3))
-    T = jnp.concatenate(
-        [
-            jnp.concatenate([R, p[..., None]], axis=-1),
-            jnp.broadcast_to(jnp.array([[0.0, 0.0, 0.0, 1.0]], dtype), X.shape + (1, 4)),
-        ],
-        axis=-2,
-    )
-    _, valid = ik_analytic(robot, T, T_world_base)
-    return jnp.asarray(X), jnp.asarray(Z), jnp.sum(valid, axis=-1)
+#: the reachable-workspace figure's grid of world (x, z) in the nozzle plane [m]
+WORKSPACE_X = np.linspace(-0.6, 0.6, 61)
+WORKSPACE_Z = np.linspace(-0.5, 0.6, 56)
 
 
 # ---------------------------------------------------------------------------------------
@@ -489,18 +441,20 @@ def main(argv: list[str] | None = None) -> int:
 
     Every failure is one line on stderr (see :func:`jaxkin.studies._io.guarded`).
     """
+    from jaxkin.studies._common import Stopwatch
     from jaxkin.studies._io import guarded
 
-    return guarded(PROG, lambda: _main(argv))
+    clock = Stopwatch()  # the process age where /proc cannot tell it
+    return guarded(PROG, lambda: _main(argv, clock))
 
 
-def _main(argv: list[str] | None) -> int:
-    from jaxkin.studies import _io
+def _main(argv: list[str] | None, clock) -> int:
+    from jaxkin.studies import _common, _io
 
     args = _parser().parse_args(argv)
     if args.repeats < 1:
         raise _io.CliError(f"--repeats must be at least 1, got {args.repeats}")
-    log = _Log(args.quiet)
+    log = _Log(args.quiet, _common.Stopwatch())
     os.environ.setdefault("JAX_PLATFORMS", "cpu")
     # the input and every output folder are checked before anything is computed
     from jaxkin.painting.scene import default_scene, load_scene_file, robot_for, scene_to_dict
@@ -510,10 +464,11 @@ def _main(argv: list[str] | None) -> int:
     fig_dir = None if args.no_figures else _io.check_folder(args.figures, "--figures")
     cache_path = _cache_folder(args)
 
+    _common.enable_x64()
     import jax
 
-    jax.config.update("jax_enable_x64", True)
     cache = _enable_cache(cache_path)
+    env = dict(_common.environment(), dtype="float64")
 
     from jaxkin.ik import BRANCH_LABELS
     from jaxkin.painting import planner, task
@@ -523,23 +478,19 @@ def _main(argv: list[str] | None) -> int:
     robot = robot_for(scene)
     rated = robot_for(scene, payload_kg=scene.rated_payload_kg)
     fn = jax.jit(compute, static_argnames="hold_spin")
-    t0 = time.perf_counter()
-    c0 = time.process_time()
     hold_spin = planner.is_axial_tool(robot)
-    compiled = fn.lower(scene, robot, rated, hold_spin=hold_spin).compile()
-    compile_s, compile_cpu_s = time.perf_counter() - t0, time.process_time() - c0
+    with _common.Stopwatch() as compiling:
+        compiled = fn.lower(scene, robot, rated, hold_spin=hold_spin).compile()
+    compile_s, compile_cpu_s = compiling.wall_s, compiling.cpu_s
     log(f"compiled plan + verify in {compile_s:.2f} s ({compile_cpu_s:.2f} s CPU)")
-    out = jax.block_until_ready(compiled(scene, robot, rated))
-    runs, cpus = [], []
-    for _ in range(args.repeats):
-        t0, c0 = time.perf_counter(), time.process_time()
-        jax.block_until_ready(compiled(scene, robot, rated))
-        runs.append(time.perf_counter() - t0)
-        cpus.append(time.process_time() - c0)
-    run_s, cpu_s = min(runs), min(cpus)
+    out, first = _common.call_timed(lambda: compiled(scene, robot, rated))
+    timing = _common.best_of(
+        lambda: compiled(scene, robot, rated), repeats=args.repeats, first=first
+    )
+    run_s, cpu_s = timing.run_s, timing.run_cpu_s
     log(
         f"plan + verify (both laws, with export samples): {1e3 * run_s:.2f} ms wall, "
-        f"{1e3 * cpu_s:.2f} ms CPU (min of {len(runs)})"
+        f"{1e3 * cpu_s:.2f} ms CPU (min of {timing.calls})"
     )
     out, extras = jax.device_get(out)
     dt = scene.dt
@@ -597,18 +548,12 @@ def _main(argv: list[str] | None) -> int:
             compile_cpu_s=compile_cpu_s,
             plan_verify_s=run_s,
             plan_verify_cpu_s=cpu_s,
-            load_average=list(os.getloadavg()) if hasattr(os, "getloadavg") else None,
+            load_average=_common.load_average(),
             cpu_count=os.cpu_count(),
-            repeats=len(runs),
+            repeats=timing.calls,
             cache_dir=str(cache) if cache else None,
         ),
-        environment=dict(
-            jax=jax.__version__,
-            numpy=np.__version__,
-            python=platform.python_version(),
-            device=str(jax.devices()[0]),
-            dtype="float64",
-        ),
+        environment=env,
     )
 
     table = _summary_table(rows["plan"], rows["baseline"])
@@ -617,9 +562,11 @@ def _main(argv: list[str] | None) -> int:
 
     figures = {}
     if fig_dir is not None:
+        from jaxkin.painting.workspace import reachable_solutions
         from jaxkin.studies import paint_figures as viz
 
-        X, Z, count = jax.device_get(jax.jit(workspace)(scene, robot))
+        X, Z = np.meshgrid(WORKSPACE_X, WORKSPACE_Z)
+        count = jax.device_get(jax.jit(reachable_solutions)(scene, robot, X, Z))
         extras.update(ws_x=X, ws_z=Z, ws_count=count)
         written = viz.paint_figures(
             scene, robot, out, extras, fig_dir, gif=not args.no_gif, task=task
@@ -647,9 +594,10 @@ def _main(argv: list[str] | None) -> int:
         )
         if script is not None:
             run.write_text("paint.script", script)
-        report["timing"]["total_s"] = _process_age()
-        report["timing"]["total_cpu_s"] = time.process_time()
-        run.write_text("paint_report.json", json.dumps(report, indent=2))
+        total_s, total_cpu_s = _common.process_age(clock)
+        report["timing"]["total_s"], report["timing"]["total_cpu_s"] = total_s, total_cpu_s
+        _common.finish_environment(env)
+        run.write_text("paint_report.json", _common.to_json(report, indent=2))
         run.write_text("paint_report.md", _markdown(report, table))
     files = ", ".join(sorted(run.files))
     log(f"published run {run.run_id} in {run.link}/: {files}, manifest.json")

@@ -11,18 +11,18 @@ from __future__ import annotations
 from pathlib import Path
 
 import matplotlib
+import numpy as np
+from matplotlib.figure import Figure
 
-matplotlib.use("Agg")
-import matplotlib.pyplot as plt  # noqa: E402
-import numpy as np  # noqa: E402
+from jaxkin.studies._common import pyplot
 
 JOINT_NAMES = ("base", "shoulder", "elbow", "wrist 1", "wrist 2", "wrist 3")
-_COLORS = plt.rcParams["axes.prop_cycle"].by_key()["color"]
+_COLORS = matplotlib.rcParams["axes.prop_cycle"].by_key()["color"]
 
 
-def new_figure(w: float = 7.0, h: float = 4.5, **kw):
-    """A figure with constrained layout."""
-    return plt.figure(figsize=(w, h), layout="constrained", **kw)
+def new_figure(w: float = 7.0, h: float = 4.5, **kw) -> Figure:
+    """A figure with constrained layout (pyplot on the Agg backend)."""
+    return pyplot().figure(figsize=(w, h), layout="constrained", **kw)
 
 
 def save(fig, path: Path, dpi: int = 110) -> Path:
@@ -32,7 +32,7 @@ def save(fig, path: Path, dpi: int = 110) -> Path:
     try:
         return save_figure(fig, path, dpi=dpi)
     finally:
-        plt.close(fig)
+        pyplot().close(fig)
 
 
 def limit_lines(ax, value: float, label: str | None = None, color: str = "k", **kw):
@@ -90,7 +90,7 @@ def _set_equal_3d(ax, pts: np.ndarray):
 # ---------------------------------------------------------------------------------------
 
 
-def fig_placement(scene, m, reach: float, d4: float) -> plt.Figure:
+def fig_placement(scene, m, reach: float, d4: float) -> Figure:
     """Top view (world XY): base, reach, keep-out cylinder, door positions, nozzle path."""
     fig = new_figure(6.5, 5.0)
     ax = fig.add_subplot()
@@ -132,7 +132,7 @@ def fig_placement(scene, m, reach: float, d4: float) -> plt.Figure:
     return fig
 
 
-def fig_path(scene, m, door_origin) -> plt.Figure:
+def fig_path(scene, m, door_origin) -> Figure:
     """Nozzle path in 3D with the door at start / middle / end, and the XZ projection."""
     fig = new_figure(11, 4.8)
     ax = fig.add_subplot(1, 2, 1, projection="3d")
@@ -165,7 +165,7 @@ def fig_path(scene, m, door_origin) -> plt.Figure:
     return fig
 
 
-def fig_workspace(scene, grid_x, grid_z, n_solutions, m) -> plt.Figure:
+def fig_workspace(scene, grid_x, grid_z, n_solutions, m) -> Figure:
     """Reachable workspace in the nozzle plane (nozzle perpendicular to the door)."""
     fig = new_figure(6.5, 4.8)
     ax = fig.add_subplot()
@@ -184,7 +184,7 @@ def fig_workspace(scene, grid_x, grid_z, n_solutions, m) -> plt.Figure:
     return fig
 
 
-def fig_joints(scene, m, mb, q_max) -> plt.Figure:
+def fig_joints(scene, m, mb, q_max) -> Figure:
     """Joint positions vs time with the position limits."""
     fig = new_figure(8, 4.5)
     ax = fig.add_subplot()
@@ -202,7 +202,7 @@ def fig_joints(scene, m, mb, q_max) -> plt.Figure:
     return fig
 
 
-def fig_velocities(scene, m, mb, qd_max) -> plt.Figure:
+def fig_velocities(scene, m, mb, qd_max) -> Figure:
     """Joint velocities vs time against the limits, plan and seed timing."""
     fig = new_figure(10, 4.2)
     for k, (mm, title) in enumerate(((m, "plan (corner-aware timing)"), (mb, "seed timing"))):
@@ -220,7 +220,7 @@ def fig_velocities(scene, m, mb, qd_max) -> plt.Figure:
     return fig
 
 
-def fig_torques(scene, m, mb, tau_max) -> plt.Figure:
+def fig_torques(scene, m, mb, tau_max) -> Figure:
     """RNEA torques (payload and rated payload) and static gravity torques vs the limits."""
     fig = new_figure(11, 7.5)
     t = np.asarray(m["t"])
@@ -250,7 +250,7 @@ def fig_torques(scene, m, mb, tau_max) -> plt.Figure:
     return fig
 
 
-def fig_nozzle_door(scene, m, vertices, door_origin) -> plt.Figure:
+def fig_nozzle_door(scene, m, vertices, door_origin) -> Figure:
     """The nozzle path in the door frame: triangle, nozzle, stand-off, with the door panel."""
     fig = new_figure(11, 4.6)
     ax = fig.add_subplot(1, 2, 1, projection="3d")
@@ -282,7 +282,7 @@ def fig_nozzle_door(scene, m, vertices, door_origin) -> plt.Figure:
     return fig
 
 
-def fig_robot_snapshots(scene, chain, times, door_origin) -> plt.Figure:
+def fig_robot_snapshots(scene, chain, times, door_origin) -> Figure:
     """The robot at start / middle / end of the spray window with the door."""
     fig = new_figure(12, 4.4)
     doors = [_door_corners(scene, float(door_origin(tt)[0])) for tt in times]
@@ -312,6 +312,7 @@ def animate(scene, chain_t, t_frames, p_nozzle_t, door_origin, path: Path, fps: 
     """GIF of the robot painting the moving door (PillowWriter); ``chain_t (F, 8, 3)``."""
     from matplotlib.animation import FuncAnimation, PillowWriter
 
+    plt = pyplot()
     fig = plt.figure(figsize=(4.2, 3.6), layout="constrained")
     ax = fig.add_subplot(projection="3d")
     pts_all = np.vstack([chain_t.reshape(-1, 3), _door_corners(scene, float(scene.x0))])

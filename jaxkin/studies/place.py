@@ -20,21 +20,19 @@ Steps (each result saved before it is plotted):
    then the report JSON + Markdown and the sweep NPZ published together in
    ``results/placement/`` (:class:`jaxkin.studies._io.RunFolder`).
 
-``run(quick)`` returns benchmark rows for ``jaxkin bench``.
 """
 
 from __future__ import annotations
 
 import argparse
-import json
 import math
 import os
-import platform
 import sys
-import time
 from pathlib import Path
 
 import numpy as np
+
+from jaxkin.studies import _common
 
 FIG_DIR = "figures"
 RESULTS_DIR = "results"
@@ -86,21 +84,6 @@ def _parser() -> argparse.ArgumentParser:
     return p
 
 
-def _timed(fn, *args, repeats: int = 1):
-    """(result, first-call seconds, min over ``repeats`` further calls)."""
-    import jax
-
-    t = time.perf_counter()
-    out = jax.block_until_ready(fn(*args))
-    first = time.perf_counter() - t
-    runs = []
-    for _ in range(repeats):
-        t = time.perf_counter()
-        out = jax.block_until_ready(fn(*args))
-        runs.append(time.perf_counter() - t)
-    return out, first, min(runs) if runs else first
-
-
 def _np(tree):
     import jax
 
@@ -124,7 +107,7 @@ class _Progress:
     def __init__(self, steps: int, n_starts: int):
         self.steps, self.n_starts = steps, n_starts
         self.best = {}
-        self.t0 = time.perf_counter()
+        self.clock = _common.Stopwatch()
         self.quiet = False
 
     def __call__(self, step, f):
@@ -134,7 +117,7 @@ class _Progress:
         self.best[step] = min(self.best.get(step, math.inf), float(f))
         print(
             f"\r  step {step:4d}/{self.steps}  best objective {self.best[step]: .5f}  "
-            f"({time.perf_counter() - self.t0:5.1f} s)",
+            f"({self.clock.wall_s:5.1f} s)",
             end="",
             flush=True,
         )
@@ -143,8 +126,6 @@ class _Progress:
 def compute(args) -> dict:
     """Run the study; returns the raw results (also the arrays the figures need)."""
     import jax
-
-    jax.config.update("jax_enable_x64", True)
     import jax.numpy as jnp
 
     from jaxkin.ik import BRANCH_LABELS
@@ -171,14 +152,7 @@ def compute(args) -> dict:
         temperatures=pl.TEMPERATURES,
         margin_scales=dict(zip(pl.MARGINS, pl.MARGIN_SCALES.tolist(), strict=True)),
         weights=dict(manipulability=1.0, velocity=1.0, penalty=100.0),
-        environment=dict(
-            jax=jax.__version__,
-            python=platform.python_version(),
-            devices=[str(d) for d in jax.local_devices()],
-            n_devices=jax.local_device_count(),
-            cpu_count=os.cpu_count(),
-            load_average=list(os.getloadavg()) if hasattr(os, "getloadavg") else None,
-        ),
+        environment=_common.environment(),
     )
 
     evaluator = pl.make_evaluator(robot, scene, branch)
@@ -199,12 +173,9 @@ def compute(args) -> dict:
     n_screen = 64 if quick else 256
     screen = lo + (hi - lo) * rng.uniform(size=(n_screen, pl.N_VARS))
     screen[:, ~free] = z_seed[~free]
-    t = time.perf_counter()
-    s_out = evaluate(screen)
-    t_screen_first = time.perf_counter() - t
-    t = time.perf_counter()
-    s_out = evaluate(screen)
-    t_screen = time.perf_counter() - t
+    s_out, screen_first = _common.call_timed(lambda: evaluate(screen))
+    s_out, screen_run = _common.call_timed(lambda: evaluate(screen))
+    t_screen_first, t_screen = screen_first.wall_s, screen_run.wall_s
     order = np.argsort(np.where(s_out["feasible"], s_out["objective"], np.inf))
     starts = np.concatenate([z_seed[None], screen[order[: n_starts - 1]]])
     progress = _Progress(steps, n_starts)
@@ -212,12 +183,11 @@ def compute(args) -> dict:
         robot, scene, branch, free=free, steps=steps, learning_rate=args.lr, progress=progress
     )
     print(f"optimiser: {n_starts} starts x {steps} Adam steps (compiling...)")
-    t = time.perf_counter()
-    opt = _np(run(starts))
-    t_opt_first = time.perf_counter() - t
+    opt, opt_first = _common.call_timed(lambda: _np(run(starts)))
+    t_opt_first = opt_first.wall_s
     print()
     progress.quiet = True  # the same compiled run, timed without printing
-    t_opt = min(_timed(lambda s: run(s)["z"], starts, repeats=2)[1:])
+    t_opt = _common.best_of(lambda: run(starts)["z"], repeats=2).run_s
     m_opt = evaluate(opt["z"])
     k = int(np.argmin(np.where(m_opt["feasible"], m_opt["objective"], np.inf)))
     z_best = opt["z"][k]
@@ -271,13 +241,11 @@ def compute(args) -> dict:
         n = len(Z)
         chunk = max(1, min(args.chunk, math.ceil(n / jax.local_device_count())))
         warm = pl.grid(scene, grid_shape)[: chunk * jax.local_device_count()]
-        t = time.perf_counter()
-        pl.sweep(evaluator, warm, chunk_size=chunk)
-        t_warm = time.perf_counter() - t
+        _, warming = _common.call_timed(lambda: pl.sweep(evaluator, warm, chunk_size=chunk))
+        t_warm = warming.wall_s
         print(f"sweep: {n} candidates x {n_via} via-points (chunk {chunk} per device)...")
-        t = time.perf_counter()
-        sw = pl.sweep(evaluator, Z, chunk_size=chunk)
-        t_sweep = time.perf_counter() - t
+        sw, sweeping = _common.call_timed(lambda: pl.sweep(evaluator, Z, chunk_size=chunk))
+        t_sweep = sweeping.wall_s
         feas = sw["feasible"]
         obj = np.where(feas, sw["objective"], np.inf)
         g = int(np.argmin(obj))
@@ -319,9 +287,8 @@ def compute(args) -> dict:
         alphas = np.linspace(0.05, 0.95, n_starts)
         Zs = np.repeat(z_best[None], n_starts, 0)
         w = pl.Weights(manipulability=2 * (1 - alphas), velocity=2 * alphas, penalty=100.0)
-        t = time.perf_counter()
-        par = _np(run(Zs, w))
-        t_par = time.perf_counter() - t
+        par, pareto_clock = _common.call_timed(lambda: _np(run(Zs, w)))
+        t_par = pareto_clock.wall_s
         pm = evaluate(par["z"])
         front = []
         for j, al in enumerate(alphas):
@@ -348,13 +315,9 @@ def compute(args) -> dict:
 
 
 def _figures(res: dict, fig_dir: str) -> list[str]:
-    import matplotlib
-
     from jaxkin.studies._io import save_figure
 
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
+    plt = _common.pyplot()
     os.makedirs(fig_dir, exist_ok=True)
     paths = []
     # convergence
@@ -497,8 +460,8 @@ def _markdown(res: dict) -> str:
                 f"| {r['feasible']} |"
             )
     env = res["environment"]
-    lines += ["", f"Environment: jax {env['jax']}, {env['n_devices']} device(s) {env['devices']}, "
-              f"load average {env['load_average']}."]  # fmt: skip
+    lines += ["", f"Environment: jax {env['versions']['jax']}, {env['n_devices']} device(s) "
+              f"{env['devices']}, load average {env['load_average_start']}."]  # fmt: skip
     return "\n".join(lines) + "\n"
 
 
@@ -516,8 +479,6 @@ def speed_study(args) -> dict:
     random search, not a proof); the largest speed with one is a lower bound of the limit.
     """
     import jax
-
-    jax.config.update("jax_enable_x64", True)
     import jax.numpy as jnp
 
     from jaxkin.painting import placement as pl
@@ -550,7 +511,7 @@ def speed_study(args) -> dict:
         values = args.speeds
     rows = []
     for v in values:
-        t = time.perf_counter()
+        clock = _common.Stopwatch()
         if args.times:
             cfg["timing"]["T_s"] = float(v)
             scene = sc.scene_from_dict(cfg)
@@ -571,7 +532,7 @@ def speed_study(args) -> dict:
             row["best_margins"] = dict(zip(pl.MARGINS, np.max(mar, axis=0).tolist(), strict=True))
             row["limiting"] = pl.MARGINS[int(np.argmax(np.mean(mar < 0, axis=0)))]
             del worst
-        row["seconds"] = time.perf_counter() - t
+        row["seconds"] = clock.wall_s
         rows.append(row)
         print(f"{key} {v:.3f}: {100 * row['feasible_share']:.2f} % of {n} feasible")
     ok = [r[key] for r in rows if r["feasible_share"] > 0]
@@ -632,6 +593,7 @@ def _main(argv) -> int:
 
     args = _parser().parse_args(argv)
     _check_args(args)
+    _common.enable_x64()
     if args.config:  # a bad scene fails here, before the computation
         from jaxkin.painting.scene import load_scene_file
 
@@ -642,7 +604,7 @@ def _main(argv) -> int:
         name = "placement_time.json" if args.times else "placement_speed.json"
         path = _io.check_folder(args.out, "--out") / name
         res = speed_study(args)
-        _io.write_text(path, json.dumps(res, indent=1))
+        _common.write_json(path, res)
         best = res.get("shortest_feasible_T", res.get("fastest_feasible_speed"))
         print(f"limit found: {best}; wrote {path}")
         return 0
@@ -658,7 +620,7 @@ def _main(argv) -> int:
     )
     with _io.RunFolder(out_dir, run_name, meta=meta, legacy=files) as run:
         res["run_id"] = run.run_id
-        run.write_text(files[0], json.dumps(_json_ready(res), indent=1))
+        run.write_text(files[0], _common.to_json(_json_ready(res)))
         if "_sweep" in res:
             sw = res["_sweep"]
             np.savez_compressed(
@@ -676,31 +638,3 @@ def _main(argv) -> int:
         + ", ".join(figs)
     )
     return 0
-
-
-def run(quick: bool = False) -> list[dict]:
-    """Benchmark rows for ``jaxkin bench``: optimisation and sweep times, sweep throughput."""
-    argv = ["--quick"] if quick else []
-    args = _parser().parse_args(argv + ["--no-pareto"])
-    res = compute(args)
-    o = res["optimiser"]
-    rows = [
-        dict(
-            name="placement optimisation (all starts, after compilation)",
-            seconds=o["run_seconds"] + o["screen"]["seconds"],
-            compile_seconds=o["compile_and_first_run_seconds"],
-            starts=o["starts"],
-            steps=o["steps"],
-        )
-    ]
-    if "sweep" in res:
-        w = res["sweep"]
-        rows.append(
-            dict(
-                name=f"placement sweep ({w['candidates']} x {w['via_points']} via-points)",
-                seconds=w["seconds"],
-                compile_seconds=w["compile_and_first_chunk_seconds"],
-                ik_solves_per_second=w["ik_solves_per_second"],
-            )
-        )
-    return rows

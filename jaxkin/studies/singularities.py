@@ -12,17 +12,14 @@ Computes first, then plots from the saved numbers:
 5. the benchmark rows (:func:`run`).
 
 Writes ``figures/singularity_*.png`` and ``results/singularities.json``. The painting geometry
-(door, conveyor, triangle) is rebuilt here from the design defaults so that this study does
-not depend on the painting modules.
+(door, conveyor, triangle, the seed's constant-speed path) comes from the default scene
+(:func:`jaxkin.painting.scene.default_scene`, :mod:`jaxkin.painting.task`); the arm is the bare
+UR5e (tool point = flange).
 """
 
 from __future__ import annotations
 
-import json
 import math
-import os
-import platform
-import time
 from pathlib import Path
 
 import jax
@@ -32,63 +29,53 @@ import numpy as np
 import jaxkin as jk
 from jaxkin import ik
 from jaxkin import singularity as sg
-from jaxkin.studies._io import (
-    ArgumentParser,
-    check_file,
-    check_folder,
-    guarded,
-    save_figure,
-    write_text,
-)
-
-# --- the painting task's geometry (design defaults) ------------------------------------
-DOOR_Y = 0.40  # door plane y [m], normal −y towards the robot
-STANDOFF = 0.10  # nozzle stand-off [m]
-TOOL_Y = DOOR_Y - STANDOFF  # plane of the tool point [m]
-SIDE = 0.40  # triangle side [m]
-BOTTOM_CENTRE = (0.0, -0.10)  # door-local (x, z) of the bottom-edge centre [m]
-SPEED = 0.10  # conveyor speed along +x [m/s]
-DURATION = 3.0  # painting time [s]
-X0 = -SPEED * DURATION / 2  # door offset at t = 0 [m]
-N_VIA = 301  # via-points t_k = k·0.01 s
-#: tool orientation: x = world x, z = world +y (into the door), y = z × x = −z_world
-R_DOOR = np.array([[1.0, 0.0, 0.0], [0.0, 0.0, 1.0], [0.0, -1.0, 0.0]])
+from jaxkin.painting import task
+from jaxkin.painting.scene import default_scene
+from jaxkin.studies import _common
+from jaxkin.studies._io import ArgumentParser, check_file, check_folder, guarded, save_figure
 
 # --- grids --------------------------------------------------------------------------------
 JOINT_SHAPE = {"quick": (12, 24, 12, 24), "default": (48, 72, 48, 72)}
 CART_N = {"quick": (20, 20, 16), "default": (100, 100, 100)}
 CART_BOUNDS = ((-1.0, 1.0), (-1.0, 1.0), (-0.5, 1.1))  # x, y, z [m]; the floor is z = −0.5
 DOOR_N = {"quick": (60, 50), "default": (281, 221)}
-DOOR_BOUNDS = ((-0.70, 0.70), (-0.50, 0.60))  # world x, z [m] on the plane y = TOOL_Y
+DOOR_BOUNDS = ((-0.70, 0.70), (-0.50, 0.60))  # world x, z [m] on the tool-point plane
 THRESHOLDS_DEG = (5.0, 10.0, 20.0)
 SLICE_N = {"quick": 61, "default": 181}
 
 
-def triangle_door_local() -> np.ndarray:
-    """Vertices V1 (apex), V2 (bottom right), V3 (bottom left) in door-local (x, z) [m]."""
-    cx, cz = BOTTOM_CENTRE
-    h = SIDE * math.sqrt(3) / 2
-    return np.array([[cx, cz + h], [cx + SIDE / 2, cz], [cx - SIDE / 2, cz]])
+def tool_rotation(scene) -> np.ndarray:
+    """``(3, 3)`` tool orientation: x = world x, z = world +y (into the door), y = −z_world."""
+    return np.asarray(task.tool_rotation(scene), np.float64)
 
 
-def nozzle_path_world() -> np.ndarray:
-    """``(301, 2)`` world (x, z) of the tool point: V1→V2→V3→V1 at constant speed on the door."""
-    V = triangle_door_local()
-    t = np.linspace(0.0, DURATION, N_VIA)
-    s = 3 * t / DURATION  # edges travelled
-    k = np.minimum(np.floor(s).astype(int), 2)
-    u = (s - k)[:, None]
-    local = V[k] + u * (V[(k + 1) % 3] - V[k])
-    return local + np.stack([X0 + SPEED * t, np.zeros_like(t)], -1)
+def tool_plane_y(scene) -> float:
+    """World y of the tool-point plane: the nominal stand-off in front of the door [m]."""
+    return float(scene.door_y - scene.standoff_nominal)
 
 
-def swept_region_world() -> np.ndarray:
-    """Polygon ``(4, 2)`` (world x, z) covered by the triangle while the door moves."""
-    V = triangle_door_local()
-    a, b = X0, X0 + SPEED * DURATION
-    return np.array(
-        [V[2] + (a, 0), V[1] + (b, 0), V[0] + (b, 0), V[0] + (a, 0)]
-    )  # bottom-left, bottom-right, top-right, top-left
+def path_targets(scene) -> np.ndarray:
+    """``(N, 4, 4)`` world tool poses (tool = flange) at the via-point times: the triangle
+    V1→V2→V3→V1 at the seed's constant speed on the moving door, nozzle into the door
+    (:func:`jaxkin.painting.task.tool_targets`)."""
+    return np.asarray(task.tool_targets(scene, task.via_times(scene), law="constant"))
+
+
+def nozzle_path_world(scene=None) -> np.ndarray:
+    """``(N, 2)`` world (x, z) of the tool point along :func:`path_targets` (default scene:
+    :func:`jaxkin.painting.scene.default_scene`)."""
+    scene = default_scene() if scene is None else scene
+    return path_targets(scene)[:, [0, 2], 3]
+
+
+def swept_region_world(scene) -> np.ndarray:
+    """Polygon ``(4, 2)`` (world x, z) covered by the triangle while the door moves:
+    bottom-left, bottom-right, top-right, top-left."""
+    V = np.asarray(task.triangle_vertices(scene))
+    a = np.asarray(task.door_origin(scene, 0.0))[0]
+    b = np.asarray(task.door_origin(scene, scene.T))[0]
+    a, b = min(a, b), max(a, b)
+    return np.array([V[2] + (a, 0), V[1] + (b, 0), V[0] + (b, 0), V[0] + (a, 0)])
 
 
 def _inside_convex(poly: np.ndarray, pts: np.ndarray) -> np.ndarray:
@@ -110,16 +97,9 @@ def _grid_axis(lo, hi, n):
 # ---------------------------------------------------------------------------------------
 
 
-def _timed(fn, *args, **kwargs):
-    t = time.perf_counter()
-    out = fn(*args, **kwargs)
-    jax.block_until_ready(jax.tree_util.tree_leaves(out))
-    return out, time.perf_counter() - t
-
-
 def joint_study(robot, shape) -> dict:
     thr = np.deg2rad(THRESHOLDS_DEG)
-    out, seconds = _timed(sg.joint_sweep, robot, shape, thr)
+    out, clock = _common.call_timed(lambda: sg.joint_sweep(robot, shape, thr))
     return {
         "shape_theta2_theta3_theta4_theta5": list(out["shape"]),
         "cells": out["cells"],
@@ -129,14 +109,15 @@ def joint_study(robot, shape) -> dict:
         "fraction": {f: out["fraction"][k].tolist() for k, f in enumerate(sg.FAMILIES)},
         "fraction_any": out["fraction_any"].tolist(),
         "exact_wrist_elbow_measure": (2 * thr / math.pi).tolist(),
-        "seconds_with_compile": seconds,
+        "seconds_with_compile": clock.wall_s,
     }
 
 
-def cartesian_study(robot, n) -> tuple[dict, dict]:
+def cartesian_study(robot, scene, n) -> tuple[dict, dict]:
     axes = [_grid_axis(lo, hi, k) for (lo, hi), k in zip(CART_BOUNDS, n, strict=True)]
     p = np.stack(np.meshgrid(*axes, indexing="ij"), -1).reshape(-1, 3)
-    m, seconds = _timed(sg.cartesian_sweep, robot, p, R_DOOR)
+    R = tool_rotation(scene)
+    m, clock = _common.call_timed(lambda: sg.cartesian_sweep(robot, p, R))
     reach = m.n_branches > 0
     cell = np.prod([(hi - lo) / (k - 1) for (lo, hi), k in zip(CART_BOUNDS, n, strict=True)])
     thr = np.deg2rad(THRESHOLDS_DEG)
@@ -153,33 +134,34 @@ def cartesian_study(robot, n) -> tuple[dict, dict]:
         "nearest_family_of_best_branch": {
             f: float(np.mean(fam == k)) for k, f in enumerate(sg.FAMILIES)
         },
-        "seconds_with_compile": seconds,
+        "seconds_with_compile": clock.wall_s,
     }
     return summary, {"axes": axes, "map": m}
 
 
-def door_plane_study(robot, n) -> tuple[dict, dict]:
+def door_plane_study(robot, scene, n) -> tuple[dict, dict]:
     xs = _grid_axis(*DOOR_BOUNDS[0], n[0])
     zs = _grid_axis(*DOOR_BOUNDS[1], n[1])
     X, Z = np.meshgrid(xs, zs, indexing="xy")
-    p = np.stack([X.ravel(), np.full(X.size, TOOL_Y), Z.ravel()], -1)
-    path = nozzle_path_world()
-    p_path = np.stack([path[:, 0], np.full(len(path), TOOL_Y), path[:, 1]], -1)
-    both = sg.cartesian_sweep(robot, np.concatenate([p, p_path]), R_DOOR)  # one compilation
+    y = tool_plane_y(scene)
+    p = np.stack([X.ravel(), np.full(X.size, y), Z.ravel()], -1)
+    T_path = path_targets(scene)
+    p_path = T_path[:, :3, 3]
+    path = p_path[:, [0, 2]]
+    R = tool_rotation(scene)
+    both = sg.cartesian_sweep(robot, np.concatenate([p, p_path]), R)  # one compilation
     m = jax.tree_util.tree_map(lambda x: x[: len(p)], both)
     mp = jax.tree_util.tree_map(lambda x: x[len(p) :], both)
     # per IK branch along the whole path (a path cannot switch branch): its closest approach
-    T_path = np.zeros((len(p_path), 4, 4))
-    T_path[:, :3, :3], T_path[:, :3, 3], T_path[:, 3, 3] = R_DOOR, p_path, 1.0
     q_path, valid_path = (np.asarray(x) for x in ik.ik_analytic(robot, T_path))
     d_path = np.asarray(sg.family_distances(robot, q_path)).min(-1)  # (301, 8)
     branch_min = np.where(valid_path.all(0), d_path.min(0), np.nan)
-    region = swept_region_world()
+    region = swept_region_world(scene)
     inside = _inside_convex(region, p[:, [0, 2]])
     reach = m.n_branches > 0
     summary = {
-        "plane": f"tool point on y = {TOOL_Y:.2f} m (door y = {DOOR_Y:.2f} m, stand-off "
-        f"{STANDOFF:.2f} m)",
+        "plane": f"tool point on y = {y:.2f} m (door y = {scene.door_y:.2f} m, stand-off "
+        f"{scene.standoff_nominal:.2f} m)",
         "grid_x_z": [int(n[0]), int(n[1])],
         "bounds_x_z_m": [list(b) for b in DOOR_BOUNDS],
         "swept_region_polygon_x_z_m": region.tolist(),
@@ -251,26 +233,6 @@ def joint_slices(robot, n) -> list[dict]:
 # ---------------------------------------------------------------------------------------
 
 
-def _best_of(fn, repeats):
-    """``(compile_s, run_s, cpu_s)``: first call minus a run, min wall time of ``repeats`` runs,
-    and the process CPU time of that fastest run.
-
-    On a shared machine the wall time includes waiting for a core; the CPU time (summed over
-    XLA's threads) is the work itself, so ``cpu_s / n_threads`` bounds the unloaded time.
-    """
-    t = time.perf_counter()
-    jax.block_until_ready(fn())  # trace, compile, run
-    first = time.perf_counter() - t
-    best, cpu = math.inf, math.inf
-    for _ in range(repeats):
-        t, c = time.perf_counter(), time.process_time()
-        jax.block_until_ready(fn())
-        wall, used = time.perf_counter() - t, time.process_time() - c
-        if wall < best:
-            best, cpu = wall, used
-    return max(first - best, 0.0), best, cpu
-
-
 def _classify_closed_form(robot, q):
     return sg.classify(robot, q, sigma_min=False)
 
@@ -279,7 +241,7 @@ def _classify_with_svd(robot, q):
     return sg.classify(robot, q, sigma_min=True)
 
 
-def run(quick: bool = False) -> list[dict]:
+def benchmark_rows(scene, quick: bool = False) -> list[dict]:
     """Benchmark rows (min of repeats; compile time reported apart) for the benchmark table.
 
     Rows (``op``): ``singularity_classify`` — closed-form classification (factors, det J,
@@ -288,7 +250,9 @@ def run(quick: bool = False) -> list[dict]:
     closed-form IK on all 8 branches and the best-branch reduction, per Cartesian cell
     (through :func:`jaxkin.sharding.sharded_map`, host transfers included). float64 rows need
     ``jax_enable_x64`` (skipped otherwise). Targets: 10⁷ classifications ≤ 0.5 s, 10⁶ cells
-    ≤ 5 s (scaled to ``n``).
+    ≤ 5 s (scaled to ``n``). Wall and CPU: each the minimum over the warm calls; on a shared
+    machine the wall time includes waiting for a core, the CPU time (summed over XLA's
+    threads) is the work itself.
     """
     robot = jk.ur5e()
     n_cls = 10**6 if quick else 10**7
@@ -300,24 +264,27 @@ def run(quick: bool = False) -> list[dict]:
     q_all = rng.uniform(-np.pi, np.pi, (n_cls, 6))
     p_all = rng.uniform(-0.9, 0.9, (n_cart, 3))
     rows = []
+    R = tool_rotation(scene)
     cls = jax.jit(_classify_closed_form)
     svd = jax.jit(_classify_with_svd)
     for dtype in dtypes:
         r = robot.astype(dtype)
         q = jnp.asarray(q_all, dtype)
-        timing = _best_of(lambda r=r, q=q: cls(r, q), repeats)
+        timing = _common.best_of(lambda r=r, q=q: cls(r, q), repeats=repeats)
         rows.append(_row("singularity_classify", dtype, n_cls, timing, 0.5 * n_cls / 1e7))
         q = q[:n_svd]
-        timing = _best_of(lambda r=r, q=q: svd(r, q), repeats)
+        timing = _common.best_of(lambda r=r, q=q: svd(r, q), repeats=repeats)
         rows.append(_row("singularity_classify_svd", dtype, n_svd, timing, None))
         p = p_all.astype(dtype)
-        timing = _best_of(lambda p=p: sg.cartesian_sweep(robot, p, R_DOOR).n_branches, repeats)
+        timing = _common.best_of(
+            lambda p=p: sg.cartesian_sweep(robot, p, R).n_branches, repeats=repeats
+        )
         rows.append(_row("cartesian_sweep", dtype, n_cart, timing, 5.0 * n_cart / 1e6))
     return rows
 
 
-def _row(op, dtype, n, timing, target):
-    compile_s, seconds, cpu = timing
+def _row(op, dtype, n, timing: _common.Timing, target):
+    compile_s, seconds, cpu = timing.compile_s, timing.run_s, timing.run_cpu_s
     row = {
         "op": op,
         "dtype": dtype,
@@ -328,7 +295,7 @@ def _row(op, dtype, n, timing, target):
         "cpu_seconds": float(cpu),
         "compile_s": float(compile_s),
         "device": jax.devices()[0].device_kind,
-        "load_average_1min": os.getloadavg()[0],  # > n_cores: the wall time includes waiting
+        "load_average_1min": (_common.load_average() or [None])[0],  # > cores: includes waiting
     }
     if target is not None:
         row["target_seconds"] = float(target)
@@ -351,13 +318,10 @@ def _family_legend(ax):
 _FAMILY_STYLE = (("tab:red", "-"), ("white", "--"), ("tab:cyan", "-."))
 
 
-def plot_door_plane(fields, path: Path) -> None:
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
+def plot_door_plane(fields, scene, path: Path) -> None:
     from matplotlib.colors import BoundaryNorm, ListedColormap
 
+    plt = _common.pyplot()
     xs, zs = fields["xs"], fields["zs"]
     ext = (xs[0], xs[-1], zs[0], zs[-1])
     fig, axes = plt.subplots(1, 3, figsize=(15, 4.6), constrained_layout=True)
@@ -393,21 +357,19 @@ def plot_door_plane(fields, path: Path) -> None:
         ax.set_ylabel("world z [m]")
         ax.set_aspect("equal")
     axes[0].legend(loc="lower right", fontsize=7, facecolor="0.85")
+    v = scene.direction * float(scene.conveyor_speed)
     fig.suptitle(
-        f"UR5e at the origin, tool point on the plane y = {TOOL_Y:.2f} m "
-        f"({STANDOFF:.2f} m in front of the door at y = {DOOR_Y:.2f} m); "
-        "triangle 0.40 m, door moving +0.10 m/s for 3 s"
+        f"UR5e at the origin, tool point on the plane y = {tool_plane_y(scene):.2f} m "
+        f"({float(scene.standoff_nominal):.2f} m in front of the door at "
+        f"y = {float(scene.door_y):.2f} m); triangle {float(scene.side):.2f} m, door moving "
+        f"{v:+.2f} m/s for {scene.T:g} s"
     )
     save_figure(fig, path, dpi=80)
     plt.close(fig)
 
 
 def plot_joint_slices(slices, path: Path) -> None:
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
+    plt = _common.pyplot()
     fig, axes = plt.subplots(1, len(slices), figsize=(11, 4.6), constrained_layout=True)
     for ax, sl in zip(axes, slices, strict=True):
         (xname, x), (yname, y) = sl["x"], sl["y"]
@@ -426,11 +388,7 @@ def plot_joint_slices(slices, path: Path) -> None:
 
 
 def plot_fractions(joint: dict, path: Path) -> None:
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
+    plt = _common.pyplot()
     fig, ax = plt.subplots(figsize=(5.5, 3.8), constrained_layout=True)
     thr = joint["thresholds_deg"]
     for f, (c, ls) in zip(sg.FAMILIES, _FAMILY_STYLE, strict=True):
@@ -474,35 +432,34 @@ def _main(argv: list[str] | None) -> int:
     if not args.no_figures:
         check_folder(args.figures, "--figures")
     if not args.float32:
-        jax.config.update("jax_enable_x64", True)  # once, before any array is made
+        _common.enable_x64()  # once, before any array is made
     size = "quick" if args.quick else "default"
+    env = _common.environment()
     robot = jk.ur5e()
-    t0 = time.perf_counter()
+    scene = default_scene()
+    clock = _common.Stopwatch()
     joint = joint_study(robot, JOINT_SHAPE[size])
-    cart, _ = cartesian_study(robot, CART_N[size])
-    door, door_fields = door_plane_study(robot, DOOR_N[size])
+    cart, _ = cartesian_study(robot, scene, CART_N[size])
+    door, door_fields = door_plane_study(robot, scene, DOOR_N[size])
     report = {
         "study": "jaxkin singularities",
         "settings": size,
         "robot": "ur5e (tool point = flange, T_flange_tool = I; the nozzle is the flange z-axis, "
         "so the free spin about it only changes θ6)",
         "dtype": str(jnp.zeros(()).dtype),
-        "jax": jax.__version__,
-        "device": jax.devices()[0].device_kind,
-        "n_devices": len(jax.local_devices()),
-        "platform": platform.platform(),
+        "environment": env,
         "joint_space": joint,
         "cartesian": cart,
         "door_plane": door,
     }
     if args.bench:
-        report["benchmark"] = run(quick=args.quick)
-    report["seconds_total_compute"] = time.perf_counter() - t0
-    report["load_average_1min"] = os.getloadavg()[0]
-    write_text(out, json.dumps(report, indent=2, ensure_ascii=False) + "\n")
+        report["benchmark"] = benchmark_rows(scene, quick=args.quick)
+    report["seconds_total_compute"] = clock.wall_s
+    _common.finish_environment(env)
+    _common.write_json(out, report, indent=2)
     if not args.no_figures:
         fig_dir = Path(args.figures)
-        plot_door_plane(door_fields, fig_dir / "singularity_door_plane.png")
+        plot_door_plane(door_fields, scene, fig_dir / "singularity_door_plane.png")
         plot_joint_slices(
             joint_slices(robot, SLICE_N[size]), fig_dir / "singularity_joint_slices.png"
         )

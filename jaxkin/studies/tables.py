@@ -1,7 +1,7 @@
 """The README's and docs' tables, generated from the committed records in ``benchmarks/``.
 
-    python -m jaxkin.studies.tables           # rewrite every generated block
-    python -m jaxkin.studies.tables --check   # exit 1 naming every block that differs
+    jaxkin tables           # rewrite every generated block (or python -m jaxkin.studies.tables)
+    jaxkin tables --check   # exit 1 naming every block that differs
 
 A generated block is the text between ``<!-- table:NAME -->`` and ``<!-- /table:NAME -->`` in
 ``README.md`` or any ``docs/*.md``; ``NAME`` is one of :data:`RENDERERS`, each a function of
@@ -11,7 +11,6 @@ hand: edit the record (by rerunning its command) or the renderer, then rerun thi
 
 from __future__ import annotations
 
-import argparse
 import json
 import re
 import sys
@@ -329,7 +328,7 @@ _DROP = {"placement": {"optimiser": ("start_z", "final_z", "final_objective_exac
 def import_results(results: Path, folder: Path = RECORDS) -> list[str]:
     """Copies each study report found in ``results`` into ``folder/NAME.json`` as a record
     ``{record, command, source, data}`` (bulky per-step arrays dropped); returns the names."""
-    from jaxkin.studies.bench import write_record
+    from jaxkin.studies._common import write_json
 
     done = []
     for name, (file, command) in STUDIES.items():
@@ -341,7 +340,7 @@ def import_results(results: Path, folder: Path = RECORDS) -> list[str]:
             data[key] = {k: v for k, v in data[key].items() if k not in drop}
         written = time.strftime("%Y-%m-%dT%H:%M:%SZ", time.gmtime(path.stat().st_mtime))
         rec = dict(record=name, command=command, source=str(path), written_utc=written)
-        write_record(folder / f"{name}.json", dict(rec, data=data))
+        write_json(folder / f"{name}.json", dict(rec, data=data))
         done.append(name)
     return done
 
@@ -576,11 +575,16 @@ def singularity_summary(records: dict) -> str:
 
 
 def _study_load(name: str, data: dict):
+    """The load averages a study report recorded (newer reports: ``environment``'s
+    ``load_average_start``; older ones: their own keys)."""
     if name == "paint":
         return data["timing"].get("load_average")
+    env = data.get("environment", {})
+    if "load_average_start" in env:
+        return env["load_average_start"]
     if name == "singularities":
         return [data.get("load_average_1min")]
-    return data.get("environment", {}).get("load_average")
+    return env.get("load_average")
 
 
 def study_environment(records: dict) -> str:
@@ -650,9 +654,22 @@ def stale_blocks(path: Path, records: dict) -> list[str]:
     return [k for k in old if old[k] != new.get(k)]
 
 
+PROG = "jaxkin tables"
+
+
 def main(argv: list[str] | None = None) -> int:
-    """Rewrites (or with ``--check`` verifies) every generated block; returns the exit code."""
-    parser = argparse.ArgumentParser(prog="python -m jaxkin.studies.tables", description=__doc__)
+    """Rewrites (or with ``--check`` verifies) every generated block; returns the exit code:
+    0, 1 when ``--check`` finds a stale block (named on one line on stderr), 2 for a bad option
+    or record (one line on stderr, :func:`jaxkin.studies._io.guarded`)."""
+    from jaxkin.studies._io import guarded
+
+    return guarded(PROG, lambda: _main(argv))
+
+
+def _main(argv: list[str] | None) -> int:
+    from jaxkin.studies._io import ArgumentParser, CliError, write_text
+
+    parser = ArgumentParser(prog=PROG, description=__doc__.splitlines()[0])
     parser.add_argument("--check", action="store_true", help="only report stale blocks")
     parser.add_argument("--records", type=Path, default=RECORDS)
     parser.add_argument(
@@ -663,25 +680,35 @@ def main(argv: list[str] | None = None) -> int:
     )
     parser.add_argument("files", nargs="*", type=Path, help="default: README.md and docs/*.md")
     args = parser.parse_args(argv)
+    for option, folder in (("--records", args.records), ("--import-results", args.import_results)):
+        if folder is not None and not folder.is_dir():
+            raise CliError(f"{option} {str(folder)!r} is not a folder")
     if args.import_results:
         names = import_results(args.import_results, args.records)
         print(f"imported {', '.join(names) or 'nothing'} from {args.import_results}")
     records = load_records(args.records)
-    stale = 0
+    stale = []
     for path in args.files or documents():
         if not path.exists():
             continue
         if args.check:
-            for name in stale_blocks(path, records):
-                print(f"{path}: block {name} differs from the records", file=sys.stderr)
-                stale += 1
+            names = stale_blocks(path, records)
+            if names:
+                stale.append(f"{path} ({', '.join(names)})")
         else:
             text = path.read_text()
             fresh = regenerate(text, records)
             if fresh != text:
-                path.write_text(fresh)
+                write_text(path, fresh)
                 print(f"updated {path}")
-    return 1 if stale else 0
+    if stale:
+        print(
+            f"{PROG}: generated blocks differ from the records in {args.records}: "
+            f"{'; '.join(stale)}; run '{PROG}' to regenerate them",
+            file=sys.stderr,
+        )
+        return 1
+    return 0
 
 
 if __name__ == "__main__":
