@@ -1,9 +1,12 @@
-"""Optimise the UR5e base placement and the door offset (same program as ``jaxkin place``).
+"""Optimise the UR5e base placement and the door offset: the ``jaxkin place`` study.
 
     python experiments/optimise_placement.py            # optimiser, sweep, Pareto front
     python experiments/optimise_placement.py --quick    # a small smoke run
 
-Writes ``results/placement.{json,md}`` and ``figures/placement_*.png``.
+This one stays a door to the command (``jaxkin.studies.place``): the multi-start optimiser
+differentiates through the whole path's IK, and compiling it takes minutes on a small machine.
+For a script that computes by itself, see ``sweep_placement.py``. Writes
+``results/placement/`` and ``figures/placement_*.png``.
 """
 
 import sys
