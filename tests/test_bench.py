@@ -13,7 +13,7 @@ import pytest
 from helpers import fk_numpy
 
 import jaxkin as jk
-from jaxkin.studies import bench, bench_ik
+from jaxkin.studies import _common, bench, bench_ik
 
 DH = bench.dh_table(jk.ur5e())
 
@@ -174,3 +174,28 @@ def test_a_peer_that_does_not_import_is_skipped_loudly(monkeypatch):
     assert set(skipped) == {"rtb"} and "roboticstoolbox" in skipped["rtb"]
     assert any("SKIPPING rtb" in line for line in said), said
     assert {p for p, _ in loaded} == {"numpy"} and "numpy" in versions
+
+
+def test_best_of_times_warm_calls_apart_from_the_first():
+    calls = []
+
+    def fn():
+        calls.append(None)
+        return np.zeros(3)
+
+    t = _common.best_of(fn, repeats=3)
+    assert len(calls) == 4 and t.calls == 3  # one warm-up, three timed
+    assert t.run_s >= 0 and t.run_cpu_s >= 0 and t.compile_s == max(t.first_s - t.run_s, 0.0)
+    _, first = _common.call_timed(fn)
+    calls.clear()
+    t = _common.best_of(fn, budget_s=60.0, max_calls=5, first=first)
+    assert len(calls) == t.calls == 5  # the caller's first call counts as the warm-up
+    calls.clear()  # a first call longer than the budget: one timed call is enough
+    assert _common.best_of(fn, budget_s=0.0, first=first).calls == len(calls) == 1
+    with pytest.raises(ValueError, match="exactly one of repeats and budget_s"):
+        _common.best_of(fn)
+
+
+def test_reports_write_non_finite_numbers_as_null(tmp_path):
+    path = _common.write_json(tmp_path / "sub" / "r.json", {"a": math.nan, "b": np.float32(2)})
+    assert json.loads(path.read_text()) == {"a": None, "b": 2.0}

@@ -199,6 +199,24 @@ def test_cli_unknown_or_missing_command(capsys):
     assert cli.main(["--help"]) == 0 and "usage: jaxkin" in capsys.readouterr().out
 
 
+def test_cli_tables_check_is_one_line_and_regenerates(tmp_path, capsys):
+    doc = tmp_path / "doc.md"
+    doc.write_text("intro\n<!-- table:paint-speed -->\nstale\n<!-- /table:paint-speed -->\nend\n")
+    assert cli.main(["tables", "--check", str(doc)]) == 1
+    line = _one_line(capsys, "jaxkin tables")
+    assert re.search(r"differ from the records .*doc\.md \(paint-speed\)", line), line
+    assert cli.main(["tables", str(doc)]) == 0
+    capsys.readouterr()
+    text = doc.read_text()
+    assert text.startswith("intro\n") and text.endswith("end\n") and "stale" not in text
+    assert "Paint speed:" in text
+    assert cli.main(["tables", "--check", str(doc)]) == 0
+    assert cli.main(["tables", "--records", str(tmp_path / "none")]) == 2
+    assert "--records '" in _one_line(capsys, "jaxkin tables")
+    assert cli.main(["tables", "--bogus"]) == 2
+    assert "(see --help)" in _one_line(capsys, "jaxkin tables")
+
+
 def test_cli_passes_the_study_exit_code(capsys, no_work):
     assert cli.main(["paint", "--repeats", "-3", "--no-cache"]) == 2
     assert "--repeats must be at least 1, got -3" in _one_line(capsys, "jaxkin paint")
