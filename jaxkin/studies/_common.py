@@ -33,6 +33,15 @@ def enable_x64() -> None:
     jax.config.update("jax_enable_x64", True)
 
 
+def require_x64(what: str) -> None:
+    """Raise ``RuntimeError`` unless float64 is on (for a study function whose float64 rows
+    would otherwise silently compute in float32)."""
+    import jax
+
+    if not jax.config.jax_enable_x64:
+        raise RuntimeError(f"{what} computes in float64: call enable_x64() in the entry point")
+
+
 def pyplot():
     """``matplotlib.pyplot`` on the non-interactive Agg backend (files only, no window)."""
     import matplotlib

@@ -547,6 +547,8 @@ def run(sizes, quick: bool, peers=PEERS, ops=OPS, log=print) -> dict:
 
     import jaxkin as jk
 
+    _common.require_x64("jaxkin.studies.bench.run")
+
     if "pytorch_kinematics" in peers:
         try:
             import torch

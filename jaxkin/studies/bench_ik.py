@@ -590,6 +590,8 @@ def run(
     import jaxkin as jk
     from jaxkin import ik as jik
 
+    _common.require_x64("jaxkin.studies.bench_ik.run")
+
     robot = jk.ur5e()
     dh = bench.dh_table(robot)
     limits = np.stack([np.asarray(robot.q_min), np.asarray(robot.q_max)], -1)  # (6, 2)

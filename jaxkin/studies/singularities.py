@@ -9,7 +9,7 @@ Computes first, then plots from the saved numbers:
 3. the door-plane slice (tool point 0.10 m in front of the door, y = 0.30 m) with the
    triangle's swept region and the nozzle's world path drawn on it;
 4. two joint-space slices of σ_min with the three family curves;
-5. the benchmark rows (:func:`run`).
+5. the benchmark rows (:func:`benchmark_rows`, with ``--bench``).
 
 Writes ``figures/singularity_*.png`` and ``results/singularities.json``. The painting geometry
 (door, conveyor, triangle, the seed's constant-speed path) comes from the default scene
