@@ -15,9 +15,8 @@ DOCS = [README, *sorted((ROOT / "docs").glob("*.md"))]
 
 #: the README's bounds: at most this many lines written by hand (outside generated blocks) ...
 README_MAX_HAND_LINES = 160
-#: ... and in all. The four benchmark tables (about 105 lines) are generated into the README
-#: (tests/test_records.py expects them there); without them the README is about 150 lines.
-README_MAX_LINES = 265
+#: ... and in all (the benchmark tables live in docs/benchmarks.md)
+README_MAX_LINES = 200
 
 _GENERATED = re.compile(r"<!-- table:([\w-]+) -->\n.*?<!-- /table:\1 -->", re.S)
 _FENCE = re.compile(r"^```.*?^```", re.S | re.M)

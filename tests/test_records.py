@@ -11,6 +11,7 @@ from jaxkin.studies import bench, bench_ik, tables
 
 RECORDS = tables.load_records()
 DOCS = tables.documents()
+BENCH_DOC = next(path for path in DOCS if path.name == "benchmarks.md")
 
 
 def test_the_records_exist():
@@ -33,20 +34,20 @@ def test_every_block_is_known_and_closed():
         closed = re.findall(r"<!-- /table:([\w-]+) -->", text)
         assert opened == closed, (path.name, opened, closed)
         assert set(opened) <= set(tables.RENDERERS), (path.name, opened)
-    readme = DOCS[0].read_text()
+    everywhere = "".join(path.read_text() for path in DOCS)
     for name in ("bench-fk", "bench-jacobian", "bench-manipulability", "bench-ik"):
-        assert f"<!-- table:{name} -->" in readme, name
+        assert everywhere.count(f"<!-- table:{name} -->") == 1, name
 
 
-def test_a_changed_record_makes_the_readme_stale():
+def test_a_changed_record_makes_the_docs_stale():
     rec = copy.deepcopy(RECORDS)
     row = next(r for r in rec["bench_kinematics"]["rows"] if r["library"] == "jaxkin")
     row["ns"] *= 1.5
-    assert tables.stale_blocks(DOCS[0], rec), "a changed jaxkin time went unnoticed"
+    assert tables.stale_blocks(BENCH_DOC, rec), "a changed jaxkin time went unnoticed"
     rec = copy.deepcopy(RECORDS)
     row = next(r for r in rec["bench_ik"]["rows"] if r.get("status") == "timed")
     row["converged_pct"] -= 1.0
-    assert tables.stale_blocks(DOCS[0], rec), "a changed IK convergence went unnoticed"
+    assert tables.stale_blocks(BENCH_DOC, rec), "a changed IK convergence went unnoticed"
 
 
 @pytest.mark.parametrize("name", ["bench_kinematics", "bench_ik"])

@@ -9,13 +9,15 @@ of its own.
 * :mod:`~jaxkin.painting.planner` — plan (IK of the via-points, joint trajectory) and verify
   (every check against its limit);
 * :mod:`~jaxkin.painting.placement` — placement metrics, sweeps and the gradient optimiser of the
-  robot base and the door offset.
+  robot base and the door offset;
+* :mod:`~jaxkin.painting.workspace` — the reachable nozzle positions in the nozzle plane.
 """
 
 from jaxkin.painting import placement as placement
 from jaxkin.painting import planner as planner
 from jaxkin.painting import scene as scene
 from jaxkin.painting import task as task
+from jaxkin.painting import workspace as workspace
 from jaxkin.painting.scene import Scene as Scene
 from jaxkin.painting.scene import SceneError as SceneError
 from jaxkin.painting.scene import default_scene as default_scene
@@ -34,4 +36,5 @@ __all__ = [
     "robot_for",
     "scene",
     "task",
+    "workspace",
 ]
