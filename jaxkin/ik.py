@@ -77,36 +77,113 @@ def _wrap_into_limits(q: jax.Array, q_near: jax.Array, q_min, q_max) -> jax.Arra
     return q
 
 
+_FLOAT_DTYPES = (np.dtype(np.float32), np.dtype(np.float64))
+
+
+def _default_float():
+    return jnp.zeros(()).dtype
+
+
+def _as_float(x, name: str) -> jax.Array:
+    """``x`` as a float32/float64 jax array. Python lists (also of tracers) and integer or bool
+    arrays are converted to the default float dtype; other dtypes (float16, bfloat16, complex)
+    are rejected: the solvers need at least float32's precision."""
+    if isinstance(x, list | tuple):
+        try:
+            x = jnp.asarray(x)
+        except (TypeError, ValueError) as err:
+            raise ValueError(
+                f"{name} must be an array (or a nested list of numbers): {err}"
+            ) from None
+    elif not isinstance(x, jax.Array):
+        x = np.asarray(x)
+        if x.dtype == object:
+            raise ValueError(f"{name} must be a numeric array, got an object array")
+    if x.dtype == np.bool_ or jnp.issubdtype(x.dtype, jnp.integer):
+        x = jnp.asarray(x, _default_float())
+    elif np.dtype(x.dtype) not in _FLOAT_DTYPES:
+        raise ValueError(
+            f"{name} must be float32 or float64, got dtype {x.dtype} "
+            f"(cast it first, e.g. {name}.astype(jnp.float32))"
+        )
+    return jnp.asarray(x)
+
+
+def _is_concrete(x) -> bool:
+    return x is not None and not isinstance(x, jax.core.Tracer)
+
+
+def _rigid_tol(dtype) -> float:
+    """Tolerance of the rigid-transform test: 1e-6 in float64, 1e-4 in float32."""
+    return 1e-6 if dtype == jnp.float64 else 1e-4
+
+
+def _rigidity_errors(T: jax.Array):
+    """``(|R·Rᵀ − I|_max, |det R − 1|, |last row − (0, 0, 0, 1)|_max)``, each ``(...)``."""
+    R = T[..., :3, :3]
+    err_orth = jnp.max(
+        jnp.abs(_mm(R, jnp.swapaxes(R, -1, -2)) - jnp.eye(3, dtype=T.dtype)), (-2, -1)
+    )
+    det = (
+        R[..., 0, 0] * (R[..., 1, 1] * R[..., 2, 2] - R[..., 1, 2] * R[..., 2, 1])
+        - R[..., 0, 1] * (R[..., 1, 0] * R[..., 2, 2] - R[..., 1, 2] * R[..., 2, 0])
+        + R[..., 0, 2] * (R[..., 1, 0] * R[..., 2, 1] - R[..., 1, 1] * R[..., 2, 0])
+    )
+    err_row = jnp.max(jnp.abs(T[..., 3, :] - jnp.asarray([0.0, 0.0, 0.0, 1.0], T.dtype)), -1)
+    return err_orth, jnp.abs(det - 1.0), err_row
+
+
+def _rigid(T: jax.Array) -> jax.Array:
+    """``(...)`` bool: the block is finite and a rigid transform within :func:`_rigid_tol` (the
+    traced form of the check :func:`_check_target` makes on concrete input)."""
+    atol = _rigid_tol(T.dtype)
+    e1, e2, e3 = _rigidity_errors(T)
+    return (e1 <= atol) & (e2 <= atol) & (e3 <= atol) & jnp.all(jnp.isfinite(T), axis=(-2, -1))
+
+
 def _check_target(T, name: str = "T_target") -> jax.Array:
-    """Shape/dtype checks always; for concrete input, every finite block must be a rigid
-    transform (NaN blocks are allowed: they are reported through the failure flags)."""
-    if not hasattr(T, "dtype"):
-        T = np.asarray(T, dtype=np.result_type(float, jnp.zeros(()).dtype))
-    T = jnp.asarray(T)
-    if not jnp.issubdtype(T.dtype, jnp.floating):
-        raise ValueError(f"{name} must be a floating-point array, got dtype {T.dtype}")
+    """Dtype and shape checks always; for concrete input, every finite block must be a rigid
+    transform (NaN blocks are allowed: they are reported through the failure flags). Traced
+    input is checked by :func:`_rigid` inside the solvers instead."""
+    T = _as_float(T, name)
     if T.ndim < 2 or T.shape[-2:] != (4, 4):
         raise ValueError(f"{name} must have shape (..., 4, 4), got {tuple(T.shape)}")
-    if not isinstance(T, jax.core.Tracer):
-        Tn = np.asarray(T, dtype=np.float64).reshape(-1, 4, 4)
-        finite = np.all(np.isfinite(Tn), axis=(-2, -1))
-        Tf = Tn[finite]
-        if Tf.size:
-            R = Tf[:, :3, :3]
-            err_orth = np.abs(R @ np.swapaxes(R, -1, -2) - np.eye(3)).max(axis=(-2, -1))
-            err_det = np.abs(np.linalg.det(R) - 1.0)
-            err_row = np.abs(Tf[:, 3] - np.array([0.0, 0.0, 0.0, 1.0])).max(axis=-1)
-            atol = 1e-6 if T.dtype == jnp.float64 else 1e-4
-            bad = (err_orth > atol) | (err_det > atol) | (err_row > atol)
-            if np.any(bad):
-                k = int(np.flatnonzero(bad)[0])
-                raise ValueError(
-                    f"{name} must hold rigid transforms (orthonormal rotation block with det +1, "
-                    f"last row 0 0 0 1); block {k} of {int(bad.size)} finite ones is not "
-                    f"(|RRᵀ−I| = {err_orth[k]:.2e}, |det R − 1| = {err_det[k]:.2e}, "
-                    f"|last row − (0,0,0,1)| = {err_row[k]:.2e})"
-                )
+    if _is_concrete(T) and T.size:
+        errs = [np.asarray(e).reshape(-1) for e in _rigidity_errors(T)]
+        finite = np.all(np.isfinite(np.asarray(T)), axis=(-2, -1)).reshape(-1)
+        atol = _rigid_tol(T.dtype)
+        bad = finite & ((errs[0] > atol) | (errs[1] > atol) | (errs[2] > atol))
+        if np.any(bad):
+            k = int(np.flatnonzero(bad)[0])
+            raise ValueError(
+                f"{name} must hold rigid transforms (orthonormal rotation block with det +1, "
+                f"last row 0 0 0 1); block {k} of {int(bad.size)} is not "
+                f"(|RRᵀ−I| = {errs[0][k]:.2e}, |det R − 1| = {errs[1][k]:.2e}, "
+                f"|last row − (0,0,0,1)| = {errs[2][k]:.2e}; tolerance {atol:g})"
+            )
     return T
+
+
+def _check_q_like(x, name: str, dtype, *, finite: bool = True) -> jax.Array:
+    """A ``(..., 6)`` joint-space argument cast to ``dtype``; concrete values must be finite
+    when ``finite`` (traced ones are flagged by the solvers)."""
+    x = _as_float(x, name)
+    if x.ndim < 1 or x.shape[-1] != N_JOINTS:
+        raise ValueError(f"{name} must have shape (..., {N_JOINTS}), got {tuple(x.shape)}")
+    if finite and _is_concrete(x) and not bool(jnp.all(jnp.isfinite(x))):
+        k = int(np.flatnonzero(~np.all(np.isfinite(np.asarray(x)), axis=-1).reshape(-1))[0])
+        raise ValueError(f"{name} must be finite; row {k} (flattened) holds NaN or inf")
+    return x.astype(dtype)
+
+
+def _broadcast_batches(shapes: dict) -> tuple[int, ...]:
+    """The common batch shape of the named arguments' batch shapes, or a ValueError naming
+    them all."""
+    try:
+        return tuple(jnp.broadcast_shapes(*shapes.values()))
+    except ValueError:
+        listed = ", ".join(f"{k} {tuple(v)}" for k, v in shapes.items())
+        raise ValueError(f"batch shapes do not broadcast: {listed}") from None
 
 
 def _base_target(robot: Robot, T_target, T_world_base) -> jax.Array:
@@ -152,6 +229,7 @@ def _require_ur(robot: Robot, what: str) -> None:
 BRANCH_LABELS: tuple[str, ...] = tuple(
     f"shoulder{s} wrist{w} elbow{e}" for s in "+-" for w in "+-" for e in "+-"
 )
+_BRANCH_SIGNS = tuple((s, w, e) for s in (1.0, -1.0) for w in (1.0, -1.0) for e in (1.0, -1.0))
 
 
 def _soa_dh(c, s, d, a, alpha):
@@ -175,29 +253,41 @@ def _soa_inv(A):
     return Rt, tuple(-sum(Rt[i][k] * p[k] for k in range(3)) for i in range(3))
 
 
+@jax.custom_jvp
 def _sqrt_1m(c):
-    """``sqrt(1 − c²)`` for ``c`` already clipped to [−1, 1]."""
+    """``sqrt(1 − c²)`` for ``c`` already clipped to [−1, 1], with a zero (not infinite)
+    derivative where ``c = ±1``, so the closed form's derivatives stay finite (if huge and
+    meaningless) at the singular configurations where two branches meet."""
     return jnp.sqrt(jnp.maximum((1.0 - c) * (1.0 + c), 0.0))
 
 
-def _ur_solutions(robot: Robot, T06: jax.Array) -> tuple[jax.Array, jax.Array]:
-    """DH joint angles θ ``(..., 8, 6)`` of the flange pose ``T06 (..., 4, 4)`` (base frame),
-    and a mask ``(..., 8)`` of the geometric feasibility conditions.
+@_sqrt_1m.defjvp
+def _sqrt_1m_jvp(primals, tangents):
+    (c,), (dc,) = primals, tangents
+    y = _sqrt_1m(c)
+    pos = y > 0
+    return y, jnp.where(pos, -c / jnp.where(pos, y, 1.0), 0.0) * dc
 
-    Struct-of-arrays form, branch axes ``(shoulder 2, wrist 2, elbow 2)`` broadcast only where a
-    quantity depends on them, and cosines/sines propagated algebraically: only the six final
-    angles cost an ``atan2``, so XLA fuses the whole closed form into a few elementwise loops."""
-    dtype = T06.dtype
-    tol = 1e3 * float(jnp.finfo(dtype).eps)
+
+def _closed_form(robot: Robot, R, p, signs):
+    """The UR closed form on struct-of-arrays entries (the one derivation; every closed-form
+    entry point calls it).
+
+    ``R`` (3×3 nested tuples) and ``p`` (3-tuple) are the entries of the flange pose in the base
+    frame; ``signs = (σ_shoulder, σ_wrist, σ_elbow)`` are ±1, Python floats (one branch) or
+    arrays broadcasting against the entries (several branches at once). Returns the six DH
+    angles θ (each of the broadcast shape), the mask of the geometric existence conditions, and
+    the three existence ("reach") arguments ``(cos φ, cos θ5, cos θ3)`` before clipping.
+
+    Cosines and sines are propagated algebraically (only the six final angles cost an
+    ``atan2``), so XLA fuses the whole closed form into a few elementwise loops."""
+    dtype = p[0].dtype
+    eps = float(jnp.finfo(dtype).eps)
+    tol = 1e3 * eps
     d1, d4, d5, d6 = robot.d[0], robot.d[3], robot.d[4], robot.d[5]
     a2, a3 = robot.a[1], robot.a[2]
     alpha = robot.alpha
-    sig = jnp.asarray([1.0, -1.0], dtype)
-    sig_s, sig_w, sig_e = sig[:, None, None], sig[None, :, None], sig[None, None, :]
-
-    # entries with three trailing branch axes (…, 1, 1, 1)
-    R = tuple(tuple(T06[..., i, j, None, None, None] for j in range(3)) for i in range(3))
-    p = tuple(T06[..., i, 3, None, None, None] for i in range(3))
+    sig_s, sig_w, sig_e = signs
     # θ1: the wrist centre p05 = p − d6·z6 lies at distance d4 from the shoulder's plane
     p05x, p05y = p[0] - d6 * R[0][2], p[1] - d6 * R[1][2]
     r = jnp.hypot(p05x, p05y)
@@ -215,17 +305,20 @@ def _ur_solutions(robot: Robot, T06: jax.Array) -> tuple[jax.Array, jax.Array]:
     ok5 = jnp.abs(c5_raw) <= 1.0 + tol
     c5 = jnp.clip(jnp.where(jnp.isfinite(c5_raw), c5_raw, 0.0), -1.0, 1.0)
     # θ6 from the base axes seen in the flange frame: (x6, y6) = sin θ5·(cos θ6, sin θ6), so
-    # |sin θ5| = hypot(x6, y6), accurate near the wrist singularity where acos(c5) is not
+    # |sin θ5| = hypot(x6, y6), accurate near the wrist singularity where acos(c5) is not. Its
+    # direction is uncertain by ~eps/|sin θ5|, but an error δ in θ6 moves the tool by only
+    # ~|sin θ5|·δ (θ4 absorbs the rest), so it is used down to |sin θ5| ~ 100·eps.
+    A1 = _soa_dh(c1, s1, d1, 0.0, alpha[0])
     y6_raw = -R[0][1] * s1 + R[1][1] * c1
     x6_raw = R[0][0] * s1 - R[1][0] * c1
     h6 = jnp.hypot(x6_raw, y6_raw)
     s5 = sig_w * h6
-    singular6 = h6 < tol**0.5  # wrist singularity: θ6 is free, set to 0 (θ4 absorbs it)
+    singular6 = h6 <= 1e2 * eps
     h6 = jnp.where(singular6, 1.0, h6)
-    c6 = jnp.where(singular6, 1.0, sig_w * x6_raw / h6)
-    s6 = jnp.where(singular6, 0.0, sig_w * y6_raw / h6)
+    c6, s6 = _wrist_singular_theta6(robot, R, p, A1, singular6)
+    c6 = jnp.where(singular6, c6, sig_w * x6_raw / h6)
+    s6 = jnp.where(singular6, s6, sig_w * y6_raw / h6)
     # the planar 2R problem (joints 2, 3) for frame 1 → frame 4
-    A1 = _soa_dh(c1, s1, d1, 0.0, alpha[0])
     A56 = _soa_mul(_soa_dh(c5, s5, d5, 0.0, alpha[4]), _soa_dh(c6, s6, d6, 0.0, alpha[5]))
     T14 = _soa_mul(_soa_mul(_soa_inv(A1), (R, p)), _soa_inv(A56))
     px, py = T14[1][0], T14[1][1]
@@ -243,20 +336,85 @@ def _ur_solutions(robot: Robot, T06: jax.Array) -> tuple[jax.Array, jax.Array]:
     # frame 4's x-axis in frame 3: frame 1's rotated by −(θ2 + θ3) about z (α2 = α3 = 0)
     c23, s23 = c2 * c3 - s2 * s3, s2 * c3 + c2 * s3
     x4x, x4y = T14[0][0][0], T14[0][1][0]
-    shape = jnp.broadcast_shapes(c23.shape, x4x.shape)
-    angles = [
+    theta = (
         jnp.arctan2(s1, c1),
         jnp.arctan2(Y2, X2),
         jnp.arctan2(s3, c3),
         jnp.arctan2(c23 * x4y - s23 * x4x, c23 * x4x + s23 * x4y),
         jnp.arctan2(s5, c5),
         jnp.arctan2(s6, c6),
-    ]
-    theta = jnp.stack([jnp.broadcast_to(t, shape) for t in angles], axis=-1)
-    finite = jnp.all(jnp.isfinite(T06), axis=(-2, -1))[..., None, None, None]
-    ok = jnp.broadcast_to(ok1 & ok5 & ok3 & (L2 > 0) & finite, shape)
+    )
+    ok = ok1 & ok5 & ok3 & (L2 > 0)
+    return theta, ok, (c_phi_raw, c5_raw, c3_raw)
+
+
+def _wrist_singular_theta6(robot: Robot, R, p, A1, singular6):
+    """``(cos θ6, sin θ6)`` at the wrist singularity (``sin θ5 = 0``, joint 6 parallel to
+    joints 2–4), where θ6 is free: any choice is exact for the orientation (θ4 absorbs it), but
+    it fixes the joint-5 axis z4 = −(sin θ6·x6 + cos θ6·y6), hence frame 4's origin
+    ``p05 − d5·z4`` on a circle of radius d5 around the wrist centre in the arm's plane, which
+    the planar 2R problem must reach. Choose z4 so that this origin lies at distance
+    ``max(|a2|, |a3|)`` (the middle of the 2R annulus) from joint 2's axis, or as close to it
+    as the circle allows: solvable whenever any choice is. Returns (1, 0) where not singular."""
+    d5, d6 = robot.d[4], robot.d[5]
+    a2, a3 = robot.a[1], robot.a[2]
+    (Ra, pa) = _soa_inv(A1)
+    p05 = tuple(p[i] - d6 * R[i][2] for i in range(3))
+    # the wrist centre in frame 1 (x1, y1 span the arm's plane), with safe values elsewhere
+    X = sum(Ra[0][k] * p05[k] for k in range(3)) + pa[0]
+    Y = sum(Ra[1][k] * p05[k] for k in range(3)) + pa[1]
+    X = jnp.where(singular6, X, 1.0)
+    Y = jnp.where(singular6, Y, 0.0)
+    rho2 = X * X + Y * Y
+    rho = jnp.sqrt(jnp.where(rho2 > 0, rho2, 1.0))
+    ex, ey = jnp.where(rho2 > 0, X / rho, 1.0), jnp.where(rho2 > 0, Y / rho, 0.0)
+    r_star = jnp.clip(
+        jnp.maximum(jnp.abs(a2), jnp.abs(a3)), jnp.abs(rho - jnp.abs(d5)), rho + jnp.abs(d5)
+    )
+    den = 2.0 * d5 * rho
+    cg = (rho * rho + d5 * d5 - r_star * r_star) / jnp.where(den != 0, den, 1.0)
+    cg = jnp.where(den != 0, jnp.clip(cg, -1.0, 1.0), 1.0)
+    sg = _sqrt_1m(cg)
+    ux, uy = cg * ex - sg * ey, cg * ey + sg * ex  # z4 in frame 1: the radial unit turned by γ
+    R1 = A1[0]
+    z4 = tuple(R1[i][0] * ux + R1[i][1] * uy for i in range(3))
+    s6 = -sum(z4[i] * R[i][0] for i in range(3))
+    c6 = -sum(z4[i] * R[i][1] for i in range(3))
+    h = jnp.hypot(c6, s6)
+    good = singular6 & (h > 0)
+    h = jnp.where(good, h, 1.0)
+    return jnp.where(good, c6 / h, 1.0), jnp.where(good, s6 / h, 0.0)
+
+
+def _ur_solutions(robot: Robot, T06: jax.Array, branch: int | None = None):
+    """DH joint angles of the flange pose ``T06 (..., 4, 4)`` (base frame): every branch,
+    ``θ (..., 8, 6)`` with the mask ``(..., 8)`` and reach arguments ``(..., 8, 3)`` (branch
+    axes broadcast only where a quantity depends on them), or one static ``branch`` (index into
+    :data:`BRANCH_LABELS`): ``θ (..., 6)``, ``(...)``, ``(..., 3)``."""
     batch = T06.shape[:-2]
-    return theta.reshape(batch + (8, N_JOINTS)), ok.reshape(batch + (8,))
+    finite = jnp.all(jnp.isfinite(T06), axis=(-2, -1))
+    if branch is None:
+        sig = jnp.asarray([1.0, -1.0], T06.dtype)
+        signs = (sig[:, None, None], sig[None, :, None], sig[None, None, :])
+        R = tuple(tuple(T06[..., i, j, None, None, None] for j in range(3)) for i in range(3))
+        p = tuple(T06[..., i, 3, None, None, None] for i in range(3))
+        finite = finite[..., None, None, None]
+        tail = (8,)
+    else:
+        signs = _BRANCH_SIGNS[branch]
+        R = tuple(tuple(T06[..., i, j] for j in range(3)) for i in range(3))
+        p = tuple(T06[..., i, 3] for i in range(3))
+        tail = ()
+    angles, ok, reach = _closed_form(robot, R, p, signs)
+    shape = jnp.broadcast_shapes(*(t.shape for t in angles + reach), ok.shape, finite.shape)
+    theta = jnp.stack([jnp.broadcast_to(t, shape) for t in angles], axis=-1)
+    reach = jnp.stack([jnp.broadcast_to(t, shape) for t in reach], axis=-1)
+    ok = jnp.broadcast_to(ok & finite, shape)
+    return (
+        theta.reshape(batch + tail + (N_JOINTS,)),
+        ok.reshape(batch + tail),
+        reach.reshape(batch + tail + (3,)),
+    )
 
 
 def ik_analytic(
@@ -269,11 +427,12 @@ def ik_analytic(
     ``p − d6·z``, which lies at distance ``d4`` from the shoulder's plane; θ5 from the flange
     position along the shoulder's offset axis; θ6 from the base axes seen in the flange; then a
     planar two-link problem for θ2, θ3 and θ4 from the remaining rotation. At the wrist
-    singularity (``sin θ5 = 0``) θ6 is free and set to 0 (θ4 absorbs it).
+    singularity (``sin θ5 = 0``, to within ``100·eps``) θ6 is free; it is chosen so that the
+    planar problem has a solution whenever one exists (θ4 absorbs the rest).
 
     Args:
         robot: a robot with ``family == "ur"`` (any DH lengths, tool and θ offsets).
-        T_target: ``(..., 4, 4)`` tool poses in the world.
+        T_target: ``(..., 4, 4)`` tool poses in the world (float32 or float64).
         T_world_base: optional ``(4, 4)`` or ``(..., 4, 4)`` base pose in the world.
         q_near: optional ``(..., 6)`` configuration; each angle is shifted by a multiple of 2π to
             be closest to it within the limits (default: the midpoint of the limits).
@@ -282,49 +441,130 @@ def ik_analytic(
     Returns:
         ``q (..., 8, 6)`` [rad], always finite (zeros where no solution exists), branch order
         :data:`BRANCH_LABELS`; ``valid (..., 8)`` True where the solution exists, lies inside the
-        joint limits and reproduces the target within ``tol`` (False for unreachable or NaN
-        targets).
+        joint limits and reproduces the target within ``tol``. False for unreachable targets,
+        and (under ``jit``, where values are not checked) for NaN or non-rigid targets or base
+        poses and for non-finite ``q_near``. Batch shape: ``T_target``, ``T_world_base`` and
+        ``q_near`` broadcast together.
+    Raises:
+        ValueError: a non-UR robot; a bad shape or dtype; concrete input with a non-rigid
+            (finite) pose, a non-finite ``q_near`` or a negative ``tol``.
     """
+    robot, T_target, T_world_base, near, tol = _prepare_analytic(
+        robot, T_target, T_world_base, q_near, tol, "ik_analytic"
+    )
+    return _ik_analytic_jit(robot, T_target, T_world_base, near, tol)
+
+
+def ik_analytic_branch(
+    robot: Robot,
+    T_target,
+    branch: int,
+    T_world_base=None,
+    *,
+    q_near=None,
+    tol=None,
+    verify: bool = True,
+    return_reach: bool = False,
+):
+    """One closed-form branch of a UR-family arm, without computing the other seven.
+
+    The same derivation, numbers and validity rule as :func:`ik_analytic` (its ``branch``-th
+    solution, see :data:`BRANCH_LABELS` and :func:`branch_index`), for sweeps that follow one
+    branch.
+
+    Args:
+        robot: a robot with ``family == "ur"``.
+        T_target: ``(..., 4, 4)`` tool poses in the world.
+        branch: static branch index, 0..7.
+        T_world_base: optional ``(4, 4)`` or ``(..., 4, 4)`` base pose in the world.
+        q_near, tol: as for :func:`ik_analytic`.
+        verify: static; include the FK round trip in ``valid`` (as :func:`ik_analytic` does).
+            ``False`` skips it (cheaper): ``valid`` then means the existence conditions hold
+            (within ``1000·eps``), the target is finite and rigid, and ``q`` is in the limits.
+        return_reach: static; also return the three existence arguments.
+    Returns:
+        ``q (..., 6)`` [rad] (finite; zeros where no solution exists) and ``valid (...)``; with
+        ``return_reach``, also ``reach (..., 3)``: ``(d4 / r, cos θ5, cos θ3)`` before clipping
+        (``r``: distance of the wrist centre from the base z-axis), the branch exists iff all
+        three lie in [−1, 1]; differentiable with respect to the target and the robot.
+    Raises:
+        ValueError: as :func:`ik_analytic`, or a ``branch`` outside 0..7.
+    """
+    if isinstance(branch, bool) or not isinstance(branch, int | np.integer) or not 0 <= branch < 8:
+        raise ValueError(f"branch must be an int in 0..7, got {branch!r}")
+    robot, T_target, T_world_base, near, tol = _prepare_analytic(
+        robot, T_target, T_world_base, q_near, tol, "ik_analytic_branch"
+    )
+    q, valid, reach = _ik_branch_jit(
+        robot, T_target, T_world_base, near, tol, int(branch), bool(verify)
+    )
+    return (q, valid, reach) if return_reach else (q, valid)
+
+
+def _prepare_analytic(robot, T_target, T_world_base, q_near, tol, what):
     _check_robot(robot)
-    _require_ur(robot, "ik_analytic")
+    _require_ur(robot, what)
     T_target = _check_target(T_target)
     dtype = T_target.dtype
     robot = robot.astype(dtype) if robot.dtype != dtype else robot
+    shapes = {"T_target": T_target.shape[:-2]}
     if T_world_base is not None:
         T_world_base = _check_target(T_world_base, "T_world_base").astype(dtype)
-    tol = float(jnp.finfo(dtype).eps) ** 0.5 if tol is None else tol
+        shapes["T_world_base"] = T_world_base.shape[:-2]
+    if q_near is not None:
+        q_near = _check_q_like(q_near, "q_near", dtype)
+        shapes["q_near"] = q_near.shape[:-1]
+    _broadcast_batches(shapes)
+    if tol is None:
+        tol = float(jnp.finfo(dtype).eps) ** 0.5
+    elif _is_concrete(tol) and not (np.ndim(tol) == 0 and float(tol) >= 0.0):
+        raise ValueError(f"tol must be a non-negative scalar, got {tol!r}")
+    return robot, T_target, T_world_base, q_near, jnp.asarray(tol, dtype)
 
-    near = None if q_near is None else jnp.asarray(q_near, dtype)
-    return _ik_analytic_jit(robot, T_target, T_world_base, near, jnp.asarray(tol, dtype))
 
-
-def _analytic_core(robot, T_target, T_world_base, q_near, tol, verify: bool = True):
-    """``(q (..., 8, 6), valid (..., 8))``. ``verify`` adds the FK round trip to the validity
-    test (without it: the geometric existence conditions and the joint limits only)."""
+def _analytic_core(robot, T_target, T_world_base, q_near, tol, verify=True, branch=None):
+    """``(q (..., 8, 6), valid (..., 8), reach (..., 8, 3))``, or with a static ``branch``
+    ``(q (..., 6), valid (...), reach (..., 3))``. ``verify`` adds the FK round trip to the
+    validity test (without it: the geometric existence conditions, finite rigid input and the
+    joint limits)."""
     T06 = _base_target(robot, T_target, T_world_base)
-    theta, ok = _ur_solutions(robot, T06)
+    good = _rigid(jax.lax.stop_gradient(T_target))
+    if T_world_base is not None:
+        good = good & _rigid(jax.lax.stop_gradient(T_world_base))
+    if q_near is not None:
+        batch = jnp.broadcast_shapes(T06.shape[:-2], q_near.shape[:-1])
+        T06 = jnp.broadcast_to(T06, batch + (4, 4))
+        good = good & jnp.all(jnp.isfinite(jax.lax.stop_gradient(q_near)), axis=-1)
+    theta, ok, reach = _ur_solutions(robot, T06, branch)
     q = theta - robot.theta_offset
+    one = branch is not None
     if q_near is None:
         near = 0.5 * (robot.q_min + robot.q_max)
     else:
-        near = jnp.broadcast_to(q_near[..., None, :], q.shape)
+        near = jnp.broadcast_to(q_near if one else q_near[..., None, :], q.shape)
     q = _wrap_into_limits(q, near, robot.q_min, robot.q_max)
     q = jnp.where(jnp.isfinite(q), q, 0.0)
     in_limits = jnp.all((q >= robot.q_min) & (q <= robot.q_max), axis=-1)
-    valid = ok & in_limits
+    valid = ok & in_limits & (good if one else good[..., None])
     if verify:
         T_fk = fk(robot, q)  # flange + tool; compare in the base frame
-        T_tb = _mm(T06, robot.T_flange_tool)[..., None, :, :]
+        T_tb = _mm(T06, robot.T_flange_tool)
+        T_tb = T_tb if one else T_tb[..., None, :, :]
         pos_err = jnp.linalg.norm(T_fk[..., :3, 3] - T_tb[..., :3, 3], axis=-1)
         # ‖R_fk − R_target‖_F = 2·√2·|sin(angle/2)| ≈ √2·angle for small errors
         d2 = jnp.sum((T_fk[..., :3, :3] - T_tb[..., :3, :3]) ** 2, axis=(-2, -1))
         valid = valid & (pos_err <= tol) & (jnp.sqrt(d2 / 2) <= tol)
-    return q, valid
+    return q, valid, reach
 
 
 @_jit()
 def _ik_analytic_jit(robot, T_target, T_world_base, q_near, tol):
-    return _analytic_core(robot, T_target, T_world_base, q_near, tol)
+    return _analytic_core(robot, T_target, T_world_base, q_near, tol)[:2]
+
+
+@_jit(static_argnames=("branch", "verify"))
+def _ik_branch_jit(robot, T_target, T_world_base, q_near, tol, branch, verify):
+    return _analytic_core(robot, T_target, T_world_base, q_near, tol, verify, branch)
 
 
 def branch_index(robot: Robot, q) -> jax.Array:
@@ -359,7 +599,7 @@ class IKConfig:
     other field is a traced leaf (changing it does not).
 
     Attributes:
-        max_iters: iteration cap (static).
+        max_iters: iteration cap (static), ≥ 1.
         pos_tol: position tolerance [m]; converged means ``pos_err ≤ pos_tol``.
         rot_tol: rotation tolerance [rad] (pose mode: rotation angle of the error; axis mode:
             angle between the tool z-axis and the target's).
@@ -369,9 +609,19 @@ class IKConfig:
         lambda_max: damping beyond which an element is declared stalled (stops, not converged).
         axis_switch: axis mode: residual norm below which the solver takes the constrained
             Gauss–Newton (SQP) steps that pick the spin; above it, plain LM on the 5 constraints.
+        singular_tol: relative threshold of :attr:`IKResult.singular`: a solution is singular
+            when ``sigma_min ≤ singular_tol · ‖J‖_F`` (``J``: the constraint Jacobian). At the
+            default, the square root of the default tolerances, a solution converged to 1e-10
+            is only determined to about 1e-5 rad along the near-singular direction, so its
+            derivative there has no correct digit.
 
     Tolerances below ``64·eps`` of the working dtype are raised to it (1.4e-14 in float64,
-    7.6e-6 in float32), so a float64 default can be used unchanged in float32.
+    7.6e-6 in float32), so a float64 default can be used unchanged in float32; ``singular_tol``
+    is raised to ``sqrt(64·eps)`` (2.8e-3 in float32).
+
+    Raises:
+        ValueError: on construction, for ``max_iters < 1`` or a tolerance, damping or switch
+            value that is not a positive finite number (checked for concrete numbers).
     """
 
     max_iters: int = dataclasses.field(default=50, metadata=dict(static=True))
@@ -381,6 +631,22 @@ class IKConfig:
     lambda_init: float = 1e-3
     lambda_max: float = 1e12
     axis_switch: float = 1e-3
+    singular_tol: float = 1e-5
+
+    def __post_init__(self):
+        # runs on every construction, including JAX's own unflattening with traced or
+        # placeholder leaves: only Python and NumPy numbers are checked
+        m = self.max_iters
+        if isinstance(m, bool) or not isinstance(m, int | np.integer) or m < 1:
+            raise ValueError(f"IKConfig.max_iters must be an int ≥ 1, got {m!r}")
+        for f in dataclasses.fields(self)[1:]:
+            v = getattr(self, f.name)
+            if isinstance(v, bool) or not isinstance(v, int | float | np.number):
+                continue
+            if not (math.isfinite(float(v)) and float(v) > 0.0):
+                raise ValueError(f"IKConfig.{f.name} must be a positive finite number, got {v!r}")
+        if isinstance(self.singular_tol, int | float | np.number) and self.singular_tol >= 1:
+            raise ValueError(f"IKConfig.singular_tol must be < 1, got {self.singular_tol!r}")
 
 
 @jax.tree_util.register_dataclass
@@ -390,10 +656,22 @@ class IKResult:
 
     Attributes:
         q: ``(..., 6)`` joint angles [rad], always finite and inside the joint limits.
-        converged: ``(...,)`` bool — the tolerances of :class:`IKConfig` are met.
-        pos_err: ``(...,)`` tool position error [m] (``inf`` for a NaN target).
-        rot_err: ``(...,)`` rotation error [rad] (axis mode: angle between the tool axes).
+        converged: ``(...,)`` bool — the tolerances of :class:`IKConfig` are met (never for a
+            NaN, infinite or non-rigid target, base pose, seed or ``q_ref``, nor for a
+            negative or NaN ``spin_weight``).
+        pos_err: ``(...,)`` tool position error [m] (``inf`` where the target was not
+            evaluated: NaN or non-rigid target or base pose).
+        rot_err: ``(...,)`` rotation error [rad] (axis mode: angle between the tool axes;
+            ``inf`` as ``pos_err``).
         iterations: ``(...,)`` int32 LM iterations of the selected seed.
+        sigma_min: ``(...,)`` smallest singular value of the constraint Jacobian at ``q``
+            (pose: the 6×6 geometric Jacobian; axis: the 5 rows of the position and tool-axis
+            constraints), computed as ``(Σ σᵢ⁻²)^(−1/2)`` — within a factor ``√6`` below the
+            smallest singular value, and equal to it to first order near a singularity. Units
+            of the Jacobian ([m/rad] and [1] rows).
+        singular: ``(...,)`` bool — ``sigma_min ≤ singular_tol·‖J‖_F``: ``q`` is (numerically)
+            at a singularity. Its derivative is then not meaningful: :func:`ik` returns a
+            finite, damped least-squares one instead of the (infinite or undefined) exact one.
     """
 
     q: jax.Array
@@ -401,6 +679,8 @@ class IKResult:
     pos_err: jax.Array
     rot_err: jax.Array
     iterations: jax.Array
+    sigma_min: jax.Array
+    singular: jax.Array
 
 
 def _eval(mode: str, robot: Robot, q, T_t, q_ref, spin_w):
@@ -427,7 +707,7 @@ def _eval(mode: str, robot: Robot, q, T_t, q_ref, spin_w):
     r = jnp.concatenate([dp, r_axis], axis=-1)
     Jr = jnp.concatenate([Jv, J_axis], axis=-2)
     rot_err = jnp.arctan2(jnp.linalg.norm(jnp.cross(z_c, z_t), axis=-1), dot(z_c, z_t))
-    sw = jnp.sqrt(spin_w)
+    sw = jnp.sqrt(jnp.maximum(spin_w, 0.0))
     s = jnp.concatenate(
         [q - q_ref, sw * jnp.stack([dot(x_t, x_c) - 1.0, dot(y_t, x_c)], axis=-1)], axis=-1
     )
@@ -461,7 +741,8 @@ def _solve_lm(
 
     One FK + Jacobian evaluation per iteration (the candidate of the previous iteration is
     evaluated at the top of the loop body, so the graph holds it once). Returns
-    ``(q, converged, pos_err, rot_err, iterations)``, each with leading ``N``."""
+    ``(q, converged, pos_err, rot_err, iterations, Jc)``, each with leading ``N``; ``Jc`` is
+    the constraint Jacobian at ``q`` (pose ``(N, 6, 6)``, axis ``(N, 5, 6)``)."""
     dtype = q0.dtype
     floor = 64.0 * float(jnp.finfo(dtype).eps)
     pos_tol = jnp.maximum(jnp.asarray(config.pos_tol, dtype), floor)
@@ -487,7 +768,10 @@ def _solve_lm(
 
     cur0 = jax.eval_shape(evaluate, q0)
     cur0 = jax.tree_util.tree_map(lambda x: jnp.zeros(x.shape, x.dtype), cur0)
+    # an element that is never evaluated (nothing to do) must never look converged
     cur0["F"] = jnp.full(n, jnp.inf, dtype)
+    cur0["pe"] = jnp.full(n, jnp.inf, dtype)
+    cur0["re"] = jnp.full(n, jnp.inf, dtype)
     zeros = jnp.zeros(n, dtype)
     state = dict(
         cur=cur0,
@@ -580,7 +864,8 @@ def _solve_lm(
 
     st = jax.lax.while_loop(cond, body, state)
     pt = st["cur"]
-    return pt["q"], st["conv"], pt["pe"], pt["re"], jnp.maximum(st["iters"], 0)
+    Jc = pt["Jr"][..., :5, :] if axis else pt["Jr"]
+    return pt["q"], st["conv"], pt["pe"], pt["re"], jnp.maximum(st["iters"], 0), Jc
 
 
 # ---------------------------------------------------------------------------------------
@@ -611,8 +896,11 @@ def _fk_single(robot: Robot, q, T_wb):
 
 
 def _constraints_single(mode, q, robot, T_t, T_wb, q_ref, spin_w):
-    """Per element: pose mode → the 6 residuals; axis mode → (the 5 constraints, the secondary
-    residual s). World frame, full chain (base, DH, tool), so every parameter is differentiable."""
+    """Per element: pose mode → the 6 residuals; axis mode → (the 5 constraints, the objective
+    ``½|q − q_ref|² + ½·spin_w·|(x_tᵀx − 1, y_tᵀx)|²``, i.e. ``spin_w·(1 − cos σ)`` on the
+    constraint manifold). World frame, full chain (base, DH, tool), so every parameter is
+    differentiable; ``spin_w`` enters linearly (no square root, whose derivative at 0 is
+    infinite)."""
     T = _fk_single(robot, q, T_wb)
     p, R = T[:3, 3], T[:3, :3]
     dp = p - T_t[:3, 3]
@@ -620,46 +908,79 @@ def _constraints_single(mode, q, robot, T_t, T_wb, q_ref, spin_w):
     if mode == "pose":
         return jnp.concatenate([dp, lie.so3_log(R @ R_t.T)])
     c = jnp.concatenate([dp, jnp.stack([R_t[:, 0] @ R[:, 2], R_t[:, 1] @ R[:, 2]])])
-    sw = jnp.sqrt(spin_w)
-    s = jnp.concatenate(
-        [q - q_ref, sw * jnp.stack([R_t[:, 0] @ R[:, 0] - 1.0, R_t[:, 1] @ R[:, 0]])]
-    )
-    return c, s
+    spin = jnp.stack([R_t[:, 0] @ R[:, 0] - 1.0, R_t[:, 1] @ R[:, 0]])
+    dq = q - q_ref
+    return c, 0.5 * jnp.sum(dq * dq) + 0.5 * spin_w * jnp.sum(spin * spin)
 
 
 def _optimality_single(mode, x, robot, T_t, T_wb, q_ref, spin_w):
     """The root function F(x, θ) = 0 the solution satisfies. Pose: ``x = q``, F = residual.
-    Axis: ``x = (q, μ)``, F = KKT conditions of ``min ½|s(q)|²`` s.t. ``c(q) = 0``."""
+    Axis: ``x = (q, μ)``, F = KKT conditions of ``min objective(q)`` s.t. ``c(q) = 0``."""
     if mode == "pose":
         return _constraints_single(mode, x, robot, T_t, T_wb, q_ref, spin_w)
     q, mu = x[:N_JOINTS], x[N_JOINTS:]
 
     def lagrangian(q):
-        c, s = _constraints_single(mode, q, robot, T_t, T_wb, q_ref, spin_w)
-        return 0.5 * jnp.sum(s * s) + jnp.sum(mu * c)
+        c, f = _constraints_single(mode, q, robot, T_t, T_wb, q_ref, spin_w)
+        return f + jnp.sum(mu * c)
 
     c, _ = _constraints_single(mode, q, robot, T_t, T_wb, q_ref, spin_w)
     return jnp.concatenate([jax.grad(lagrangian)(q), c])
 
 
-def _multipliers_single(mode, q, robot, T_t, T_wb, q_ref, spin_w):
-    """Axis mode: least-squares Lagrange multipliers μ (5,) at a solution q."""
+def _multipliers_single(mode, q, robot, T_t, T_wb, q_ref, spin_w, damp):
+    """Axis mode: least-squares Lagrange multipliers μ (5,) at a solution q (damped by
+    ``damp·‖Jc‖_F`` where the constraint Jacobian is singular, ``damp = 0`` otherwise)."""
 
     def c_of(q):
         return _constraints_single(mode, q, robot, T_t, T_wb, q_ref, spin_w)[0]
 
-    def half_s2(q):
-        s = _constraints_single(mode, q, robot, T_t, T_wb, q_ref, spin_w)[1]
-        return 0.5 * jnp.sum(s * s)
+    def objective(q):
+        return _constraints_single(mode, q, robot, T_t, T_wb, q_ref, spin_w)[1]
 
     Jc = jax.jacfwd(c_of)(q)
-    g = jax.grad(half_s2)(q)
-    return -jnp.linalg.solve(Jc @ Jc.T, Jc @ g)
+    g = jax.grad(objective)(q)
+    G = Jc @ Jc.T + (damp**2 * jnp.sum(Jc * Jc)) * jnp.eye(Jc.shape[0], dtype=Jc.dtype)
+    return -jnp.linalg.solve(G, Jc @ g)
+
+
+def _conditioning(Jc: jax.Array) -> tuple[jax.Array, jax.Array]:
+    """``(sigma_min, ‖Jc‖_F)`` of ``Jc (..., k, n)``, ``k ≤ n``: ``sigma_min = (Σ σᵢ⁻²)^(−1/2)
+    = tr((Jc Jcᵀ)⁻¹)^(−1/2)`` by an unrolled Cholesky factorisation of the Gram matrix (fused
+    elementwise arithmetic, far cheaper than a batched SVD); 0 where the factorisation breaks
+    down (exactly singular). Resolves values down to about ``sqrt(eps)·‖Jc‖``."""
+    k, n = Jc.shape[-2:]
+    rows = [[Jc[..., i, m] for m in range(n)] for i in range(k)]
+    G = [[sum(rows[i][m] * rows[j][m] for m in range(n)) for j in range(k)] for i in range(k)]
+    L = [[None] * k for _ in range(k)]
+    broken = jnp.zeros(Jc.shape[:-2], bool)
+    for j in range(k):
+        s = G[j][j] - sum(L[j][m] * L[j][m] for m in range(j))
+        broken = broken | ~(s > 0)
+        L[j][j] = jnp.sqrt(jnp.where(s > 0, s, 1.0))
+        for i in range(j + 1, k):
+            L[i][j] = (G[i][j] - sum(L[i][m] * L[j][m] for m in range(j))) / L[j][j]
+    # tr(G⁻¹) = ‖L⁻¹‖_F², L⁻¹ by forward substitution
+    M = [[None] * k for _ in range(k)]
+    for j in range(k):
+        M[j][j] = 1.0 / L[j][j]
+        for i in range(j + 1, k):
+            M[i][j] = -sum(L[i][m] * M[m][j] for m in range(j, i)) / L[i][i]
+    tr = sum(M[i][j] * M[i][j] for j in range(k) for i in range(j, k))
+    sigma_min = jnp.where(broken, 0.0, jax.lax.rsqrt(tr))
+    frob = jnp.sqrt(sum(G[i][i] for i in range(k)))
+    return sigma_min, frob
+
+
+def _singular_tol(config: IKConfig, dtype) -> jax.Array:
+    return jnp.maximum(
+        jnp.asarray(config.singular_tol, dtype), math.sqrt(64.0 * float(jnp.finfo(dtype).eps))
+    )
 
 
 @functools.partial(jax.custom_jvp, nondiff_argnums=(0,))
-def _implicit_identity(mode, q_star, conv, robot, T_t, T_wb, q_ref, spin_w):
-    del mode, conv, robot, T_t, T_wb, q_ref, spin_w
+def _implicit_identity(mode, q_star, conv, damp, robot, T_t, T_wb, q_ref, spin_w):
+    del mode, conv, damp, robot, T_t, T_wb, q_ref, spin_w
     return q_star
 
 
@@ -667,18 +988,24 @@ def _implicit_identity(mode, q_star, conv, robot, T_t, T_wb, q_ref, spin_w):
 def _implicit_jvp(mode, primals, tangents):
     """Implicit function theorem: ``q̇ = −[∂F/∂x]⁻¹ · ∂F/∂θ · θ̇`` at the solution, per element;
     zero for elements that did not converge (their A and b are sanitised so no NaN can leak
-    into shared parameters)."""
-    q_star, conv, robot, T_t, T_wb, q_ref, spin_w = primals
-    _, _, robot_d, T_t_d, T_wb_d, q_ref_d, spin_w_d = tangents
+    into shared parameters). Where ``damp > 0`` (singular solutions) ``A`` is rank-deficient
+    to working precision, and the damped least-squares solution
+    ``−(AᵀA + (damp·‖A‖_F)²·I)⁻¹·Aᵀb`` replaces it: finite, and the minimum-norm solution of the
+    linearised conditions in the limit of small damping. Every matrix that is solved is
+    regular in the elements where its result is not used, so reverse mode (the transpose of
+    this linear map) cannot produce NaN either."""
+    q_star, conv, damp, robot, T_t, T_wb, q_ref, spin_w = primals
+    _, _, _, robot_d, T_t_d, T_wb_d, q_ref_d, spin_w_d = tangents
     dtype = q_star.dtype
     eye4 = jnp.eye(4, dtype=dtype)
+    singular = conv & (damp > 0)
     T_wb_safe = jnp.where(conv[:, None, None], T_wb, eye4)
     T_here = jax.lax.stop_gradient(fk(robot, q_star, T_wb_safe))
     T_t_safe = jnp.where(conv[:, None, None], T_t, T_here)
     q_ref_safe = jnp.where(conv[:, None], q_ref, q_star)
     if mode == "axis":
-        mu = jax.vmap(_multipliers_single, (None, 0, None, 0, 0, 0, None))(
-            mode, q_star, robot, T_t_safe, T_wb_safe, q_ref_safe, spin_w
+        mu = jax.vmap(_multipliers_single, (None, 0, None, 0, 0, 0, None, 0))(
+            mode, q_star, robot, T_t_safe, T_wb_safe, q_ref_safe, spin_w, damp
         )
         x_star = jnp.concatenate([q_star, mu], axis=-1)
     else:
@@ -690,7 +1017,9 @@ def _implicit_jvp(mode, primals, tangents):
     A = jax.vmap(jax.jacfwd(F), (0, None, 0, 0, 0, None))(
         x_star, robot, T_t_safe, T_wb_safe, q_ref_safe, spin_w
     )
-    A = jnp.where(conv[:, None, None], A, jnp.eye(A.shape[-1], dtype=dtype))
+    eye = jnp.eye(A.shape[-1], dtype=dtype)
+    A = jnp.where(conv[:, None, None], A, eye)
+    A = jnp.where(jnp.isfinite(A), A, 0.0)
 
     def F_params(robot, T_t, T_wb, q_ref, spin_w):
         return jax.vmap(F, (0, None, 0, 0, 0, None))(x_star, robot, T_t, T_wb, q_ref, spin_w)
@@ -702,7 +1031,13 @@ def _implicit_jvp(mode, primals, tangents):
         (robot_d, T_t_d, T_wb_d, q_ref_d, spin_w_d),
     )
     b = jnp.where(conv[:, None], b, 0.0)
-    x_dot = -jnp.linalg.solve(A, b[..., None])[..., 0]
+    A_reg = jnp.where(singular[:, None, None], eye, A)
+    x_reg = -jnp.linalg.solve(A_reg, b[..., None])[..., 0]
+    At = jnp.swapaxes(A, -1, -2)
+    mu2 = (damp * jnp.sqrt(jnp.sum(A * A, axis=(-2, -1)))) ** 2
+    N = jnp.where(singular[:, None, None], At @ A + mu2[:, None, None] * eye, eye)
+    x_damped = -jnp.linalg.solve(N, (At @ b[..., None]))[..., 0]
+    x_dot = jnp.where(singular[:, None], x_damped, x_reg)
     return q_star, jnp.where(conv[:, None], x_dot[..., :N_JOINTS], 0.0)
 
 
@@ -789,15 +1124,13 @@ def ik(
     if not isinstance(config, IKConfig):
         raise ValueError(f"config must be an IKConfig, got {type(config).__name__}")
     T_target = _check_target(T_target)
-    if T_world_base is not None:
-        T_world_base = _check_target(T_world_base, "T_world_base")
+    shapes = {"T_target": T_target.shape[:-2]}
     if q0 is None:
         _require_ur(robot, "ik with q0=None (closed-form seeds)")
         dtype = T_target.dtype
+        seeds = False
     else:
-        q0 = jnp.asarray(q0)
-        if not jnp.issubdtype(q0.dtype, jnp.floating):
-            q0 = q0.astype(T_target.dtype)
+        q0 = _as_float(q0, "q0")
         if q0.ndim < 1 or q0.shape[-1] != N_JOINTS:
             raise ValueError(f"q0 must have shape (..., {N_JOINTS}), got {tuple(q0.shape)}")
         dtype = jnp.result_type(T_target.dtype, q0.dtype)
@@ -806,22 +1139,35 @@ def ik(
             seeds = q0.ndim == T_target.ndim
         if seeds and q0.ndim < 2:
             raise ValueError(f"q0 with a seed axis must have shape (..., S, 6), got {q0.shape}")
+        if seeds and q0.shape[-2] < 1:
+            raise ValueError(f"q0 must hold at least one seed per target, got {q0.shape}")
+        shapes["q0 (less its seed axis)" if seeds else "q0"] = q0.shape[: -2 if seeds else -1]
+    if T_world_base is not None:
+        T_world_base = _check_target(T_world_base, "T_world_base").astype(dtype)
+        shapes["T_world_base"] = T_world_base.shape[:-2]
     if q_ref is not None:
-        q_ref = jnp.asarray(q_ref, dtype)
-        if q_ref.ndim < 1 or q_ref.shape[-1] != N_JOINTS:
-            raise ValueError(f"q_ref must have shape (..., {N_JOINTS}), got {q_ref.shape}")
+        q_ref = _check_q_like(q_ref, "q_ref", dtype)
+        shapes["q_ref"] = q_ref.shape[:-1]
+    _broadcast_batches(shapes)
+    spin_weight = _check_spin_weight(spin_weight, dtype)
     robot = robot.astype(dtype) if robot.dtype != dtype else robot
     T_target = T_target.astype(dtype)
-    if T_world_base is not None:
-        T_world_base = T_world_base.astype(dtype)
-    spin_weight = jnp.asarray(spin_weight, dtype)
     return _ik_jit(robot, T_target, q0, T_world_base, config, q_ref, spin_weight, mode, bool(seeds))
+
+
+def _check_spin_weight(spin_weight, dtype) -> jax.Array:
+    w = _as_float(spin_weight, "spin_weight")
+    if w.ndim != 0:
+        raise ValueError(f"spin_weight must be a scalar, got shape {tuple(w.shape)}")
+    if _is_concrete(w) and not (bool(jnp.isfinite(w)) and float(w) >= 0.0):
+        raise ValueError(f"spin_weight must be a finite number ≥ 0, got {float(w)!r}")
+    return w.astype(dtype)
 
 
 def _best_analytic(robot, T_target, T_world_base, q_ref):
     """The closed-form solution closest to ``q_ref`` (default: the middle of the limits) among
     those that exist (no FK round trip here: LM verifies); any branch if none exists."""
-    q_all, valid = _analytic_core(robot, T_target, T_world_base, q_ref, 0.0, verify=False)
+    q_all, valid, _ = _analytic_core(robot, T_target, T_world_base, q_ref, 0.0, verify=False)
     ref = 0.5 * (robot.q_min + robot.q_max) if q_ref is None else q_ref[..., None, :]
     dist = jnp.sum((q_all - ref) ** 2, axis=-1)
     score = jnp.where(valid, dist, 1e20 + dist)
@@ -860,10 +1206,13 @@ def _ik_jit(robot, T_target, q0, T_world_base, config, q_ref, spin_weight, mode,
     # the numeric solve: no gradient flows through it (the implicit rule provides it)
     sg = jax.lax.stop_gradient
     robot_s, T_w_s, T_wb_s, q0_s = sg(robot), sg(T_w), sg(T_wb), sg(q0)
-    bad_target = ~(
-        jnp.all(jnp.isfinite(T_w_s), axis=(-2, -1)) & jnp.all(jnp.isfinite(T_wb_s), axis=(-2, -1))
-    )
+    # under jit nothing was checked: NaN/inf or non-rigid targets and base poses are not
+    # evaluated; NaN seeds, a NaN q_ref or a bad spin weight never converge
+    bad_target = ~(_rigid(T_w_s) & _rigid(T_wb_s))
     bad_seed = ~jnp.all(jnp.isfinite(q0_s), axis=-1)
+    bad_elem = bad_target | ~(sg(spin_weight) >= 0) | ~jnp.isfinite(sg(spin_weight))
+    if q_ref is not None:
+        bad_elem = bad_elem | ~jnp.all(jnp.isfinite(sg(ref_pick)), axis=-1)
     T_bt = _mm(
         lie.pose_inverse(jnp.where(bad_target[:, None, None], jnp.eye(4, dtype=dtype), T_wb_s)),
         T_w_s,
@@ -872,7 +1221,7 @@ def _ik_jit(robot, T_target, q0, T_world_base, config, q_ref, spin_weight, mode,
     q_start = jnp.clip(jnp.where(jnp.isfinite(q0_s), q0_s, mid), robot_s.q_min, robot_s.q_max)
     ref_elem_s = jnp.where(jnp.isfinite(sg(ref_elem)), sg(ref_elem), q_start)
     N = B * n_seeds
-    q, conv, pe, re, iters = _solve_lm(
+    q, conv, pe, re, iters, Jc = _solve_lm(
         mode,
         robot_s,
         jnp.repeat(T_bt, n_seeds, axis=0),
@@ -880,9 +1229,10 @@ def _ik_jit(robot, T_target, q0, T_world_base, config, q_ref, spin_weight, mode,
         ref_elem_s.reshape(N, N_JOINTS),
         sg(spin_weight),
         config,
-        (jnp.repeat(bad_target, n_seeds) | bad_seed.reshape(N)),
+        (jnp.repeat(bad_elem, n_seeds) | bad_seed.reshape(N)),
         n_seeds,
     )
+    Jc = Jc.reshape((B, n_seeds) + Jc.shape[1:])
     q = q.reshape(B, n_seeds, N_JOINTS)
     conv = conv.reshape(B, n_seeds)
     pe = jnp.where(jnp.isfinite(pe), pe, jnp.inf).reshape(B, n_seeds)
@@ -900,14 +1250,22 @@ def _ik_jit(robot, T_target, q0, T_world_base, config, q_ref, spin_weight, mode,
         return jnp.take_along_axis(a, idx, axis=1)[:, 0]
 
     q_sel, conv_sel = pick(q), pick(conv)
+    sigma_min, frob = _conditioning(pick(Jc))
+    kappa = _singular_tol(config, dtype)
+    singular = sigma_min <= kappa * frob
+    damp = jnp.where(singular & conv_sel, kappa, 0.0)
     q_ref_sel = pick(ref_elem)  # differentiable (q_ref or the seed)
-    q_out = _implicit_identity(mode, sg(q_sel), conv_sel, robot, T_w, T_wb, q_ref_sel, spin_weight)
+    q_out = _implicit_identity(
+        mode, sg(q_sel), conv_sel, damp, robot, T_w, T_wb, q_ref_sel, spin_weight
+    )
     return IKResult(
         q=q_out.reshape(batch + (N_JOINTS,)),
         converged=conv_sel.reshape(batch),
         pos_err=pick(pe).reshape(batch),
         rot_err=pick(re).reshape(batch),
         iterations=pick(iters).reshape(batch),
+        sigma_min=sigma_min.reshape(batch),
+        singular=singular.reshape(batch),
     )
 
 
@@ -925,8 +1283,10 @@ class PathResult:
         q: ``(N, 6)`` joint path [rad], one arm branch, unwrapped (no 2π jumps), in limits.
         converged: ``(N,)`` bool per via-point.
         pos_err: ``(N,)`` [m]; rot_err: ``(N,)`` [rad] (axis mode: angle between tool axes).
-        max_step: ``()`` largest ``|q[k+1] − q[k]|`` over joints and via-points [rad].
+        max_step: ``()`` largest ``|q[k+1] − q[k]|`` over joints and via-points [rad] (0 for
+            a single via-point).
         branch: ``()`` int32 index into :data:`BRANCH_LABELS` of the branch used (−1 if none).
+        sigma_min: ``(N,)``; singular: ``(N,)`` bool — as in :class:`IKResult`.
     """
 
     q: jax.Array
@@ -935,6 +1295,8 @@ class PathResult:
     rot_err: jax.Array
     max_step: jax.Array
     branch: jax.Array
+    sigma_min: jax.Array
+    singular: jax.Array
 
     @property
     def branch_label(self) -> str:
@@ -997,25 +1359,39 @@ def ik_path(
         :class:`PathResult`. Differentiable like :func:`ik` (the branch choice is discrete).
     """
     _check_robot(robot)
+    if mode not in _MODES:
+        raise ValueError(f"mode must be one of {_MODES}, got {mode!r}")
+    if not isinstance(config, IKConfig):
+        raise ValueError(f"config must be an IKConfig, got {type(config).__name__}")
     T_targets = _check_target(T_targets, "T_targets")
     if T_targets.ndim != 3:
         raise ValueError(f"T_targets must have shape (N, 4, 4), got {tuple(T_targets.shape)}")
+    if T_targets.shape[0] == 0:
+        raise ValueError("T_targets must hold at least one pose, got shape (0, 4, 4)")
+    n = T_targets.shape[0]
     dtype = T_targets.dtype
     robot = robot.astype(dtype) if robot.dtype != dtype else robot
     if q_start is not None:
-        q_start = jnp.asarray(q_start, dtype)
+        q_start = _check_q_like(q_start, "q_start", dtype)
         if q_start.shape != (N_JOINTS,):
             raise ValueError(f"q_start must have shape ({N_JOINTS},), got {q_start.shape}")
-    if branch is not None and not (isinstance(branch, int) and 0 <= branch < 8):
+    if branch is not None and (
+        isinstance(branch, bool) or not isinstance(branch, int | np.integer) or not 0 <= branch < 8
+    ):
         raise ValueError(f"branch must be an int in 0..7, got {branch!r}")
     if robot.family != "ur" and q_start is None:
         raise ValueError("ik_path needs q_start for a non-UR robot (no closed-form seeds)")
-    if mode not in _MODES:
-        raise ValueError(f"mode must be one of {_MODES}, got {mode!r}")
     if T_world_base is not None:
         T_world_base = _check_target(T_world_base, "T_world_base").astype(dtype)
+        if T_world_base.shape != (4, 4):
+            raise ValueError(f"T_world_base must have shape (4, 4), got {T_world_base.shape}")
     if q_ref is not None:
-        q_ref = jnp.asarray(q_ref, dtype)
+        q_ref = _check_q_like(q_ref, "q_ref", dtype)
+        if q_ref.shape not in ((N_JOINTS,), (n, N_JOINTS)):
+            raise ValueError(
+                f"q_ref must have shape ({N_JOINTS},) or ({n}, {N_JOINTS}) for {n} targets, "
+                f"got {q_ref.shape}"
+            )
     return _ik_path_jit(
         robot,
         T_targets,
@@ -1023,16 +1399,16 @@ def ik_path(
         q_start,
         config,
         q_ref,
-        jnp.asarray(spin_weight, dtype),
+        _check_spin_weight(spin_weight, dtype),
         mode,
-        branch,
+        None if branch is None else int(branch),
     )
 
 
 @_jit(static_argnames=("mode", "branch"))
 def _ik_path_jit(robot, T_targets, T_world_base, q_start, config, q_ref, spin_weight, mode, branch):
     if robot.family == "ur":
-        q_all, valid = _analytic_core(robot, T_targets, T_world_base, None, 0.0, verify=False)
+        q_all, valid, _ = _analytic_core(robot, T_targets, T_world_base, None, 0.0, False)
         near = 0.5 * (robot.q_min + robot.q_max) if q_start is None else q_start
         paths = jax.vmap(_unwrap_path, (1, None, None, None))(
             q_all, near, robot.q_min, robot.q_max
@@ -1040,7 +1416,7 @@ def _ik_path_jit(robot, T_targets, T_world_base, q_start, config, q_ref, spin_we
         ok = jnp.all(valid, axis=0) & jnp.all(
             (paths >= robot.q_min) & (paths <= robot.q_max), axis=(1, 2)
         )
-        steps = jnp.max(jnp.abs(jnp.diff(paths, axis=1)), axis=(1, 2))
+        steps = jnp.max(jnp.abs(jnp.diff(paths, axis=1)), axis=(1, 2), initial=0.0)
         if branch is not None:
             k = jnp.asarray(branch, jnp.int32)
         else:
@@ -1054,7 +1430,7 @@ def _ik_path_jit(robot, T_targets, T_world_base, q_start, config, q_ref, spin_we
         k = jnp.asarray(-1, jnp.int32)
     res = _ik_jit(robot, T_targets, seed, T_world_base, config, q_ref, spin_weight, mode, False)
     # ik stays next to its seeds; the unwrapping only matters for the joint-step report
-    max_step = jnp.max(jnp.abs(jnp.diff(res.q, axis=0)))
+    max_step = jnp.max(jnp.abs(jnp.diff(res.q, axis=0)), initial=0.0)
     return PathResult(
         q=res.q,
         converged=res.converged,
@@ -1062,4 +1438,6 @@ def _ik_path_jit(robot, T_targets, T_world_base, q_start, config, q_ref, spin_we
         rot_err=res.rot_err,
         max_step=max_step,
         branch=k,
+        sigma_min=res.sigma_min,
+        singular=res.singular,
     )

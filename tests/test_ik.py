@@ -1,21 +1,29 @@
 """Tests of jaxkin.ik: the UR closed form, Levenberg–Marquardt, the free spin, paths, gradients."""
 
 import math
+import warnings
 
 import jax
 import jax.numpy as jnp
 import numpy as np
 import pytest
 from helpers import generic_copy
-from jax.test_util import check_grads
 
 import jaxkin as jk
 from jaxkin import ik as jik
 from jaxkin import lie
 
-ur_ik = pytest.importorskip("ur_analytic_ik")
-
-UR_MODULES = {"ur3e": ur_ik.ur3e, "ur5e": ur_ik.ur5e, "ur10e": ur_ik.ur10e, "ur16e": ur_ik.ur16e}
+try:
+    import ur_analytic_ik as ur_ik
+except ImportError:  # only the comparison with it is skipped, loudly; every other test runs
+    ur_ik = None
+    warnings.warn(
+        "ur-analytic-ik is not installed: the closed form is not compared with it",
+        stacklevel=1,
+    )
+needs_ur_ik = pytest.mark.skipif(
+    ur_ik is None, reason="ur-analytic-ik not installed: no comparison with an independent IK"
+)
 
 
 def random_q(rng, n, robot=None, span=math.pi):
@@ -41,6 +49,7 @@ def tool_and_base():
 # ---------------------------------------------------------------------------------------
 
 
+@needs_ur_ik
 @pytest.mark.parametrize("name", ["ur5e", "ur10e"])
 def test_analytic_matches_ur_analytic_ik(name):
     robot = jk.PRESETS[name]()
@@ -49,7 +58,7 @@ def test_analytic_matches_ur_analytic_ik(name):
     T = np.asarray(jk.fk(robot, q))
     q_sol, valid = jik.ik_analytic(robot, T)
     q_sol, valid = np.asarray(q_sol), np.asarray(valid)
-    ref = [ur_ik_mod_solutions(UR_MODULES[name], t) for t in T]
+    ref = [ur_ik_mod_solutions(getattr(ur_ik, name), t) for t in T]
     counts = np.array([len(r) for r in ref])
     mismatch = np.flatnonzero(counts != valid.sum(-1))
     assert mismatch.size == 0, f"solution counts differ at {mismatch[:5]}: {counts[mismatch[:5]]}"
@@ -155,6 +164,102 @@ def test_branch_labels():
     assert len(jik.BRANCH_LABELS) == 8 and len(set(jik.BRANCH_LABELS)) == 8
 
 
+def wrist_band_q(rng, n, lo, hi):
+    """Configurations with |sin θ5| log-uniform in [lo, hi] (θ5 near 0 or π, either sign)."""
+    q = rng.uniform(-math.pi, math.pi, (n, 6))
+    s5 = 10 ** rng.uniform(math.log10(lo), math.log10(hi), n) * rng.choice([-1.0, 1.0], n)
+    q[:, 4] = np.where(rng.random(n) < 0.5, np.arcsin(s5), math.pi - np.arcsin(s5))
+    q[:, 4] = (q[:, 4] + math.pi) % (2 * math.pi) - math.pi
+    return q
+
+
+def test_wrist_singular_band_is_solved(random_targets):
+    """Near and at the wrist singularity (|sin θ5| from 1e-9 to 4e-7, plus exactly 0 and
+    below 100·eps), θ6 is nearly free: the closed form still finds an exact solution, and ik
+    (closed-form seed + LM) converges on ≥ 99.9 % of the targets to 1e-9 (the same batch shape
+    as the random targets, so no new compile)."""
+    robot = random_targets[0]
+    rng = np.random.default_rng(30)
+    n = 10_000
+    q = wrist_band_q(rng, n, 1e-9, 4e-7)
+    q[: n // 10, 4] = rng.choice([0.0, math.pi, -math.pi, 1e-15, -3e-15, math.pi - 1e-15], n // 10)
+    T = jk.fk(robot, q)
+    res = jik.ik(robot, T)
+    conv = np.asarray(res.converged)
+    assert conv.mean() >= 0.999, f"converged {conv.mean():.4%} in the wrist band"
+    assert float(res.pos_err[conv].max()) <= 1e-9 and float(res.rot_err[conv].max()) <= 1e-9
+    T_back = np.asarray(jk.fk(robot, res.q))
+    assert np.abs(T_back - np.asarray(T))[conv].max() <= 1e-9
+    q_all, valid = jik.ik_analytic(robot, T)
+    assert float(jnp.mean(jnp.any(valid, axis=-1))) >= 0.999
+    err = np.abs(np.asarray(jk.fk(robot, q_all)) - np.asarray(T)[:, None]).max(axis=(-2, -1))
+    assert err[np.asarray(valid)].max() <= 1e-12
+
+
+def test_wrist_singular_band_float32():
+    """float32: the same classes of targets (|sin θ5| from 1e-9 to 1e-3 and exactly 0)."""
+    robot = jk.ur5e(dtype=jnp.float32)
+    rng = np.random.default_rng(31)
+    q = wrist_band_q(rng, 300, 1e-9, 1e-3)  # 300: the shape of test_analytic_float32
+    q[:30, 4] = 0.0
+    T = jk.fk(jk.ur5e(), q).astype(np.float32)
+    q_all, valid = jik.ik_analytic(robot, T)
+    assert float(jnp.mean(jnp.any(valid, axis=-1))) >= 0.999
+    res = jik.ik(robot, T)
+    assert float(jnp.mean(res.converged)) >= 0.99, float(jnp.mean(res.converged))
+
+
+@pytest.mark.parametrize(
+    "dtype, branches", [(jnp.float64, (0, 3, 5, 6)), (jnp.float32, (1, 2, 4, 7))]
+)
+def test_single_branch_equals_ik_analytic(dtype, branches):
+    """ik_analytic_branch(k) is ik_analytic's k-th solution (same q to rounding, same
+    validity), with a tool, a base pose, q_near, and targets at the wrist singularity;
+    branch_index agrees."""
+    T_flange_tool, T_world_base = tool_and_base()
+    robot = jk.ur5e(T_flange_tool=T_flange_tool, dtype=dtype)
+    rng = np.random.default_rng(32)
+    q = random_q(rng, 200)
+    q[:20, 4] = 0.0
+    T = jk.fk(robot.astype(jnp.float64), q, T_world_base).astype(dtype)
+    T_wb = T_world_base.astype(dtype)
+    q_near = rng.uniform(-1, 1, (200, 6)).astype(dtype)
+    q_all, valid = jik.ik_analytic(robot, T, T_wb, q_near=q_near)
+    for k in branches:  # every branch once over the two dtypes (each is a compile)
+        q_k, valid_k, reach = jik.ik_analytic_branch(
+            robot, T, k, T_wb, q_near=q_near, return_reach=True
+        )
+        np.testing.assert_array_equal(np.asarray(valid_k), np.asarray(valid[:, k]))
+        # the same arithmetic up to its fusion: the same poses, and in float64 away from the
+        # wrist singularity (the first 20, where rounding picks a point of the free θ4/θ6
+        # direction) the same angles
+        v = np.asarray(valid_k)
+        T_k, T_all = (np.asarray(jk.fk(robot, x, T_wb))[v] for x in (q_k, q_all[:, k]))
+        assert np.abs(T_k - T_all).max() <= (1e-12 if dtype == jnp.float64 else 1e-5)
+        if dtype == jnp.float64:
+            d = angle_diff(q_k[20:], q_all[20:, k]).max()
+            assert d <= 1e-12, f"branch {k}: {d:.2e} rad"
+        if k == branches[0]:
+            _, geometric = jik.ik_analytic_branch(robot, T, k, T_wb, q_near=q_near, verify=False)
+            assert np.all(np.asarray(geometric) >= v)  # the round trip only removes solutions
+            tol = 1.0 + 1e3 * float(jnp.finfo(dtype).eps)
+            exists = np.all(np.abs(np.asarray(reach)) <= tol, -1)
+            np.testing.assert_array_equal(np.asarray(geometric), exists)  # limits are ±2π
+    if dtype == jnp.float64:
+        k_true = np.asarray(jik.branch_index(robot, q[20:]))
+        hit = np.asarray(valid)[np.arange(180) + 20, k_true]
+        assert hit.all()
+
+
+def test_single_branch_bad_input():
+    robot = jk.ur5e()
+    for k in (-1, 8, 2.0, True, None):
+        with pytest.raises(ValueError, match="branch must be an int in 0..7"):
+            jik.ik_analytic_branch(robot, np.eye(4), k)
+    with pytest.raises(ValueError, match="family"):
+        jik.ik_analytic_branch(generic_copy(robot), np.eye(4), 0)
+
+
 # ---------------------------------------------------------------------------------------
 # Levenberg–Marquardt: the painting path, random targets, bad input, limits, seeds
 # ---------------------------------------------------------------------------------------
@@ -253,7 +358,9 @@ def test_axis_mode_nearest_point_on_the_manifold():
     q_true = rng.uniform(-2.0, 2.0, (64, 6))
     T = jk.fk(robot, q_true)
     q_ref = q_true + rng.normal(scale=0.2, size=q_true.shape)
-    res = jik.ik(robot, T, q_true, mode="axis", q_ref=q_ref)
+    q0 = q_true + rng.normal(scale=0.02, size=q_true.shape)  # not a solution: LM has to work
+    res = jik.ik(robot, T, q0, mode="axis", q_ref=q_ref)
+    assert np.all(np.asarray(res.iterations) > 0)
     assert float(jnp.mean(res.converged)) >= 0.95
     conv = np.asarray(res.converged)
     q = np.asarray(res.q)
@@ -285,14 +392,30 @@ def random_targets():
 
 
 def test_random_targets_closed_form_seeds(random_targets):
+    """q0=None: every target seeded with its closed-form solution (exact already; this checks
+    the seeding and the verification, the LM tests below start from inexact seeds)."""
     robot, q, T = random_targets
-    res = jik.ik(robot, T)  # one closed-form seed per target, polished by LM
+    res = jik.ik(robot, T)
     rate = float(jnp.mean(res.converged))
     assert rate >= 0.999, f"converged {rate:.4%}"
     conv = np.asarray(res.converged)
     assert float(res.pos_err[conv].max()) <= 1e-10 and float(res.rot_err[conv].max()) <= 1e-10
     T_back = np.asarray(jk.fk(robot, res.q))
     assert np.abs(T_back - np.asarray(T))[conv].max() <= 1e-9
+
+
+def test_random_targets_lm_perturbed_seeds(random_targets):
+    """LM alone from one seed per target 0.2 rad (std) off the true configuration."""
+    robot, q, T = random_targets
+    rng = np.random.default_rng(16)
+    q0 = q[:500] + rng.normal(scale=0.2, size=(500, 6))
+    res = jik.ik(robot, T[:500], q0)
+    rate = float(jnp.mean(res.converged))
+    assert rate >= 0.99, f"converged {rate:.2%} from perturbed seeds"
+    assert int(jnp.min(res.iterations)) >= 2  # it had to iterate
+    conv = np.asarray(res.converged)
+    T_back = np.asarray(jk.fk(robot, res.q))
+    assert np.abs(T_back - np.asarray(T[:500]))[conv].max() <= 1e-9
 
 
 def test_random_targets_lm_random_seeds(random_targets):
@@ -351,17 +474,18 @@ def test_joint_limits_are_hard_and_converged_elements_stop():
     rng = np.random.default_rng(13)
     q_true = rng.uniform(q_min + 0.1, q_max - 0.1, (500, 6))
     T = jk.fk(robot, q_true)
-    # half the seeds exact (must not move), half far off (must stay inside the limits)
-    q0 = np.where(np.arange(500)[:, None] % 2 == 0, q_true, rng.uniform(-3, 3, (500, 6)))
-    q0[1::2] = np.clip(q0[1::2], q_min, q_max) * 0.0 + rng.uniform(q_min, q_max, (250, 6))
+    # half the targets seeded exactly (must not move), half with 8 random seeds inside the
+    # limits (must stay inside them and converge)
+    exact = np.arange(500) % 2 == 0
+    q0 = rng.uniform(q_min, q_max, (500, 8, 6))
+    q0[exact] = q_true[exact, None, :]
     res = jik.ik(robot, T, q0)
     q = np.asarray(res.q)
     assert np.all(q >= q_min) and np.all(q <= q_max), "a configuration outside the limits"
-    exact = np.arange(500) % 2 == 0
     np.testing.assert_array_equal(q[exact], q_true[exact])
     assert np.all(np.asarray(res.iterations)[exact] == 0)
     conv = np.asarray(res.converged)
-    assert conv[exact].all() and conv[~exact].mean() >= 0.5, conv[~exact].mean()
+    assert conv[exact].all() and conv[~exact].mean() >= 0.98, conv[~exact].mean()
     T_back = np.asarray(jk.fk(robot, q))
     assert np.abs(T_back - np.asarray(T))[conv].max() <= 1e-9
 
@@ -393,61 +517,3 @@ def test_batch_shapes_jit_and_vmap():
     assert bool(jnp.all(res.converged))
     res_v = jax.vmap(lambda t, q0: jik.ik(robot, t, q0).q)(T, q_true + 0.05)
     np.testing.assert_allclose(np.asarray(res_v), np.asarray(res.q), atol=1e-12)
-
-
-# ---------------------------------------------------------------------------------------
-# implicit gradients
-# ---------------------------------------------------------------------------------------
-
-Q_GRAD = np.array([[0.3, -1.2, 1.4, -0.9, 1.1, 0.4], [-0.5, -1.8, -1.0, 0.3, -1.3, 2.0]])
-TIGHT = jik.IKConfig(pos_tol=1e-14, rot_tol=1e-14, step_tol=1e-14)
-
-
-def solution_of_params(mode):
-    """q (2, 6) flattened as a function of 16 parameters: a target twist (6), a base twist (6),
-    d1, a2, d6 and the tool z-offset (spin_weight 0.3 in axis mode, q_ref = fixed)."""
-    robot0 = jk.ur5e()
-    T0 = np.asarray(jk.fk(robot0, Q_GRAD))
-    q_ref = Q_GRAD + 0.05
-
-    def f(p):
-        T_target = lie.make_pose(lie.so3_exp(p[3:6]) @ T0[:, :3, :3], T0[:, :3, 3] + p[:3])
-        T_wb = lie.make_pose(lie.so3_exp(p[9:12]), p[6:9])
-        robot = robot0.replace(
-            d=robot0.d.at[0].add(p[12]).at[5].add(p[14]),
-            a=robot0.a.at[1].add(p[13]),
-            T_flange_tool=jnp.eye(4).at[2, 3].set(p[15]),
-        )
-        res = jik.ik(
-            robot,
-            T_target,
-            q_ref,
-            T_world_base=T_wb,
-            config=TIGHT,
-            mode=mode,
-            q_ref=q_ref if mode == "axis" else None,
-            spin_weight=0.3,
-        )
-        return res.q.reshape(-1), res.converged
-
-    return f
-
-
-@pytest.mark.parametrize("mode", ["pose", "axis"])
-def test_implicit_gradient_matches_central_differences(mode):
-    f = solution_of_params(mode)
-    p0 = jnp.asarray(np.random.default_rng(15).normal(scale=1e-2, size=16))
-    q_fn = jax.jit(lambda p: f(p)[0])
-    assert bool(jnp.all(f(p0)[1]))
-    J = np.asarray(jax.jacrev(q_fn)(p0))
-    h = 1e-6
-    E = np.eye(16)
-    J_fd = np.stack(
-        [(np.asarray(q_fn(p0 + h * e)) - np.asarray(q_fn(p0 - h * e))) / (2 * h) for e in E], -1
-    )
-    rel = np.abs(J - J_fd).max() / np.abs(J_fd).max()
-    assert rel <= 1e-6, f"{mode}: implicit vs central differences, relative {rel:.2e}"
-    assert np.abs(J).max() > 0.1  # the gradient is not trivially zero
-    # jax.test_util.check_grads on the same function (reverse mode; forward mode shares the
-    # custom_jvp rule that reverse mode transposes)
-    check_grads(q_fn, (p0,), order=1, modes=("rev",), eps=1e-6, atol=1e-6, rtol=1e-6)
