@@ -5,12 +5,16 @@ world, the base placement is the separate argument ``T_world_base`` (``(4, 4)`` 
 ``(..., 4, 4)``), joint angles ``(..., 6)`` [rad], errors in metres and radians.
 
 * :func:`ik_analytic` — every closed-form solution of the UR family (non-spherical wrist, up to
-  8), with a validity mask; vectorised, jittable, finite for unreachable or NaN targets.
+  8), with a validity mask; vectorised, jittable, finite for unreachable or NaN targets;
+  :func:`ik_analytic_branch` — one of the eight, from the same derivation.
 * :func:`ik` — Levenberg–Marquardt over any batch (and an optional seed axis), full pose
   (``mode="pose"``, 6 constraints) or position + tool z-axis (``mode="axis"``, 5 constraints,
   spin about the nozzle free), hard joint limits, per-element stopping, best-seed selection,
   and gradients of the solution by the implicit function theorem.
 * :func:`ik_path` — an ordered sequence of targets as one consistent, unwrapped joint path.
+
+What each does with bad values (eagerly, under ``jit``, under ``jvp``/``grad``) is the
+"Inverse kinematics" section of the failure contract in ``docs/``.
 """
 
 from __future__ import annotations
@@ -571,12 +575,20 @@ def branch_index(robot: Robot, q) -> jax.Array:
     """The closed-form branch (index into :data:`BRANCH_LABELS`) of configurations ``(..., 6)``.
 
     Returns ``(...,)`` int32, consistent with :func:`ik_analytic`'s ordering (away from the
-    branch boundaries — shoulder, wrist and elbow singularities — where two branches meet).
+    branch boundaries — shoulder, wrist and elbow singularities — where two branches meet and
+    either index may come back); −1 for a non-finite configuration under ``jit``.
+
+    Raises:
+        ValueError: a non-UR robot, a shape other than ``(..., 6)``, a dtype other than
+            float32/float64, or (concrete input) a non-finite angle.
     """
     _check_robot(robot)
     _require_ur(robot, "branch_index")
-    q = jnp.asarray(q)
+    q = _as_float(q, "q")
+    q = _check_q_like(q, "q", q.dtype)
     robot = robot.astype(q.dtype) if robot.dtype != q.dtype else robot
+    finite = jnp.all(jnp.isfinite(q), axis=-1)
+    q = jnp.where(finite[..., None], q, 0.0)
     theta = q + robot.theta_offset
     T06 = fk(robot.replace(T_flange_tool=np.eye(4), dtype=robot.dtype), q)
     p05 = T06[..., :3, 3] - robot.d[5] * T06[..., :3, 2]
@@ -584,7 +596,8 @@ def branch_index(robot: Robot, q) -> jax.Array:
     shoulder_minus = _wrap(theta[..., 0] - psi - 0.5 * math.pi) < 0
     wrist_minus = jnp.sin(theta[..., 4]) < 0
     elbow_minus = jnp.sin(theta[..., 2]) < 0
-    return (4 * shoulder_minus + 2 * wrist_minus + elbow_minus).astype(jnp.int32)
+    k = 4 * shoulder_minus + 2 * wrist_minus + elbow_minus
+    return jnp.where(finite, k, -1).astype(jnp.int32)
 
 
 # ---------------------------------------------------------------------------------------
@@ -1092,14 +1105,23 @@ def ik(
     family only) seeds every target with its closed-form solution (:func:`ik_analytic`) closest
     to ``q_ref`` (valid ones first), which LM then polishes — one seed instead of eight.
     The best seed per target is the converged one closest to ``q_ref`` (default: the middle of
-    the joint limits), else the one with the smallest residual. NaN seeds or targets give
-    ``converged = False`` and a finite ``q``.
+    the joint limits), else the one with the smallest residual.
+
+    **Bad values.** Per element (so one bad target does not fail a batch): NaN or infinite
+    targets and seeds give ``converged = False`` and a finite ``q``, eagerly and under ``jit``.
+    Eagerly, non-rigid targets or base poses, a non-finite ``q_ref`` and a negative or NaN
+    ``spin_weight`` raise ``ValueError``; under ``jit`` (values not known) they give
+    ``converged = False`` (non-rigid or NaN targets and bases also ``pos_err = rot_err = inf``).
 
     **Gradients.** ``result.q`` is differentiable (``jax.grad``, ``jax.jvp``, ``jax.jacrev``)
     with respect to ``T_target``, ``T_world_base``, every leaf of ``robot`` (DH lengths, tool),
     ``q_ref`` and ``spin_weight`` by the implicit function theorem on the optimality conditions
-    (pose: the residual; axis: the KKT system), never by unrolling the iterations. Elements that
-    did not converge get zero gradient; the gradient with respect to ``q0`` is zero in pose mode.
+    (pose: the residual; axis: the KKT system), never by unrolling the iterations; forward and
+    reverse mode agree. Elements that did not converge get zero gradient; the gradient with
+    respect to ``q0`` is zero in pose mode. At a singular solution (``result.singular``) the
+    exact derivative is infinite or undefined; the damped least-squares solution of the
+    linearised conditions (damping ``singular_tol·‖A‖_F``) is returned instead — finite, but
+    not meaningful, which the flag says.
 
     Args:
         robot: the arm.
@@ -1115,8 +1137,9 @@ def ik(
     Returns:
         :class:`IKResult` with batch shape ``broadcast(T_target.shape[:-2], q0 batch)``.
     Raises:
-        ValueError: bad shapes or dtypes, an unknown mode, a concrete ``T_target`` whose
-            rotation block is not a rotation, or ``q0=None`` for a non-UR robot.
+        ValueError: bad shapes (naming the arguments whose batch shapes do not broadcast),
+            a dtype other than float32/float64 (integers are converted), an unknown mode,
+            concrete bad values (see above), or ``q0=None`` for a non-UR robot.
     """
     _check_robot(robot)
     if mode not in _MODES:
@@ -1357,6 +1380,10 @@ def ik_path(
         branch: force a branch index (0..7) instead of choosing one.
     Returns:
         :class:`PathResult`. Differentiable like :func:`ik` (the branch choice is discrete).
+    Raises:
+        ValueError: as :func:`ik`; also zero targets (one is a valid path), a ``branch``
+            outside 0..7, ``T_world_base`` other than ``(4, 4)``, ``q_ref`` other than ``(6,)``
+            or ``(N, 6)``.
     """
     _check_robot(robot)
     if mode not in _MODES:

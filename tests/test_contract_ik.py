@@ -163,6 +163,11 @@ def derivative_case(seed, kind, w):
     return p, T0, q0, q_ref, w
 
 
+def cast(args, dtype):
+    """Every argument as a (strongly typed) array of ``dtype``: one compile per helper."""
+    return [jnp.asarray(a, dtype) for a in args]
+
+
 spin_weights = st.one_of(st.just(0.0), st.floats(0.01, 2.0))
 
 
@@ -174,9 +179,9 @@ def test_derivatives_match_central_differences(kind, seed, w):
     reverse mode (jacrev) of the solution with respect to target, base pose and DH/tool
     parameters both equal central differences (which solve the IK again)."""
     args = derivative_case(seed, kind, w)
-    q, (conv, sing, _), J_fwd, J_rev = jacobians_fn(kind, jnp.float64)(*map(jnp.asarray, args))
+    q, (conv, sing, _), J_fwd, J_rev = jacobians_fn(kind, jnp.float64)(*cast(args, jnp.float64))
     assert bool(jnp.all(conv)) and not bool(jnp.any(sing)), (conv, sing)
-    J_fd = np.asarray(central_differences_fn(kind)(*map(jnp.asarray, args), 1e-4))
+    J_fd = np.asarray(central_differences_fn(kind)(*cast(args, jnp.float64), 1e-4))
     scale = np.abs(J_fd).max()
     assert scale > 0.1  # not trivially zero
     for name, J in (("forward", J_fwd), ("reverse", J_rev)):
@@ -194,8 +199,8 @@ def test_derivatives_float32(kind, seed, w):
     against central differences above) to float32 accuracy; exactly zero for a target that did
     not converge (float32 axis mode can stall just above its 7.6e-6 tolerance floor)."""
     args = derivative_case(seed, kind, w)
-    ref = jacobians_fn(kind, jnp.float64)(*map(jnp.asarray, args))
-    args32 = [jnp.asarray(a, jnp.float32) for a in args]
+    ref = jacobians_fn(kind, jnp.float64)(*cast(args, jnp.float64))
+    args32 = cast(args, jnp.float32)
     q, (conv, _, _), J_fwd, J_rev = jacobians_fn(kind, jnp.float32)(*args32)
     assert q.dtype == jnp.float32 and J_fwd.dtype == jnp.float32
     conv = np.repeat(np.asarray(conv), 6)
@@ -229,7 +234,7 @@ def test_forward_mode_eager_axis_mode(dtype):
 
     q_val, q_dot = jax.jvp(solve, (cast[0],), (cast[3],))
     assert q_dot.dtype == dtype and bool(jnp.all(jnp.isfinite(q_dot)))
-    args = [jnp.asarray(a, dtype) for a in (p, T0, q0, q_ref, 0.0)]
+    args = cast((p, T0, q0, q_ref, 0.0), dtype)
     J = jacobians_fn("axis", dtype)(*args)[2]
     tol = 1e-9 if dtype == jnp.float64 else 2e-3
     scale = float(jnp.abs(J @ jnp.asarray(v, dtype)).max())
@@ -246,7 +251,7 @@ def test_singular_poses_flagged_with_finite_derivatives(kind, dtype):
     bounded by the damping and transposes of each other."""
     Q = singular_q()
     T0 = np.asarray(jk.fk(robot_for(jnp.float64), Q))
-    args = [jnp.asarray(a, dtype) for a in (np.zeros(N_PARAMS), T0, Q, Q, 0.0)]
+    args = cast((np.zeros(N_PARAMS), T0, Q, Q, 0.0), dtype)
     q, (conv, sing, sigma_min), J_fwd, J_rev = jacobians_fn(kind, dtype)(*args)
     assert bool(jnp.all(conv)), conv
     assert bool(jnp.all(sing)), f"{kind} {dtype.__name__}: singular flags {sing}"
@@ -259,32 +264,64 @@ def test_singular_poses_flagged_with_finite_derivatives(kind, dtype):
     np.testing.assert_allclose(J_fwd, J_rev, rtol=1e-3, atol=1e-3 * np.abs(J_fwd).max())
 
 
-def test_sigma_min_against_svd():
+@pytest.mark.parametrize("kind", ["pose", "axis"])
+def test_flagged_elements_have_zero_derivative_and_leak_no_nan(kind):
+    """Under jit, a NaN target and a non-rigid one in the batch: not converged, their rows of
+    the Jacobian exactly zero, and the other rows (which share the robot and base parameters
+    with them) finite and equal to those of a clean batch."""
+    p, T0, q0, q_ref, w = derivative_case(3, kind, 0.0)
+    clean = jacobians_fn(kind, jnp.float64)(*cast((p, T0, q0, q_ref, w), jnp.float64))
+    T_bad = np.array(T0)
+    T_bad[1, 0, 3] = np.nan
+    T_bad[2, :3, :3] *= 1.05
+    q, (conv, _, _), J_fwd, J_rev = jacobians_fn(kind, jnp.float64)(
+        *cast((p, T_bad, q0, q_ref, w), jnp.float64)
+    )
+    np.testing.assert_array_equal(np.asarray(conv), [True, False, False, True])
+    assert bool(jnp.all(jnp.isfinite(q)))
+    rows_bad = np.r_[6:18]
+    rows_ok = np.r_[0:6, 18:24]
+    for J, J_clean in ((J_fwd, clean[2]), (J_rev, clean[3])):
+        J = np.asarray(J)
+        assert np.all(J[rows_bad] == 0.0)
+        np.testing.assert_allclose(J[rows_ok], np.asarray(J_clean)[rows_ok], rtol=1e-9, atol=1e-12)
+
+
+@pytest.mark.parametrize("kind", ["pose", "axis"])
+def test_sigma_min_against_svd(kind):
     """``sigma_min`` = (Σ σᵢ⁻²)^(−1/2) of the constraint Jacobian (NumPy SVD of the core
-    Jacobian), so within [σ_min/√6, σ_min]; ``singular`` exactly when it is below the
-    threshold."""
+    Jacobian), so within [σ_min/√6, σ_min]; ``singular`` exactly when it is below
+    1e-5·‖J‖_F. Random configurations, a quarter 1e-7 from the wrist singularity, seeded and
+    referenced at themselves (the compiled helper of the derivative tests, K at a time)."""
     robot = robot_for(jnp.float64)
-    q = np.random.default_rng(20).uniform(-3, 3, (64, 6))
-    q[:8, 4] = 1e-7  # near the wrist singularity
-    T = jk.fk(robot, q)
-    for mode in ("pose", "axis"):
-        res = jik.ik(robot, T, q, mode=mode, q_ref=q if mode == "axis" else None)
-        J = np.asarray(jk.jacobian(robot, np.asarray(res.q)))
-        if mode == "axis":
-            z, Tn = np.asarray(T)[:, :3, 2], np.asarray(T)
-            x_t, y_t = Tn[:, :3, 0], Tn[:, :3, 1]
-            rows = [np.einsum("ni,nij->nj", np.cross(z, a), J[:, 3:]) for a in (x_t, y_t)]
-            J = np.concatenate([J[:, :3], np.stack(rows, 1)], 1)
-        s = np.linalg.svd(J, compute_uv=False)
-        harmonic = np.sum(s**-2.0, axis=-1) ** -0.5
-        got = np.asarray(res.sigma_min)
-        # resolved down to about sqrt(eps)·‖J‖: compare away from the singularity
-        np.testing.assert_allclose(got[8:], harmonic[8:], rtol=1e-6)
-        assert np.all(got[8:] <= s[8:, -1] * (1 + 1e-6))
-        assert np.all(got[8:] >= s[8:, -1] / math.sqrt(6))
-        expect = got <= 1e-5 * np.sqrt(np.sum(J**2, axis=(-2, -1)))
-        np.testing.assert_array_equal(np.asarray(res.singular), expect)
-        assert expect[:8].all() and not expect[8:].any()
+    rng = np.random.default_rng(20)
+    q = rng.uniform(-3, 3, (8 * K, 6))
+    near = np.arange(8 * K) % 4 == 0
+    q[near, 4] = 1e-7
+    T = np.asarray(jk.fk(robot, q))
+    fn = jacobians_fn(kind, jnp.float64)
+    p0 = np.zeros(N_PARAMS)
+    flags = [
+        fn(*cast((p0, T[i : i + K], q[i : i + K], q[i : i + K], 0.0), jnp.float64))[1]
+        for i in range(0, 8 * K, K)
+    ]
+    conv, sing, got = (np.concatenate([np.asarray(f[j]) for f in flags]) for j in range(3))
+    assert conv[~near].all()
+    J = np.asarray(jk.jacobian(robot, q))
+    if kind == "axis":  # rows: position, and the tool axis against the target's x and y axes
+        z, x_t, y_t = T[:, :3, 2], T[:, :3, 0], T[:, :3, 1]
+        rows = [np.einsum("ni,nij->nj", np.cross(z, a), J[:, 3:]) for a in (x_t, y_t)]
+        J = np.concatenate([J[:, :3], np.stack(rows, 1)], 1)
+    s = np.linalg.svd(J, compute_uv=False)
+    harmonic = np.sum(s**-2.0, axis=-1) ** -0.5
+    # resolved down to about sqrt(eps)·‖J‖: compare away from the singularity
+    far = ~near
+    np.testing.assert_allclose(got[far], harmonic[far], rtol=1e-6)
+    assert np.all(got[far] <= s[far, -1] * (1 + 1e-6))
+    assert np.all(got[far] >= s[far, -1] / math.sqrt(6))
+    expect = got <= 1e-5 * np.sqrt(np.sum(J**2, axis=(-2, -1)))
+    np.testing.assert_array_equal(sing, expect)
+    assert expect[near].all() and not expect[far].any()
 
 
 # ---------------------------------------------------------------------------------------
@@ -482,6 +519,19 @@ def test_nan_references_raise_eagerly_and_flag_under_jit():
     assert bool(valid[0].any()) and not bool(valid[1].any())
     conv = jax.jit(lambda r: jik.ik(robot, T, q_ref=r, mode="axis").converged)(q_near)
     assert bool(conv[0]) and not bool(conv[1])
+
+
+def test_branch_index_and_tolerance_checks():
+    robot = robot_for(jnp.float64)
+    q = np.array([[0.3, -1.2, 1.4, -0.9, 1.1, 0.4], [np.nan] * 6])
+    with pytest.raises(ValueError, match="q must be finite"):
+        jik.branch_index(robot, q)
+    with pytest.raises(ValueError, match=r"q must have shape \(\.\.\., 6\)"):
+        jik.branch_index(robot, np.zeros(5))
+    k = jax.jit(lambda q: jik.branch_index(robot, q))(q)
+    assert int(k[0]) in range(8) and int(k[1]) == -1
+    with pytest.raises(ValueError, match="tol must be a non-negative scalar"):
+        jik.ik_analytic(robot, reachable_pose(), tol=-1e-9)
 
 
 def test_spin_weight_must_be_a_non_negative_scalar():
