@@ -29,7 +29,7 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
-from jaxkin.kinematics import check_pose, check_q
+from jaxkin.kinematics import check_batch_shapes, check_pose, check_q
 from jaxkin.robot import N_JOINTS, Robot, validate_robot
 
 #: standard gravity in the world frame [m/s²] (world z up)
@@ -65,18 +65,14 @@ def _prepare(robot: Robot, q, qd, qdd, T_world_base, gravity):
     qdd = _check_like_q(qdd, "qdd", dtype)
     robot = robot.astype(dtype) if robot.dtype != dtype else robot
     g = _check_gravity(gravity, dtype)
+    shapes = dict(q=(q.shape, 1), qd=(qd.shape, 1), qdd=(qdd.shape, 1), gravity=(g.shape, 1))
     if T_world_base is not None:
         T = check_pose(T_world_base).astype(dtype)
+        batch = check_batch_shapes(**shapes, T_world_base=(T.shape, 2))
         # gravity in the base frame: R_world_baseᵀ · g_world
         g = jnp.einsum("...ji,...j->...i", T[..., :3, :3], g)
-    shapes = [q.shape[:-1], qd.shape[:-1], qdd.shape[:-1], g.shape[:-1]]
-    try:
-        batch = jnp.broadcast_shapes(*shapes)
-    except ValueError as err:
-        raise ValueError(
-            "q, qd, qdd (..., 6), gravity (..., 3) and T_world_base (..., 4, 4) must have "
-            f"broadcastable batch shapes, got {[tuple(s) for s in shapes]}"
-        ) from err
+    else:
+        batch = check_batch_shapes(**shapes)
     q, qd, qdd = (jnp.broadcast_to(x, batch + (N_JOINTS,)) for x in (q, qd, qdd))
     g = jnp.broadcast_to(g, batch + (3,))
     return robot, q, qd, qdd, g
@@ -258,6 +254,9 @@ def forward_dynamics(robot: Robot, q, qd, tau, T_world_base=None, gravity=GRAVIT
     q = check_q(q)
     tau = _check_like_q(tau, "tau", q.dtype)
     bias = bias_torques(robot, q, qd, T_world_base, gravity)
+    check_batch_shapes(
+        tau=(tau.shape, 1), **{"the batch of q, qd, T_world_base, gravity": (bias.shape, 1)}
+    )
     M = mass_matrix(robot, q)
     rhs = tau - bias
     M = jnp.broadcast_to(M, rhs.shape[:-1] + M.shape[-2:])

@@ -13,9 +13,12 @@ Implementation (what makes it fast on XLA's CPU backend; ``jaxkin bench`` measur
   multiply–adds instead of a 4×4 matrix product. Structural constants — the identity base,
   the UR family's α ∈ {0, ±π/2} and its zero link lengths — are Python numbers folded at trace
   time, so no arithmetic and no array is spent on a zero or a one.
-* ``sin``/``cos`` of each joint angle come once from :func:`jaxkin._fastmath.sincos`, a
-  polynomial in plain ``jnp`` arithmetic (XLA's own ``sin``/``cos`` are scalar library calls,
-  about 5 ns each, and are re-evaluated in every fused consumer).
+* ``sin``/``cos`` of each joint angle come once from a polynomial in plain ``jnp`` arithmetic
+  (:mod:`jaxkin._fastmath`; XLA's own ``sin``/``cos`` are scalar library calls, about 5 ns
+  each, and are re-evaluated in every fused consumer). Its argument reduction is exact for
+  ``|θ| ≤ 2¹³`` rad (float32) / ``2²⁰`` rad (float64); a call with any angle beyond (or NaN
+  under ``jit``) computes with XLA's ``sin``/``cos`` for those angles instead — one
+  ``lax.cond`` around the whole computation, so every finite angle gives its true pose.
 * For the UR family the Jacobian uses the closed-form planar structure of joints 2–4
   (cylindrical coordinates about joint 1); the tool point is materialised once.
 * Results are assembled row by row (XLA writes each row of a ``(..., 4, 4)`` in its own
@@ -23,6 +26,12 @@ Implementation (what makes it fast on XLA's CPU backend; ``jaxkin bench`` measur
   batches of more than a few ten thousand configurations are evaluated in cache-sized chunks,
   so those row passes stay in the cache and the result goes to memory once.
 * ``manipulability(measure="yoshikawa")`` is ``|det J|`` in the UR closed form.
+
+Inputs (see the failure contract in the docs): ``q`` float32 or float64 ``(..., 6)`` (Python
+sequences become the default float dtype), finite when concrete; ``T_world_base`` a rigid
+transform when concrete (:func:`jaxkin.lie.check_rigid`, the rule ``ik`` applies to its poses);
+batch shapes that broadcast. Results are in ``q``'s dtype. Under ``jit`` values are not checked:
+a NaN angle gives NaN in the outputs that depend on it, a non-rigid base pose is applied as given.
 
 For family ``"ur"`` the structural constants are taken from the family, not from the traced
 ``robot.alpha``: gradients with respect to ``alpha`` (or the zero ``a``/``d`` entries) are not
@@ -35,8 +44,9 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
-from jaxkin._fastmath import sincos
-from jaxkin.robot import N_JOINTS, Robot, validate_robot
+from jaxkin import lie
+from jaxkin._fastmath import dispatch
+from jaxkin.robot import FLOAT_DTYPES, N_JOINTS, Robot, validate_robot
 
 # ---------------------------------------------------------------------------------------
 # input checking at the public boundary
@@ -47,31 +57,68 @@ def _concrete(x) -> bool:
     return not isinstance(x, jax.core.Tracer)
 
 
+def _float_array(x, name: str) -> jax.Array:
+    """``x`` as a float32/float64 jax array; Python sequences and scalars (no ``dtype``) become
+    JAX's default float dtype, arrays keep theirs (integer or float16/bfloat16 ones are
+    rejected, naming ``name`` and the dtype)."""
+    if not hasattr(x, "dtype"):
+        x = jnp.asarray(x)
+        if not jnp.issubdtype(x.dtype, jnp.floating):
+            x = x.astype(jnp.zeros(()).dtype)
+    if not jnp.issubdtype(x.dtype, jnp.floating):
+        raise ValueError(
+            f"{name} must be a floating-point array (float32 or float64), got dtype {x.dtype}"
+        )
+    if np.dtype(x.dtype) not in FLOAT_DTYPES:
+        raise ValueError(
+            f"{name} must be float32 or float64, got dtype {x.dtype} "
+            f"(cast it first, e.g. {name}.astype(jnp.float32))"
+        )
+    return jnp.asarray(x)
+
+
 def check_q(q, name: str = "q") -> jax.Array:
-    """Validate joint angles: floating ``(..., 6)``, finite when concrete. Returns a jax array."""
-    if not hasattr(q, "dtype"):
-        q = jnp.asarray(q)
-        if not jnp.issubdtype(q.dtype, jnp.floating):
-            q = q.astype(jnp.zeros(()).dtype)
-    if not jnp.issubdtype(q.dtype, jnp.floating):
-        raise ValueError(f"{name} must be a floating-point array, got dtype {q.dtype}")
+    """Validate joint angles: float32/float64 ``(..., 6)`` [rad], finite when concrete.
+
+    Python sequences are converted to JAX's default float dtype. Returns a jax array.
+    """
+    q = _float_array(q, name)
     if q.ndim < 1 or q.shape[-1] != N_JOINTS:
         raise ValueError(f"{name} must have shape (..., {N_JOINTS}), got {tuple(q.shape)}")
     if _concrete(q) and not np.all(np.isfinite(np.asarray(q))):
         raise ValueError(f"{name} must be finite, got NaN or infinite values")
-    return jnp.asarray(q)
+    return q
 
 
 def check_pose(T, name: str = "T_world_base") -> jax.Array:
-    """Validate a pose: floating ``(..., 4, 4)``, finite when concrete."""
-    T = jnp.asarray(T)
-    if not jnp.issubdtype(T.dtype, jnp.floating):
-        raise ValueError(f"{name} must be a floating-point array, got dtype {T.dtype}")
+    """Validate a pose: float32/float64 ``(..., 4, 4)``; when concrete, finite and rigid.
+
+    Rigid means :func:`jaxkin.lie.check_rigid` (orthonormal rotation block with det +1, last
+    row ``0 0 0 1``, within 1e-6 in float64 / 1e-4 in float32). A traced pose (under ``jit``)
+    is not checked. Python sequences are converted to JAX's default float dtype.
+    """
+    T = _float_array(T, name)
     if T.ndim < 2 or T.shape[-2:] != (4, 4):
         raise ValueError(f"{name} must have shape (..., 4, 4), got {tuple(T.shape)}")
-    if _concrete(T) and not np.all(np.isfinite(np.asarray(T))):
-        raise ValueError(f"{name} must be finite, got NaN or infinite values")
+    if _concrete(T):
+        lie.check_rigid(T, name)
     return T
+
+
+def check_batch_shapes(**args) -> tuple[int, ...]:
+    """The broadcast batch shape of named ``(shape, n_core)`` pairs (``n_core`` trailing
+    dimensions are not batch), or a ``ValueError`` naming every argument and its full shape:
+    ``check_batch_shapes(q=(q.shape, 1), T_world_base=(T.shape, 2))``."""
+    batches = [tuple(shape)[: len(shape) - n_core] for shape, n_core in args.values()]
+    try:
+        return tuple(jnp.broadcast_shapes(*batches))
+    except ValueError as err:
+        names = list(args)
+        names = ", ".join(names[:-1]) + " and " + names[-1] if len(names) > 1 else names[0]
+        got = ", ".join(f"{k} {tuple(shape)}" for k, (shape, _) in args.items())
+        raise ValueError(
+            f"{names} must have broadcastable batch shapes (the leading dimensions), got {got}"
+        ) from err
 
 
 def _prepare(robot: Robot, q, T_world_base):
@@ -80,6 +127,7 @@ def _prepare(robot: Robot, q, T_world_base):
     robot = robot.astype(q.dtype) if robot.dtype != q.dtype else robot
     if T_world_base is not None:
         T_world_base = check_pose(T_world_base).astype(q.dtype)
+        check_batch_shapes(q=(q.shape, 1), T_world_base=(T_world_base.shape, 2))
     return robot, q, T_world_base
 
 
@@ -184,7 +232,7 @@ def _base_frame(T_world_base):
     return tuple(tuple(T_world_base[..., r, k] for r in range(3)) for k in range(4))
 
 
-def _joint_sincos(robot: Robot, q: jax.Array):
+def _joint_sincos(robot: Robot, q: jax.Array, sincos):
     """``sin θ_i``, ``cos θ_i`` as two lists of six ``(...,)`` arrays, ``θ = q + θ_offset``.
 
     Evaluated on the joint-major ``(6, ...)`` layout, so each joint's values are contiguous:
@@ -196,7 +244,7 @@ def _joint_sincos(robot: Robot, q: jax.Array):
     return [s[i] for i in range(N_JOINTS)], [c[i] for i in range(N_JOINTS)]
 
 
-def _dh_frames(robot: Robot, q: jax.Array, T_world_base):
+def _dh_frames(robot: Robot, q: jax.Array, T_world_base, sincos):
     """World frames 0..6 (base, then after each joint) as struct-of-arrays tuples.
 
     Each step is ``Rz(θ)·Tz(d)·Tx(a)·Rx(α)`` applied to the columns: the rotated x-axis
@@ -271,7 +319,7 @@ def _jacobian_rows(frames, tool):
     return [[col[r] for col in cols] for r in range(6)]
 
 
-def _ur_jacobian_rows(robot: Robot, q: jax.Array, T_world_base):
+def _ur_jacobian_rows(robot: Robot, q: jax.Array, T_world_base, sincos):
     """Jacobian rows for the UR family, from its closed-form structure.
 
     Joints 2–4 are parallel, so every frame is described in the cylindrical basis
@@ -280,7 +328,7 @@ def _ur_jacobian_rows(robot: Robot, q: jax.Array, T_world_base):
     ``θ234``. Each column then costs a few products. The tool point ``P`` (used by all six
     linear columns) is materialised once; XLA would otherwise re-derive it in every row.
     """
-    (s1, s2, s3, s4, s5, s6), (c1, c2, c3, c4, c5, c6) = _joint_sincos(robot, q)
+    (s1, s2, s3, s4, s5, s6), (c1, c2, c3, c4, c5, c6) = _joint_sincos(robot, q, sincos)
     s23, c23 = s2 * c3 + c2 * s3, c2 * c3 - s2 * s3
     s234, c234 = s23 * c4 + c23 * s4, c23 * c4 - s23 * s4
     d1, a2, a3, d4, d5, d6 = robot.d[0], robot.a[1], robot.a[2], robot.d[3], robot.d[4], robot.d[5]
@@ -320,11 +368,18 @@ def _ur_jacobian_rows(robot: Robot, q: jax.Array, T_world_base):
     return [[col[r] for col in cols] for r in range(6)]
 
 
-def _jacobian_rows_for(robot: Robot, q, T_world_base, frames=None):
+def _jacobian_rows_for(robot: Robot, q, T_world_base, sincos, frames=None):
     if robot.family == "ur":
-        return _ur_jacobian_rows(robot, q, T_world_base)
-    frames = _dh_frames(robot, q, T_world_base) if frames is None else frames
+        return _ur_jacobian_rows(robot, q, T_world_base, sincos)
+    frames = _dh_frames(robot, q, T_world_base, sincos) if frames is None else frames
     return _jacobian_rows(frames, _apply_tool(robot, frames[-1]))
+
+
+def _with_sincos(robot: Robot, q, body):
+    """``body(sincos)`` with the polynomial sin/cos when every joint angle is in its exact range
+    (one ``lax.cond`` over the whole computation, so it stays one fused program), else with the
+    one that falls back to XLA's ``sin``/``cos`` for the others (see :mod:`jaxkin._fastmath`)."""
+    return dispatch(body, q + robot.theta_offset)
 
 
 # ---------------------------------------------------------------------------------------
@@ -404,8 +459,11 @@ def fk(robot: Robot, q, T_world_base=None) -> jax.Array:
     robot, q, T_world_base = _prepare(robot, q, T_world_base)
 
     def kernel(q, T_world_base):
-        tool = _apply_tool(robot, _dh_frames(robot, q, T_world_base)[-1])
-        return (_to_matrix(tool, _batch_shape(q, T_world_base), q.dtype),)
+        def body(sincos):
+            tool = _apply_tool(robot, _dh_frames(robot, q, T_world_base, sincos)[-1])
+            return (_to_matrix(tool, _batch_shape(q, T_world_base), q.dtype),)
+
+        return _with_sincos(robot, q, body)
 
     return _map_chunks(kernel, q, T_world_base, [(4, 4)])[0]
 
@@ -422,9 +480,12 @@ def fk_frames(robot: Robot, q, T_world_base=None) -> jax.Array:
     robot, q, T_world_base = _prepare(robot, q, T_world_base)
 
     def kernel(q, T_world_base):
-        shape = _batch_shape(q, T_world_base)
-        frames = _dh_frames(robot, q, T_world_base)
-        return (jnp.stack([_to_matrix(f, shape, q.dtype) for f in frames], axis=-3),)
+        def body(sincos):
+            shape = _batch_shape(q, T_world_base)
+            frames = _dh_frames(robot, q, T_world_base, sincos)
+            return (jnp.stack([_to_matrix(f, shape, q.dtype) for f in frames], axis=-3),)
+
+        return _with_sincos(robot, q, body)
 
     return _map_chunks(kernel, q, T_world_base, [(N_JOINTS + 1, 4, 4)])[0]
 
@@ -438,11 +499,14 @@ def fk_and_jacobian(robot: Robot, q, T_world_base=None) -> tuple[jax.Array, jax.
     robot, q, T_world_base = _prepare(robot, q, T_world_base)
 
     def kernel(q, T_world_base):
-        frames = _dh_frames(robot, q, T_world_base)
-        tool = _apply_tool(robot, frames[-1])
-        shape = _batch_shape(q, T_world_base)
-        J = _stack_rows(_jacobian_rows_for(robot, q, T_world_base, frames), shape, q.dtype)
-        return _to_matrix(tool, shape, q.dtype), J
+        def body(sincos):
+            frames = _dh_frames(robot, q, T_world_base, sincos)
+            tool = _apply_tool(robot, frames[-1])
+            shape = _batch_shape(q, T_world_base)
+            rows = _jacobian_rows_for(robot, q, T_world_base, sincos, frames)
+            return _to_matrix(tool, shape, q.dtype), _stack_rows(rows, shape, q.dtype)
+
+        return _with_sincos(robot, q, body)
 
     return _map_chunks(kernel, q, T_world_base, [(4, 4), (6, 6)])
 
@@ -462,8 +526,11 @@ def jacobian(robot: Robot, q, T_world_base=None) -> jax.Array:
     robot, q, T_world_base = _prepare(robot, q, T_world_base)
 
     def kernel(q, T_world_base):
-        rows = _jacobian_rows_for(robot, q, T_world_base)
-        return (_stack_rows(rows, _batch_shape(q, T_world_base), q.dtype),)
+        def body(sincos):
+            rows = _jacobian_rows_for(robot, q, T_world_base, sincos)
+            return (_stack_rows(rows, _batch_shape(q, T_world_base), q.dtype),)
+
+        return _with_sincos(robot, q, body)
 
     return _map_chunks(kernel, q, T_world_base, [(6, 6)])[0]
 
@@ -508,13 +575,17 @@ def jacobian_det(robot: Robot, q) -> jax.Array:
     robot, q, _ = _prepare(robot, q, None)
     if robot.family != "ur":
         return jnp.linalg.det(jacobian(robot, q))
-    s, c = sincos(q + robot.theta_offset)
-    s2, s3, s4, s5 = s[..., 1], s[..., 2], s[..., 3], s[..., 4]
-    c2, c3, c4 = c[..., 1], c[..., 2], c[..., 3]
-    s23, c23 = s2 * c3 + c2 * s3, c2 * c3 - s2 * s3
-    s234 = s23 * c4 + c23 * s4
-    a2, a3, d5 = robot.a[1], robot.a[2], robot.d[4]
-    return (a2 * a3) * (s3 * s5) * (a2 * c2 + a3 * c23 + d5 * s234)
+
+    def body(sincos):
+        s, c = sincos(q + robot.theta_offset)
+        s2, s3, s4, s5 = s[..., 1], s[..., 2], s[..., 3], s[..., 4]
+        c2, c3, c4 = c[..., 1], c[..., 2], c[..., 3]
+        s23, c23 = s2 * c3 + c2 * s3, c2 * c3 - s2 * s3
+        s234 = s23 * c4 + c23 * s4
+        a2, a3, d5 = robot.a[1], robot.a[2], robot.d[4]
+        return (a2 * a3) * (s3 * s5) * (a2 * c2 + a3 * c23 + d5 * s234)
+
+    return _with_sincos(robot, q, body)
 
 
 _MEASURES = (
@@ -555,7 +626,8 @@ def manipulability(robot: Robot, q, T_world_base=None, *, measure: str = "yoshik
     """
     if measure not in _MEASURES:
         raise ValueError(f"measure must be one of {_MEASURES}, got {measure!r}")
-    if measure == "yoshikawa":
+    if measure == "yoshikawa":  # |det J| does not depend on the base pose; it is checked alike
+        _prepare(robot, q, T_world_base)
         return jnp.abs(jacobian_det(robot, q))
     sv = singular_values(robot, q, T_world_base, translational=measure.endswith("_translational"))
     base = measure.removesuffix("_translational")

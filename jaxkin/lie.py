@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import jax
 import jax.numpy as jnp
+import numpy as np
 
 
 def _eps(dtype) -> float:
@@ -144,8 +145,58 @@ def so3_interpolate(R0: jax.Array, R1: jax.Array, s: jax.Array) -> jax.Array:
 
 def is_rotation(R, atol: float = 1e-6) -> bool:
     """True if every ``(..., 3, 3)`` block of a concrete array is orthonormal with det +1."""
-    import numpy as np
-
     R = np.asarray(R, dtype=np.float64)
     ortho = np.abs(R @ np.swapaxes(R, -1, -2) - np.eye(3)).max(initial=0.0) <= atol
     return bool(ortho and np.all(np.abs(np.linalg.det(R) - 1.0) <= atol))
+
+
+def rigid_atol(dtype) -> float:
+    """Tolerance of :func:`check_rigid` for poses of ``dtype``: 1e-6 (float64), 1e-4 otherwise."""
+    return 1e-6 if np.dtype(dtype) == np.float64 else 1e-4
+
+
+def rigid_errors(T) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """How far each block of a concrete ``(..., 4, 4)`` array is from a rigid transform.
+
+    Returns three float64 arrays of the batch shape: ``max |R Rᵀ − I|``, ``|det R − 1|`` and
+    ``max |last row − (0, 0, 0, 1)|`` (NaN where the block is not finite).
+    """
+    T = np.asarray(T, dtype=np.float64)
+    R = T[..., :3, :3]
+    with np.errstate(invalid="ignore"):
+        err_orth = np.abs(R @ np.swapaxes(R, -1, -2) - np.eye(3)).max(axis=(-2, -1))
+        err_det = np.abs(np.linalg.det(R) - 1.0) if R.size else np.zeros(T.shape[:-2])
+        err_row = np.abs(T[..., 3, :] - np.array([0.0, 0.0, 0.0, 1.0])).max(axis=-1)
+    return err_orth, err_det, err_row
+
+
+def check_rigid(T, name: str, *, skip_non_finite: bool = False) -> None:
+    """Raise ``ValueError`` naming ``name`` unless every block of a concrete ``(..., 4, 4)``
+    array is a rigid transform within :func:`rigid_atol` of its dtype: orthonormal rotation
+    block with det +1 and last row ``0 0 0 1``. The one rule for every pose argument.
+
+    Non-finite blocks fail, unless ``skip_non_finite`` (for callers that flag them instead).
+    A traced ``T`` (under ``jit``) cannot be checked; the call then returns without a check.
+    """
+    if isinstance(T, jax.core.Tracer):
+        return
+    dtype = T.dtype if hasattr(T, "dtype") else np.float64
+    Tn = np.asarray(T, dtype=np.float64).reshape(-1, 4, 4)
+    finite = np.all(np.isfinite(Tn), axis=(-2, -1))
+    if not skip_non_finite and not np.all(finite):
+        k = int(np.flatnonzero(~finite)[0])
+        raise ValueError(f"{name} must be finite, got NaN or infinite values (block {k})")
+    Tf = Tn[finite]
+    if not Tf.size:
+        return
+    err_orth, err_det, err_row = rigid_errors(Tf)
+    atol = rigid_atol(dtype)
+    bad = (err_orth > atol) | (err_det > atol) | (err_row > atol)
+    if np.any(bad):
+        k = int(np.flatnonzero(bad)[0])
+        raise ValueError(
+            f"{name} must hold rigid transforms (orthonormal rotation block with det +1, "
+            f"last row 0 0 0 1); block {k} of {int(bad.size)} finite ones is not "
+            f"(|RRᵀ−I| = {err_orth[k]:.2e}, |det R − 1| = {err_det[k]:.2e}, "
+            f"|last row − (0,0,0,1)| = {err_row[k]:.2e})"
+        )

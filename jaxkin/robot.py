@@ -27,6 +27,23 @@ import numpy as np
 
 N_JOINTS = 6
 
+#: the floating dtypes jaxkin computes in (float16/bfloat16 are too coarse for its closed forms
+#: and unsupported by the linear algebra it uses)
+FLOAT_DTYPES = (np.dtype(np.float32), np.dtype(np.float64))
+
+
+def check_float_dtype(dtype, what: str, hint: str = "") -> np.dtype:
+    """``dtype`` as a NumPy dtype if it is float32 or float64; else a ``ValueError`` naming
+    ``what`` and the dtype (followed by ``hint``)."""
+    try:
+        dt = np.dtype(dtype)
+    except TypeError as err:
+        raise ValueError(f"{what} must be float32 or float64, got {dtype!r}{hint}") from err
+    if dt not in FLOAT_DTYPES:
+        raise ValueError(f"{what} must be float32 or float64, got {dt}{hint}")
+    return dt
+
+
 # field name -> expected shape (without batch dimensions)
 _FIELD_SHAPES: dict[str, tuple[int, ...]] = {
     "d": (N_JOINTS,),
@@ -68,8 +85,9 @@ class Robot:
         payload_com: ``(3,)`` payload centre of mass in the tool frame [m].
         name: static label.
         family: static; ``"ur"`` declares the Universal Robots structure (α = (π/2, 0, 0, π/2,
-            −π/2, 0), a1 = a4 = a5 = a6 = 0, d2 = d3 = 0), checked on build, which enables the
-            closed forms (IK, det J, singularity factors); ``"generic"`` otherwise.
+            −π/2, 0), a1 = a4 = a5 = a6 = 0, d2 = d3 = 0, and a2, a3, d6 nonzero — the closed
+            forms divide by them; any signs), checked on build, which enables the closed forms
+            (IK, det J, singularity factors); ``"generic"`` otherwise.
     """
 
     d: jax.Array
@@ -96,6 +114,7 @@ class Robot:
 
     def astype(self, dtype) -> Robot:
         """Return a copy whose arrays are cast to ``dtype`` (float32 or float64)."""
+        dtype = check_float_dtype(dtype, "Robot.astype dtype")
         return jax.tree_util.tree_map(lambda x: jnp.asarray(x, dtype), self)
 
     def replace(self, **changes) -> Robot:
@@ -125,8 +144,7 @@ def validate_robot(robot: Robot) -> Robot:
             got = tuple(x.shape) if hasattr(x, "shape") else type(x).__name__
             hint = " (a batched Robot? vmap over it instead)" if hasattr(x, "shape") else ""
             raise ValueError(f"Robot.{name} must have shape {shape}, got {got}{hint}")
-        if not jnp.issubdtype(x.dtype, jnp.floating):
-            raise ValueError(f"Robot.{name} must be floating point, got {x.dtype}")
+        check_float_dtype(x.dtype, f"Robot.{name}")
     if not all(_is_concrete(getattr(robot, n)) for n in _FIELD_SHAPES):
         return robot
     values = {n: np.asarray(getattr(robot, n), dtype=np.float64) for n in _FIELD_SHAPES}
@@ -171,6 +189,15 @@ def validate_robot(robot: Robot) -> Robot:
                 f"d2 = d3 = 0; got alpha={values['alpha'].tolist()}, a={values['a'].tolist()}, "
                 f"d={values['d'].tolist()} (use family='generic')"
             )
+        # the closed forms divide by a2·a3 (elbow) and by d6 (wrist angle θ5)
+        for field, i, label in (("a", 1, "a2"), ("a", 2, "a3"), ("d", 5, "d6")):
+            v = float(values[field][i])
+            if abs(v) < _UR_MIN_LENGTH:
+                raise ValueError(
+                    f"Robot.family='ur' needs {label} = Robot.{field}[{i}] nonzero "
+                    f"(|{label}| ≥ {_UR_MIN_LENGTH:g} m: the closed-form IK divides by it), "
+                    f"got {v!r} (use family='generic')"
+                )
     return robot
 
 
@@ -200,9 +227,7 @@ def make_robot(
     ``T_flange_tool`` to the identity and ``payload_com`` to the tool origin. ``dtype``
     defaults to JAX's default float dtype (float64 when ``jax_enable_x64`` is on).
     """
-    dtype = jnp.zeros(()).dtype if dtype is None else dtype
-    if not jnp.issubdtype(dtype, jnp.floating):
-        raise ValueError(f"dtype must be floating point, got {dtype}")
+    dtype = check_float_dtype(jnp.zeros(()).dtype if dtype is None else dtype, "dtype")
     fields = dict(
         d=d,
         a=a,
@@ -241,6 +266,7 @@ def make_robot(
 # into the DH frames here).
 # ---------------------------------------------------------------------------------------
 
+_UR_MIN_LENGTH = 1e-6  # [m]
 _HALF_PI = math.pi / 2
 _UR_ALPHA = (_HALF_PI, 0.0, 0.0, _HALF_PI, -_HALF_PI, 0.0)
 _TWO_PI = 2 * math.pi

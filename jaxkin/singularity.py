@@ -63,16 +63,17 @@ Everything here is pure and batched over leading dimensions; sweeps run through
 from __future__ import annotations
 
 import dataclasses
+import functools
 import math
 
 import jax
 import jax.numpy as jnp
 import numpy as np
 
-from jaxkin import ik
-from jaxkin._fastmath import sincos as _sincos
+from jaxkin import ik, lie
+from jaxkin._fastmath import concrete_in_fast_range, dispatch
 from jaxkin.kinematics import check_pose, check_q, singular_values
-from jaxkin.robot import Robot, validate_robot
+from jaxkin.robot import Robot, check_float_dtype, validate_robot
 from jaxkin.sharding import sharded_map
 
 #: names of the families, in the order of the ``distance`` axis and of ``nearest``
@@ -90,7 +91,8 @@ class Singularity:
         shoulder: ``a2 cos θ2 + a3 cos θ23 + d5 sin θ234`` [m] (zero on the shoulder family).
         det: ``det J = a2 a3 · wrist · elbow · shoulder`` [m³].
         distance: ``(..., 3)`` joint-space distance to the wrist, elbow, shoulder family [rad].
-        nearest: index into :data:`FAMILIES` of the nearest family (int32).
+        nearest: index into :data:`FAMILIES` of the nearest family (int32); −1 where the
+            distances are NaN (a non-finite ``q`` under ``jit``).
         sigma_min: smallest singular value of the 6×6 Jacobian at the tool point (mixed
             units, m/rad and 1), or ``None`` when not asked for.
     """
@@ -122,19 +124,22 @@ def _prepare(robot: Robot, q):
     return dataclasses.replace(robot, name="ur"), q
 
 
-def _factors_th(robot: Robot, t2, t3, t4, t5):
-    """Unchecked core on DH angles θ_k = q_k + θ_off_k: wrist, elbow, shoulder, ∇shoulder."""
+def _factors_th(robot: Robot, t2, t3, t4, t5, sincos):
+    """Unchecked core on DH angles θ_k = q_k + θ_off_k: wrist, elbow, shoulder, ∇shoulder.
+
+    ``sincos`` is the one :func:`jaxkin._fastmath.dispatch` picked for these angles (callers
+    wrap the whole computation in it, so that it stays one fused program)."""
     a2, a3, d5 = robot.a[1], robot.a[2], robot.d[4]
-    s2, c2 = _sincos(t2)
-    s3, c3 = _sincos(t3)
-    s4, c4 = _sincos(t4)
+    s2, c2 = sincos(t2)
+    s3, c3 = sincos(t3)
+    s4, c4 = sincos(t4)
     s23, c23 = s2 * c3 + c2 * s3, c2 * c3 - s2 * s3  # angle sums: 4 reductions, not 6
     s234, c234 = s23 * c4 + c23 * s4, c23 * c4 - s23 * s4
     shoulder = a2 * c2 + a3 * c23 + d5 * s234
     g4 = d5 * c234
     g3 = g4 - a3 * s23
     grad = (g3 - a2 * s2, g3, g4)
-    return _sincos(t5)[0], s3, shoulder, grad
+    return sincos(t5)[0], s3, shoulder, grad
 
 
 def _angle_to_pi_multiple(t):
@@ -157,15 +162,21 @@ def _theta(robot: Robot, q):
 
 @jax.jit
 def _factors_jit(robot: Robot, q):
-    w, e, s, _ = _factors_th(robot, *_theta(robot, q))
-    return w, e, s
+    def body(sincos):
+        w, e, s, _ = _factors_th(robot, *_theta(robot, q), sincos)
+        return w, e, s
+
+    return dispatch(body, q + robot.theta_offset)
 
 
 @jax.jit
 def _distances_jit(robot: Robot, q):
-    th = _theta(robot, q)
-    _, _, s, grad = _factors_th(robot, *th)
-    return _distances_th(th[1], th[3], s, grad)
+    def body(sincos):
+        th = _theta(robot, q)
+        _, _, s, grad = _factors_th(robot, *th, sincos)
+        return _distances_th(th[1], th[3], s, grad)
+
+    return dispatch(body, q + robot.theta_offset)
 
 
 def singularity_factors(robot: Robot, q) -> tuple[jax.Array, jax.Array, jax.Array]:
@@ -207,12 +218,18 @@ def _argmin3(a, b, c):
 
 
 def _classify(robot: Robot, q, sigma_min: bool) -> Singularity:
-    th = _theta(robot, q)
-    w, e, s, grad = _factors_th(robot, *th)
-    dist = _distances_th(th[1], th[3], s, grad)
-    det = robot.a[1] * robot.a[2] * w * e * s
+    def body(sincos):
+        th = _theta(robot, q)
+        w, e, s, grad = _factors_th(robot, *th, sincos)
+        dist = _distances_th(th[1], th[3], s, grad)
+        det = robot.a[1] * robot.a[2] * w * e * s
+        nearest = _argmin3(dist[..., 0], dist[..., 1], dist[..., 2])
+        # a non-finite angle (only possible under jit) has NaN distances: no family, no guess
+        nearest = jnp.where(jnp.any(jnp.isnan(dist), axis=-1), -1, nearest).astype(jnp.int32)
+        return w, e, s, det, dist, nearest
+
+    w, e, s, det, dist, nearest = dispatch(body, q + robot.theta_offset)
     sig = singular_values(robot, q)[..., -1] if sigma_min else None
-    nearest = _argmin3(dist[..., 0], dist[..., 1], dist[..., 2])
     return Singularity(w, e, s, det, dist, nearest, sig)
 
 
@@ -247,7 +264,7 @@ def joint_grid_axes(shape: tuple[int, int, int, int], dtype=None) -> tuple[np.nd
     """
     if len(shape) != 4 or any(int(n) < 1 for n in shape):
         raise ValueError(f"shape must be four positive grid sizes (θ2, θ3, θ4, θ5), got {shape}")
-    dtype = np.dtype(jnp.zeros(()).dtype if dtype is None else dtype)
+    dtype = check_float_dtype(jnp.zeros(()).dtype if dtype is None else dtype, "dtype")
     return tuple(
         (-math.pi + (np.arange(int(n)) + 0.5) * (2 * math.pi / int(n))).astype(dtype) for n in shape
     )
@@ -288,14 +305,23 @@ def joint_sweep(
     t5 = jnp.asarray(axes[3])[None, None, :]
 
     def rows(t2):  # t2: (B,) grid values of θ2 -> per-row counts
-        th = jnp.broadcast_arrays(t2[:, None, None, None], t3[None], t4[None], t5[None])
-        th = [t + off for t, off in zip(th, robot.theta_offset[1:5], strict=True)]
-        _, _, s, grad = _factors_th(robot, *th)
-        dist = _distances_th(th[1], th[3], s, grad)  # (B, n3, n4, n5, 3)
-        near = dist[..., None] <= thr  # (B, n3, n4, n5, 3, K)
-        count = jnp.sum(near, axis=(1, 2, 3), dtype=jnp.int32)  # (B, 3, K)
-        any_ = jnp.sum(jnp.any(near, axis=-2), axis=(1, 2, 3), dtype=jnp.int32)  # (B, K)
-        return count, any_, jnp.min(dist, axis=(1, 2, 3))
+        def body(sincos):
+            th = jnp.broadcast_arrays(t2[:, None, None, None], t3[None], t4[None], t5[None])
+            th = [t + off for t, off in zip(th, robot.theta_offset[1:5], strict=True)]
+            _, _, s, grad = _factors_th(robot, *th, sincos)
+            dist = _distances_th(th[1], th[3], s, grad)  # (B, n3, n4, n5, 3)
+            near = dist[..., None] <= thr  # (B, n3, n4, n5, 3, K)
+            count = jnp.sum(near, axis=(1, 2, 3), dtype=jnp.int32)  # (B, 3, K)
+            any_ = jnp.sum(jnp.any(near, axis=-2), axis=(1, 2, 3), dtype=jnp.int32)  # (B, K)
+            return count, any_, jnp.min(dist, axis=(1, 2, 3))
+
+        return dispatch(body, t2, fast)
+
+    # the grid is known here: whether the polynomial sin/cos covers every angle of it
+    grid = [
+        np.asarray(x) + o for x, o in zip(axes, np.asarray(robot.theta_offset)[1:5], strict=True)
+    ]
+    fast = concrete_in_fast_range(jnp.asarray(np.concatenate(grid)))
 
     count, any_, dmin = sharded_map(rows, axes[0], chunk_size=chunk_size, devices=devices)
     cells = int(np.prod(shape))
@@ -335,36 +361,48 @@ class CartesianMap:
     q: jax.Array
 
 
-def _best_branches(robot: Robot, q_branches, valid) -> CartesianMap:
+def _best_branches(robot: Robot, q_branches, valid, fast=None) -> CartesianMap:
     """Reduce ``q (N, 8, 6)``, ``valid (N, 8)`` to the per-cell :class:`CartesianMap`."""
     q_safe = jnp.where(valid[..., None], q_branches, 0.0)
-    t2, t3, t4, t5 = _theta(robot, q_safe)
-    w, e, s, grad = _factors_th(robot, t2, t3, t4, t5)
-    d = _distances_th(t3, t5, s, grad)
-    dw, de, ds = d[..., 0], d[..., 1], d[..., 2]
-    dmin = jnp.where(valid, jnp.minimum(jnp.minimum(dw, de), ds), -1.0)
-    family = _argmin3(dw, de, ds)
-    best = jnp.argmax(dmin, axis=-1)
-    pick = (jnp.arange(valid.shape[-1]) == best[..., None]) & valid  # one-hot, none if unreachable
-    yosh = jnp.abs(robot.a[1] * robot.a[2] * w * e * s)
-    return CartesianMap(
-        n_branches=jnp.sum(valid, axis=-1, dtype=jnp.int32),
-        yoshikawa=jnp.max(jnp.where(valid, yosh, 0.0), axis=-1),
-        distance=jnp.maximum(jnp.max(dmin, axis=-1), 0.0),
-        family=jnp.where(jnp.any(valid, -1), jnp.sum(jnp.where(pick, family, 0), -1), -1).astype(
-            jnp.int32
-        ),
-        q=jnp.sum(jnp.where(pick[..., None], q_safe, 0.0), axis=-2),
-    )
+
+    def body(sincos):
+        t2, t3, t4, t5 = _theta(robot, q_safe)
+        w, e, s, grad = _factors_th(robot, t2, t3, t4, t5, sincos)
+        d = _distances_th(t3, t5, s, grad)
+        dw, de, ds = d[..., 0], d[..., 1], d[..., 2]
+        dmin = jnp.where(valid, jnp.minimum(jnp.minimum(dw, de), ds), -1.0)
+        family = _argmin3(dw, de, ds)
+        best = jnp.argmax(dmin, axis=-1)
+        pick = (
+            jnp.arange(valid.shape[-1]) == best[..., None]
+        ) & valid  # one-hot; none if unreachable
+        yosh = jnp.abs(robot.a[1] * robot.a[2] * w * e * s)
+        fam = jnp.where(jnp.any(valid, -1), jnp.sum(jnp.where(pick, family, 0), -1), -1)
+        return CartesianMap(
+            n_branches=jnp.sum(valid, axis=-1, dtype=jnp.int32),
+            yoshikawa=jnp.max(jnp.where(valid, yosh, 0.0), axis=-1),
+            distance=jnp.maximum(jnp.max(dmin, axis=-1), 0.0),
+            family=fam.astype(jnp.int32),
+            q=jnp.sum(jnp.where(pick[..., None], q_safe, 0.0), axis=-2),
+        )
+
+    return dispatch(body, q_safe + robot.theta_offset, fast)
 
 
-def _cartesian_cells(robot: Robot, R, T_world_base, p):
+def _cartesian_cells(robot: Robot, R, T_world_base, p, fast=None):
     """One chunk of :func:`cartesian_sweep`: ``p (B, 3)`` → :class:`CartesianMap` of ``(B,)``."""
     n = p.shape[0]
     T = jnp.zeros((n, 4, 4), p.dtype)
     T = T.at[:, :3, :3].set(R).at[:, :3, 3].set(p).at[:, 3, 3].set(1.0)
     q, valid = ik.ik_analytic(robot, T, T_world_base)
-    return _best_branches(robot, q, valid)
+    return _best_branches(robot, q, valid, fast)
+
+
+# ik_analytic's angles lie inside the joint limits (or are zeros): whether the polynomial sin/cos
+# covers them is known before the sweep; one function object per answer, so each compiles once
+_CARTESIAN_CELLS = {
+    fast: functools.partial(_cartesian_cells, fast=fast) for fast in (True, False, None)
+}
 
 
 def cartesian_sweep(
@@ -397,17 +435,23 @@ def cartesian_sweep(
     """
     _check_ur(robot)
     p = np.asarray(p_world_tool)
-    if p.ndim != 2 or p.shape[-1] != 3 or not np.issubdtype(p.dtype, np.floating):
+    if p.ndim != 2 or p.shape[-1] != 3:
         raise ValueError(f"p_world_tool must be a floating (N, 3) array, got {p.shape} {p.dtype}")
+    check_float_dtype(p.dtype, "p_world_tool")
     if not np.all(np.isfinite(p)):
         raise ValueError("p_world_tool must be finite, got NaN or infinite values")
     R = np.asarray(R_world_tool, p.dtype)
-    if R.shape != (3, 3) or not np.allclose(R.T @ R, np.eye(3), atol=1e-6):
-        raise ValueError(f"R_world_tool must be a (3, 3) rotation matrix, got shape {R.shape}")
+    if R.shape != (3, 3) or not lie.is_rotation(R, atol=lie.rigid_atol(p.dtype)):
+        got = R.tolist() if R.shape == (3, 3) else f"shape {R.shape}"
+        raise ValueError(
+            f"R_world_tool must be a (3, 3) rotation matrix (orthonormal, det +1), got {got}"
+        )
     robot = dataclasses.replace(robot.astype(p.dtype), name="ur")
     Tb = None if T_world_base is None else check_pose(T_world_base).astype(p.dtype)
+    reach = np.maximum(np.abs(np.asarray(robot.q_min)), np.abs(np.asarray(robot.q_max)))
+    fast = concrete_in_fast_range(jnp.asarray(reach + np.abs(np.asarray(robot.theta_offset))))
     return sharded_map(
-        _cartesian_cells,
+        _CARTESIAN_CELLS[fast],
         p,
         consts=(robot, jnp.asarray(R), Tb),
         chunk_size=chunk_size,

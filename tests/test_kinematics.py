@@ -287,7 +287,9 @@ def test_check_grads_fk(robot):
     q = jnp.asarray(random_q(np.random.default_rng(13)))
     T_world_base = jnp.asarray(random_pose(np.random.default_rng(14)))
     check_grads(lambda x: jk.fk(robot, x, T_world_base), (q,), order=2, modes=("fwd", "rev"))
-    check_grads(lambda Tb: jk.fk(robot, q, Tb), (T_world_base,), order=1, modes=("fwd", "rev"))
+    # finite differences perturb the base pose off SE(3): jitted, the pose is not checked
+    fk_of_base = jax.jit(lambda Tb: jk.fk(robot, q, Tb))
+    check_grads(fk_of_base, (T_world_base,), order=1, modes=("fwd", "rev"))
     check_grads(lambda x: jk.jacobian(robot, x), (q,), order=1, modes=("fwd", "rev"))
 
 
@@ -315,7 +317,11 @@ def test_check_grads_manipulability(robot, measure, where):
         (np.zeros(()), r"q must have shape \(\.\.\., 6\), got \(\)"),
         (np.full(6, np.nan), "q must be finite"),
         (np.array([0, 0, 0, 0, 0, np.inf]), "q must be finite"),
-        (np.zeros(6, dtype=np.int32), "q must be a floating-point array, got dtype int32"),
+        (
+            np.zeros(6, dtype=np.int32),
+            r"q must be a floating-point array \(float32 or float64\), got dtype int32",
+        ),
+        (np.zeros(6, dtype=np.float16), "q must be float32 or float64, got dtype float16"),
     ],
 )
 def test_bad_q_is_rejected(robot, q, message):

@@ -106,3 +106,31 @@ def test_is_rotation():
     assert lie.is_rotation(np.eye(3))
     assert not lie.is_rotation(2 * np.eye(3))
     assert not lie.is_rotation(np.diag([1.0, 1.0, -1.0]))
+
+
+def test_rigid_errors_and_check_rigid():
+    T = random_pose(np.random.default_rng(3), (4,))
+    T[1, :3, :3] *= 1.5  # |RRᵀ − I| = 1.25, |det − 1| = 1.5³ − 1
+    T[2, 3, 0] = 0.2  # last row off by 0.2
+    T[3, :3, 0] *= -1.0  # a reflection: orthonormal, det −1
+    orth, det, row = lie.rigid_errors(T)
+    np.testing.assert_allclose(orth, [0, 1.25, 0, 0], atol=1e-12)
+    np.testing.assert_allclose(det, [0, 1.5**3 - 1, 0, 2], atol=1e-12)
+    np.testing.assert_allclose(row, [0, 0, 0.2, 0], atol=1e-15)
+    lie.check_rigid(T[:1], "T")
+    for k in (1, 2, 3):
+        with pytest.raises(ValueError, match=r"T must hold rigid transforms.*block 0 of 1 "):
+            lie.check_rigid(T[k : k + 1], "T")
+    with pytest.raises(ValueError, match="block 1 of 4 finite ones"):  # the first bad one
+        lie.check_rigid(T, "T")
+    bad = T[:1].copy()
+    bad[0, 0, 0] = np.nan
+    with pytest.raises(ValueError, match="T must be finite"):
+        lie.check_rigid(bad, "T")
+    lie.check_rigid(bad, "T", skip_non_finite=True)  # the caller flags NaN blocks itself
+    # float32 poses get float32's tolerance
+    near = T[0].copy()
+    near[:3, :3] *= 1 + 1e-5
+    lie.check_rigid(near.astype(np.float32), "T")
+    with pytest.raises(ValueError, match="rigid"):
+        lie.check_rigid(near, "T")
