@@ -361,8 +361,8 @@ def test_float32_close_to_float64():
     assert t32.dtype == jnp.float32 and t64.dtype == jnp.float64
     err = float(jnp.max(jnp.abs(t32 - t64)))
     scale = float(jnp.max(jnp.abs(t64)))
-    print(f"float32 vs float64: max error {err:.2e} N·m of peak {scale:.1f} N·m")
-    assert err < 2e-5 * scale
+    assert scale > 10.0  # a loaded arm in motion: torques of tens of N·m
+    assert err < 2e-5 * scale, f"float32 vs float64: max error {err:.2e} N·m of peak {scale:.1f}"
     # a float64 robot with float32 q follows q's dtype
     assert inverse_dynamics(_ur5e_loaded(), q.astype(np.float32), qd, qdd).dtype == jnp.float32
 

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import json
 import textwrap
 from pathlib import Path
 
@@ -99,6 +100,7 @@ def test_process_slice_partitions_exactly(n, m):
 
 _SCRIPT = textwrap.dedent(
     """
+    import json
     import jax
     jax.config.update("jax_enable_x64", True)
     import jax.numpy as jnp
@@ -106,31 +108,42 @@ _SCRIPT = textwrap.dedent(
     from jaxkin.sharding import device_mesh, shard_rows, sharded_map
 
     devs = jax.local_devices()
-    assert len(devs) == 4, devs
     mesh = device_mesh()
     placed = shard_rows(np.zeros((8, 3)), mesh)
-    assert len(placed.sharding.device_set) == 4, placed.sharding
-    assert {s.data.shape for s in placed.addressable_shards} == {(2, 3)}
 
     def fn(x):
         return jnp.cumsum(jnp.sin(x) ** 2, axis=-1), jnp.linalg.norm(x, axis=-1)
 
     x = np.random.default_rng(0).normal(size=(37, 5))
     direct = jax.tree_util.tree_map(np.asarray, fn(x))
+    runs = {}
     for chunk in (None, 1, 3, 16):
         four = sharded_map(fn, x, chunk_size=chunk)
         one = sharded_map(fn, x, chunk_size=chunk, devices=devs[:1])
-        for a, b, c in zip(four, one, direct):
-            assert a.shape == c.shape
-            assert np.max(np.abs(a - c)) <= 1e-14, (chunk, np.max(np.abs(a - c)))
-            assert np.max(np.abs(a - b)) <= 1e-14
-    print("OK four devices")
+        runs[str(chunk)] = {
+            "shapes_match": all(a.shape == c.shape for a, c in zip(four, direct)),
+            "four_vs_direct": max(float(np.max(np.abs(a - c))) for a, c in zip(four, direct)),
+            "four_vs_one": max(float(np.max(np.abs(a - b))) for a, b in zip(four, one)),
+        }
+    print(json.dumps({
+        "devices": len(devs),
+        "placed_devices": len(placed.sharding.device_set),
+        "shard_shapes": sorted({s.data.shape for s in placed.addressable_shards}),
+        "runs": runs,
+    }))
     """
 )
 
 
 def test_sharded_over_four_host_devices_equals_unsharded():
-    assert "OK four devices" in run_on_four_cpu_devices(_SCRIPT)
+    out = json.loads(run_on_four_cpu_devices(_SCRIPT).strip().splitlines()[-1])
+    assert out["devices"] == 4 and out["placed_devices"] == 4, out
+    assert out["shard_shapes"] == [[2, 3]], out["shard_shapes"]
+    assert sorted(out["runs"]) == sorted(["None", "1", "3", "16"])
+    for chunk, run in out["runs"].items():
+        assert run["shapes_match"], chunk
+        assert run["four_vs_direct"] <= 1e-14, (chunk, run)
+        assert run["four_vs_one"] <= 1e-14, (chunk, run)
 
 
 _TRACES = []

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import json
 import textwrap
 from pathlib import Path
 
@@ -426,6 +427,7 @@ def test_cartesian_sweep_float32_matches_float64():
 
 _SWEEP_SCRIPT = textwrap.dedent(
     """
+    import json
     import jax
     jax.config.update("jax_enable_x64", True)
     import numpy as np
@@ -433,39 +435,42 @@ _SWEEP_SCRIPT = textwrap.dedent(
     from jaxkin import singularity as sg
 
     devs = jax.local_devices()
-    assert len(devs) == 4, devs
     robot = jk.ur5e()
     a = sg.joint_sweep(robot, (9, 8, 6, 10), (0.1, 0.3), chunk_size=1)
     b = sg.joint_sweep(robot, (9, 8, 6, 10), (0.1, 0.3), chunk_size=1, devices=devs[:1])
-    for k in ("fraction", "fraction_any", "min_distance"):
-        assert np.array_equal(a[k], b[k]), (k, a[k], b[k])
-    try:
-        from jaxkin import ik  # noqa: F401
-        has_ik = hasattr(ik, "ik_analytic")
-    except ImportError:
-        has_ik = False
-    if has_ik:
-        p = np.random.default_rng(0).uniform(-0.8, 0.8, (203, 3))
-        R = np.array([[1.0, 0, 0], [0, 0, 1], [0, -1, 0]])
-        m4 = sg.cartesian_sweep(robot, p, R, chunk_size=16)
-        m1 = sg.cartesian_sweep(robot, p, R, chunk_size=16, devices=devs[:1])
-        for f in ("n_branches", "yoshikawa", "distance", "family"):
-            x, y = getattr(m4, f), getattr(m1, f)
-            assert x.shape == y.shape and np.allclose(x, y, atol=1e-12, rtol=0), f
-        # q may be another branch of equal distance (ties broken by rounding): both must reach
-        ok = m4.n_branches > 0
-        for q in (m4.q, m1.q):
-            T = np.asarray(jk.fk(robot, q[ok]))
-            assert np.allclose(T[:, :3, 3], p[ok], atol=1e-9)
-            assert np.allclose(T[:, :3, :3], R, atol=1e-9)
-        print("cartesian checked")
-    print("OK four devices")
+    joint = {k: float(np.max(np.abs(np.asarray(a[k]) - np.asarray(b[k]))))
+             for k in ("fraction", "fraction_any", "min_distance")}
+    p = np.random.default_rng(0).uniform(-0.8, 0.8, (203, 3))
+    R = np.array([[1.0, 0, 0], [0, 0, 1], [0, -1, 0]])
+    m4 = sg.cartesian_sweep(robot, p, R, chunk_size=16)
+    m1 = sg.cartesian_sweep(robot, p, R, chunk_size=16, devices=devs[:1])
+    cart = {}
+    for f in ("n_branches", "yoshikawa", "distance", "family"):
+        x, y = getattr(m4, f), getattr(m1, f)
+        cart[f] = float(np.max(np.abs(x - y))) if x.shape == y.shape else float("inf")
+    # q may be another branch of equal distance (ties broken by rounding): both must reach
+    ok = m4.n_branches > 0
+    reach = []
+    for q in (m4.q, m1.q):
+        T = np.asarray(jk.fk(robot, q[ok]))
+        reach.append(max(float(np.max(np.abs(T[:, :3, 3] - p[ok]))),
+                         float(np.max(np.abs(T[:, :3, :3] - R)))))
+    print(json.dumps({"devices": len(devs), "joint": joint, "cartesian": cart,
+                      "reachable": int(ok.sum()), "cells": len(p), "reach_error": reach}))
     """
 )
 
 
 def test_sweeps_sharded_over_four_host_devices_equal_one_device():
-    assert "OK four devices" in run_on_four_cpu_devices(_SWEEP_SCRIPT)
+    out = json.loads(run_on_four_cpu_devices(_SWEEP_SCRIPT).strip().splitlines()[-1])
+    assert out["devices"] == 4, out
+    for k, err in out["joint"].items():
+        assert err == 0.0, f"joint sweep {k}: 4 devices differ from 1 by {err}"
+    assert set(out["cartesian"]) == {"n_branches", "yoshikawa", "distance", "family"}
+    for f, err in out["cartesian"].items():
+        assert err <= 1e-12, f"Cartesian sweep {f}: 4 devices differ from 1 by {err}"
+    assert 20 < out["reachable"] < out["cells"], out  # both kinds of cell in the sample
+    assert max(out["reach_error"]) <= 1e-9, out["reach_error"]
 
 
 # ---------------------------------------------------------------------------------------
@@ -539,8 +544,6 @@ def test_cartesian_sweep_bad_input():
 def test_closed_form_reachability_agrees_with_lm_from_random_seeds():
     from jaxkin import ik
 
-    if not hasattr(ik, "ik"):
-        pytest.skip("jaxkin.ik.ik (Levenberg–Marquardt) is not available yet")
     robot = jk.ur5e()
     rng = np.random.default_rng(21)
     p = rng.uniform(-1.0, 1.0, (400, 3))
