@@ -24,7 +24,7 @@ from matplotlib.figure import Figure
 
 import jaxkin as jk
 from jaxkin import singularity
-from jaxkin.ik import BRANCH_LABELS, ik_analytic
+from jaxkin.inverse import BRANCH_LABELS, ik_analytic
 from jaxkin.painting import planner, task
 from jaxkin.painting.scene import default_scene, robot_for
 from jaxkin.trajectory import unwrap_joints

@@ -23,7 +23,7 @@ import numpy as np
 from matplotlib.figure import Figure
 
 import jaxkin as jk
-from jaxkin.ik import ik
+from jaxkin.inverse import ik
 
 TOL = 1e-9  # [m] and [rad]
 

@@ -24,7 +24,7 @@ import jax
 import numpy as np
 from matplotlib.figure import Figure
 
-from jaxkin.ik import BRANCH_LABELS
+from jaxkin.inverse import BRANCH_LABELS
 from jaxkin.painting import planner, task
 from jaxkin.painting.scene import default_scene, load_scene_file, robot_for
 

@@ -23,7 +23,7 @@ import numpy as np
 from matplotlib.figure import Figure
 
 from jaxkin import singularity
-from jaxkin.ik import BRANCH_LABELS
+from jaxkin.inverse import BRANCH_LABELS
 from jaxkin.painting import planner, task
 from jaxkin.painting.scene import default_scene, robot_for
 

@@ -70,7 +70,7 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
-from jaxkin import ik, lie
+from jaxkin import inverse, lie
 from jaxkin._fastmath import concrete_in_fast_range, dispatch
 from jaxkin.kinematics import check_pose, check_q, singular_values
 from jaxkin.robot import Robot, check_float_dtype, validate_robot
@@ -394,7 +394,7 @@ def _cartesian_cells(robot: Robot, R, T_world_base, p, fast=None):
     n = p.shape[0]
     T = jnp.zeros((n, 4, 4), p.dtype)
     T = T.at[:, :3, :3].set(R).at[:, :3, 3].set(p).at[:, 3, 3].set(1.0)
-    q, valid = ik.ik_analytic(robot, T, T_world_base)
+    q, valid = inverse.ik_analytic(robot, T, T_world_base)
     return _best_branches(robot, q, valid, fast)
 
 

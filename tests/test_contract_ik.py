@@ -1,4 +1,4 @@
-"""The failure contract of jaxkin.ik, class by class: what ``ik``, ``ik_analytic``,
+"""The failure contract of jaxkin.inverse, class by class: what ``ik``, ``ik_analytic``,
 ``ik_analytic_branch``, ``ik_path`` and ``IKConfig`` do with bad values eagerly, under ``jit``
 and under ``jvp``/``grad``.
 
@@ -17,7 +17,7 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 import jaxkin as jk
-from jaxkin import ik as jik
+from jaxkin import inverse as jik
 from jaxkin import lie
 
 A2, A3, D5 = -0.425, -0.3922, 0.0997  # UR5e

@@ -30,7 +30,8 @@ from hypothesis import strategies as st
 from hypothesis.extra import numpy as hnp
 
 import jaxkin as jk
-from jaxkin import dynamics, ik, lie
+from jaxkin import dynamics, lie
+from jaxkin import inverse as ik
 from jaxkin import singularity as sg
 
 DTYPES = [np.float64, np.float32]

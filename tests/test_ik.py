@@ -1,4 +1,4 @@
-"""Tests of jaxkin.ik: the UR closed form, Levenberg–Marquardt, the free spin, paths, gradients."""
+"""Tests of jaxkin.inverse: the UR closed form, Levenberg–Marquardt, the free spin, paths."""
 
 import math
 import warnings
@@ -10,7 +10,7 @@ import pytest
 from helpers import generic_copy
 
 import jaxkin as jk
-from jaxkin import ik as jik
+from jaxkin import inverse as jik
 from jaxkin import lie
 
 try:

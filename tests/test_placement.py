@@ -13,7 +13,7 @@ import pytest
 from helpers import run_on_four_cpu_devices
 
 from jaxkin.angles import wrap
-from jaxkin.ik import ik_analytic
+from jaxkin.inverse import ik_analytic
 from jaxkin.kinematics import fk
 from jaxkin.painting import placement as pl
 from jaxkin.painting import scene as sc

@@ -490,7 +490,7 @@ def _targets(p, R=R_DOOR):
 
 
 def test_cartesian_sweep_reduces_the_branches_as_documented():
-    from jaxkin import ik
+    from jaxkin import inverse as ik
 
     robot = jk.ur5e()
     p = np.random.default_rng(20).uniform(-0.9, 0.9, (64, 3))
@@ -542,7 +542,7 @@ def test_cartesian_sweep_bad_input():
 
 
 def test_closed_form_reachability_agrees_with_lm_from_random_seeds():
-    from jaxkin import ik
+    from jaxkin import inverse as ik
 
     robot = jk.ur5e()
     rng = np.random.default_rng(21)

@@ -26,7 +26,7 @@ The path of a placement
 The 301 tool targets come from :func:`jaxkin.painting.task.tool_targets` (door, triangle,
 timing law);
 the joint path is the UR closed form on one fixed branch (static, see
-:data:`jaxkin.ik.BRANCH_LABELS`), unwrapped along the path (:func:`jaxkin.angles.unwrap`).
+:data:`jaxkin.inverse.BRANCH_LABELS`), unwrapped along the path (:func:`jaxkin.angles.unwrap`).
 Its dependence on ``z`` is attached by the **implicit function theorem**: with the residual
 ``r(q, z) = pose_error(fk(q; z), T(z))`` and the converged ``q*`` (no gradient),
 ``q(z) = q* + J(q*)⁻¹·r(q*, z)`` with the Jacobian held constant. Its value is ``q*`` (plus one
@@ -104,7 +104,7 @@ ALL_FREE = np.ones(N_VARS, dtype=bool)
 #: base x, y, z and the stand-off: the variables that matter for a UR (yaw and spin are pure
 #: joint-1 / joint-6 offsets, and only base x − door offset x0 matters along the conveyor)
 EFFECTIVE = np.array([True, True, True, False, False, True, False])
-#: the closed-form branch the studies use (:data:`jaxkin.ik.BRANCH_LABELS`): shoulder+,
+#: the closed-form branch the studies use (:data:`jaxkin.inverse.BRANCH_LABELS`): shoulder+,
 #: wrist−, elbow− (the best of the eight in a random screen of the default scene)
 DEFAULT_BRANCH = 3
 
@@ -208,7 +208,7 @@ def _branch_theta(robot: Robot, T06: jax.Array, branch: int):
     """DH angles ``(..., 6)`` of one closed-form branch of the flange pose ``T06 (..., 4, 4)``
     in the base frame, and the three reach arguments ``(..., 3)`` (solvable iff all ``|·| ≤ 1``).
 
-    The same derivation (and branch order) as :func:`jaxkin.ik.ik_analytic`, specialised to one
+    The same derivation (and branch order) as :func:`jaxkin.inverse.ik_analytic`, specialised to one
     branch with no round-trip check: a sweep solves one branch instead of eight (tested equal
     to ``ik_analytic``'s branch in ``tests/test_placement.py``).
     """
@@ -272,7 +272,7 @@ def solve_path(robot: Robot, scene: Scene, z: jax.Array, branch: int, *, implici
         robot: a UR-family arm (the scene's robot, :func:`jaxkin.painting.scene.robot_for`).
         scene: the painting scene.
         z: ``(7,)`` placement variables.
-        branch: static closed-form branch, ``0..7`` (:data:`jaxkin.ik.BRANCH_LABELS`).
+        branch: static closed-form branch, ``0..7`` (:data:`jaxkin.inverse.BRANCH_LABELS`).
         implicit: attach implicit-function gradients (see the module docstring); ``False``
             returns the closed-form values only (no gradient through ``q``; for sweeps).
     Returns:

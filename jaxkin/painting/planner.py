@@ -4,7 +4,7 @@
 
 1. **via-points** — the tool targets of :func:`jaxkin.painting.task.tool_targets` at ``t_k = k·dt``
    (301 by default) under the scene's timing law;
-2. **IK, one batched call** — the UR closed form (:func:`jaxkin.ik.ik_analytic`) for every
+2. **IK, one batched call** — the UR closed form (:func:`jaxkin.inverse.ik_analytic`) for every
    via-point and all 8 branches at once; one branch is kept for the whole path (valid at the
    most via-points, clear of door and floor, then farthest from the singularity families in
    the worst case), angles unwrapped. The task fixes only 5 constraints (nozzle position and
@@ -57,7 +57,7 @@ from jaxkin import singularity
 from jaxkin.angles import unwrap
 from jaxkin.clearance import capsule_plane_clearance, chain_points
 from jaxkin.dynamics import inverse_dynamics
-from jaxkin.ik import ik_analytic
+from jaxkin.inverse import ik_analytic
 from jaxkin.kinematics import fk_and_jacobian, fk_frames
 from jaxkin.limits import limit_margins
 from jaxkin.painting import task
@@ -123,7 +123,7 @@ class Plan:
             ``[−lead, T + lead]``: quintic lead-in, the clamped cubic spline through the
             via-points, quintic lead-out.
         valid: ``(N,)`` the via-point's IK solution is valid on the chosen branch.
-        branch: ``()`` int, index into :data:`jaxkin.ik.BRANCH_LABELS`.
+        branch: ``()`` int, index into :data:`jaxkin.inverse.BRANCH_LABELS`.
         targets: ``(N, 4, 4)`` the via-point tool targets in the world.
         lead: static lead duration [s]; T: static spray time [s].
     """

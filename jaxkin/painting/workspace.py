@@ -5,7 +5,7 @@ from __future__ import annotations
 import jax
 import jax.numpy as jnp
 
-from jaxkin.ik import ik_analytic
+from jaxkin.inverse import ik_analytic
 from jaxkin.lie import make_pose
 from jaxkin.painting import task
 from jaxkin.painting.scene import Scene
@@ -38,7 +38,7 @@ def reachable_solutions(scene: Scene, robot: Robot, x, z) -> jax.Array:
         robot: a UR arm with the scene's tool.
         x, z: ``(...)`` world x and z of the tool point [m].
     Returns:
-        ``(...)`` int counts, one batched call of :func:`jaxkin.ik.ik_analytic`.
+        ``(...)`` int counts, one batched call of :func:`jaxkin.inverse.ik_analytic`.
     """
     dtype = robot.dtype
     T_world_base = task.base_pose(scene).astype(dtype)

@@ -245,7 +245,7 @@ def _jaxkin_rows(b: _Bench, robot, T_path, q_seed, T_rand, seeds8, n_iter) -> di
     import jax
     import jax.numpy as jnp
 
-    from jaxkin import ik as jik
+    from jaxkin import inverse as jik
 
     def ready(f):
         return lambda: jax.block_until_ready(f())
@@ -588,7 +588,7 @@ def run(
     installed get a row with ``status = "skipped"`` and why. float64 (``jax_enable_x64``, set
     by the entry point)."""
     import jaxkin as jk
-    from jaxkin import ik as jik
+    from jaxkin import inverse as jik
 
     _common.require_x64("jaxkin.studies.bench_ik.run")
 

@@ -470,7 +470,7 @@ def _main(argv: list[str] | None, clock) -> int:
     cache = _enable_cache(cache_path)
     env = dict(_common.environment(), dtype="float64")
 
-    from jaxkin.ik import BRANCH_LABELS
+    from jaxkin.inverse import BRANCH_LABELS
     from jaxkin.painting import planner, task
 
     log(f"scene: {'defaults' if not args.config else args.config}; cache: {cache or 'off'}")

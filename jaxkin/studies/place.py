@@ -128,7 +128,7 @@ def compute(args) -> dict:
     import jax
     import jax.numpy as jnp
 
-    from jaxkin.ik import BRANCH_LABELS
+    from jaxkin.inverse import BRANCH_LABELS
     from jaxkin.painting import placement as pl
     from jaxkin.painting import scene as sc
 

@@ -27,7 +27,7 @@ import jax.numpy as jnp
 import numpy as np
 
 import jaxkin as jk
-from jaxkin import ik
+from jaxkin import inverse as ik
 from jaxkin import singularity as sg
 from jaxkin.painting import task
 from jaxkin.painting.scene import default_scene
