@@ -226,13 +226,13 @@ def test_forward_mode_eager_axis_mode(dtype):
     T_dot = np.zeros_like(T0)  # d/dε of make_pose(exp(ε·ω)·R, p + ε·v)
     T_dot[:, :3, :3] = np.asarray(lie.skew(jnp.asarray(v[3:6]))) @ T0[:, :3, :3]
     T_dot[:, :3, 3] = v[:3]
-    cast = [jnp.asarray(a, dtype) for a in (T0, q0, q_ref, T_dot)]
+    T0_, q0_, q_ref_, T_dot_ = (jnp.asarray(a, dtype) for a in (T0, q0, q_ref, T_dot))
     robot = robot_for(dtype)
 
     def solve(T):
-        return jik.ik(robot, T, cast[1], mode="axis", q_ref=cast[2], config=TIGHT).q
+        return jik.ik(robot, T, q0_, mode="axis", q_ref=q_ref_, config=TIGHT).q
 
-    q_val, q_dot = jax.jvp(solve, (cast[0],), (cast[3],))
+    q_val, q_dot = jax.jvp(solve, (T0_,), (T_dot_,))
     assert q_dot.dtype == dtype and bool(jnp.all(jnp.isfinite(q_dot)))
     args = cast((p, T0, q0, q_ref, 0.0), dtype)
     J = jacobians_fn("axis", dtype)(*args)[2]
