@@ -8,19 +8,19 @@ other multiply–add chain.
 
 Range: the reduction is exact (every product ``k·c`` of ``k`` with a part ``c`` of π/2 is
 exact) for ``|x| ≤`` :data:`FAST_RANGE`: 2²⁰ rad in float64 (π/2 split 33 + 33 + 53 bits) and
-2¹³ rad in float32 (8 + 11 + 24 bits). When any element of a call lies beyond that, or is NaN
-or infinite, one ``lax.cond`` switches the whole call to a path that takes XLA's
-``jnp.sin``/``jnp.cos`` for those elements (a full-precision reduction for every finite
-argument; NaN for NaN and ±inf). So every finite argument gets a correctly reduced result,
-and ordinary angles pay one max-reduction over the input. Under ``vmap`` the batched call is
-the same elementwise function of the whole batch (a custom batching rule), so the test stays a
-branch instead of becoming a select that evaluates both paths.
+2¹³ rad in float32 (8 + 11 + 24 bits). :func:`dispatch` runs a computation with the polynomial
+when every angle of it is in that range, and otherwise with :func:`sincos_mixed`, which takes
+XLA's ``jnp.sin``/``jnp.cos`` (a full-precision reduction for every finite argument; NaN for
+NaN and ±inf) for the elements beyond. The choice is made in Python where the angles are
+concrete and by one ``lax.cond`` under ``jit``, so ordinary angles pay one reduction over the
+input. Under ``vmap`` the range test answers for the whole batch (a custom batching rule), so
+it stays a branch instead of becoming a select that runs both paths.
 
 Accuracy (asserted in ``tests/test_fastmath.py`` against ``numpy.sin``/``numpy.cos`` in float64
-of the same floating-point values): float64 within 2 ulp where ``|value| > 1e-3`` and 4.5e-16
-absolute (fdlibm's kernel polynomials, degree 13/14); float32 within 2 ulp where
-``|value| > 1e-3`` and 2e-7 absolute (Cephes' ``sinf``/``cosf`` polynomials, degree 7/8). Only
-float32 and float64 are supported.
+of the same floating-point values, at every magnitude up to the largest float): within
+4.5e-16 (float64) / 2e-7 (float32) absolute, and where ``|value| > 1e-3`` within 1.5·eps·|value|
+(fdlibm's kernel polynomials, degree 13/14, in float64; Cephes' ``sinf``/``cosf``, degree 7/8,
+in float32). Only float32 and float64 are supported.
 
 Derivatives: :func:`sincos` has a custom JVP (``d sin = cos·dx``, ``d cos = −sin·dx``), so
 gradients of any order are the analytic ones, evaluated with the same function.

@@ -458,14 +458,14 @@ def fk(robot: Robot, q, T_world_base=None) -> jax.Array:
     """
     robot, q, T_world_base = _prepare(robot, q, T_world_base)
 
-    def kernel(q, T_world_base):
-        def body(sincos):
+    def run(sincos):  # the range test once for the whole batch, outside the chunks
+        def kernel(q, T_world_base):
             tool = _apply_tool(robot, _dh_frames(robot, q, T_world_base, sincos)[-1])
             return (_to_matrix(tool, _batch_shape(q, T_world_base), q.dtype),)
 
-        return _with_sincos(robot, q, body)
+        return _map_chunks(kernel, q, T_world_base, [(4, 4)])[0]
 
-    return _map_chunks(kernel, q, T_world_base, [(4, 4)])[0]
+    return _with_sincos(robot, q, run)
 
 
 def fk_frames(robot: Robot, q, T_world_base=None) -> jax.Array:
@@ -479,15 +479,15 @@ def fk_frames(robot: Robot, q, T_world_base=None) -> jax.Array:
     """
     robot, q, T_world_base = _prepare(robot, q, T_world_base)
 
-    def kernel(q, T_world_base):
-        def body(sincos):
+    def run(sincos):  # the range test once for the whole batch, outside the chunks
+        def kernel(q, T_world_base):
             shape = _batch_shape(q, T_world_base)
             frames = _dh_frames(robot, q, T_world_base, sincos)
             return (jnp.stack([_to_matrix(f, shape, q.dtype) for f in frames], axis=-3),)
 
-        return _with_sincos(robot, q, body)
+        return _map_chunks(kernel, q, T_world_base, [(N_JOINTS + 1, 4, 4)])[0]
 
-    return _map_chunks(kernel, q, T_world_base, [(N_JOINTS + 1, 4, 4)])[0]
+    return _with_sincos(robot, q, run)
 
 
 def fk_and_jacobian(robot: Robot, q, T_world_base=None) -> tuple[jax.Array, jax.Array]:
@@ -498,17 +498,17 @@ def fk_and_jacobian(robot: Robot, q, T_world_base=None) -> tuple[jax.Array, jax.
     """
     robot, q, T_world_base = _prepare(robot, q, T_world_base)
 
-    def kernel(q, T_world_base):
-        def body(sincos):
+    def run(sincos):  # the range test once for the whole batch, outside the chunks
+        def kernel(q, T_world_base):
             frames = _dh_frames(robot, q, T_world_base, sincos)
             tool = _apply_tool(robot, frames[-1])
             shape = _batch_shape(q, T_world_base)
             rows = _jacobian_rows_for(robot, q, T_world_base, sincos, frames)
             return _to_matrix(tool, shape, q.dtype), _stack_rows(rows, shape, q.dtype)
 
-        return _with_sincos(robot, q, body)
+        return _map_chunks(kernel, q, T_world_base, [(4, 4), (6, 6)])
 
-    return _map_chunks(kernel, q, T_world_base, [(4, 4), (6, 6)])
+    return _with_sincos(robot, q, run)
 
 
 def jacobian(robot: Robot, q, T_world_base=None) -> jax.Array:
@@ -525,14 +525,14 @@ def jacobian(robot: Robot, q, T_world_base=None) -> jax.Array:
     """
     robot, q, T_world_base = _prepare(robot, q, T_world_base)
 
-    def kernel(q, T_world_base):
-        def body(sincos):
+    def run(sincos):  # the range test once for the whole batch, outside the chunks
+        def kernel(q, T_world_base):
             rows = _jacobian_rows_for(robot, q, T_world_base, sincos)
             return (_stack_rows(rows, _batch_shape(q, T_world_base), q.dtype),)
 
-        return _with_sincos(robot, q, body)
+        return _map_chunks(kernel, q, T_world_base, [(6, 6)])[0]
 
-    return _map_chunks(kernel, q, T_world_base, [(6, 6)])[0]
+    return _with_sincos(robot, q, run)
 
 
 def jacobian_autodiff(robot: Robot, q, T_world_base=None) -> jax.Array:

@@ -32,15 +32,15 @@ N_JOINTS = 6
 FLOAT_DTYPES = (np.dtype(np.float32), np.dtype(np.float64))
 
 
-def check_float_dtype(dtype, what: str, hint: str = "") -> np.dtype:
+def check_float_dtype(dtype, what: str) -> np.dtype:
     """``dtype`` as a NumPy dtype if it is float32 or float64; else a ``ValueError`` naming
-    ``what`` and the dtype (followed by ``hint``)."""
+    ``what`` and the dtype."""
     try:
         dt = np.dtype(dtype)
     except TypeError as err:
-        raise ValueError(f"{what} must be float32 or float64, got {dtype!r}{hint}") from err
+        raise ValueError(f"{what} must be float32 or float64, got {dtype!r}") from err
     if dt not in FLOAT_DTYPES:
-        raise ValueError(f"{what} must be float32 or float64, got {dt}{hint}")
+        raise ValueError(f"{what} must be float32 or float64, got {dt}")
     return dt
 
 
