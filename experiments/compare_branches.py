@@ -24,10 +24,10 @@ from matplotlib.figure import Figure
 
 import jaxkin as jk
 from jaxkin import singularity
+from jaxkin.angles import unwrap
 from jaxkin.inverse import BRANCH_LABELS, ik_analytic
 from jaxkin.painting import planner, task
 from jaxkin.painting.scene import default_scene, robot_for
-from jaxkin.trajectory import unwrap_joints
 
 
 def main(argv=None) -> int:
@@ -43,7 +43,7 @@ def main(argv=None) -> int:
     T_world_base = task.base_pose(scene)
 
     q, valid = (np.asarray(x) for x in ik_analytic(robot, T_target, T_world_base))  # (N, 8, ·)
-    q = np.asarray(unwrap_joints(q, axis=0))  # each branch continuous along the path
+    q = np.asarray(unwrap(q, axis=0))  # each branch continuous along the path
     T_fk = np.asarray(jk.fk(robot, q, T_world_base))
     fk_err = np.linalg.norm(T_fk[..., :3, 3] - np.asarray(T_target)[:, None, :3, 3], axis=-1)
     dist = np.asarray(singularity.family_distances(robot, q))  # (N, 8, 3) [rad]
