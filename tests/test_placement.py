@@ -127,7 +127,6 @@ def test_objective_gradient_matches_central_differences(setup):
     fd = (f[1:8] - f[8:]) / (2 * h)
     grad = np.asarray(g[0])
     rel = np.abs(np.asarray(fd) - grad).max() / np.abs(grad).max()
-    print("grad", grad, "fd", np.asarray(fd), "rel", rel)
     assert rel <= 1e-5, rel
     # yaw and spin are pure joint-1 / joint-6 offsets: zero gradient; x and x0 cancel
     assert abs(grad[3]) < 1e-9 and abs(grad[6]) < 1e-9, grad
@@ -157,24 +156,14 @@ def test_optimiser_decreases_objective_and_beats_the_small_grid(setup, evaluator
     m = {k2: np.asarray(v) for k2, v in evaluator(best).items()}
     assert m["feasible"].any(), m["margins"]
     i = int(np.argmin(np.where(m["feasible"], m["objective"], np.inf)))
-    print("optimiser", m["objective"][i], best[i], "grid", obj[k], Z[k])
     assert m["objective"][i] <= obj[k] + 1e-9, (m["objective"][i], obj[k])
     # the free variables stay inside the bounds, the others keep their start values
     assert np.all(best >= lo - 1e-12) and np.all(best <= hi + 1e-12)
     np.testing.assert_array_equal(best[:, ~pl.EFFECTIVE], starts[:, ~pl.EFFECTIVE])
     # vs the seed's manual placement (base at the origin, door 0.40 m away)
     seed = {k2: np.asarray(v)[0] for k2, v in evaluator(starts[:1]).items()}
-    print("seed", seed["manipulability"], seed["peak_velocity"], seed["feasible"])
-    both = (m["manipulability"][i] > seed["manipulability"]) and (
-        m["peak_velocity"][i] < seed["peak_velocity"]
-    )
-    if not both:
-        print(
-            "the optimum does not beat the seed on both metrics: the objective trades them "
-            f"(w_m = w_v = 1); optimum m = {m['manipulability'][i]:.4f}, "
-            f"v = {m['peak_velocity'][i]:.4f}; seed m = {seed['manipulability']:.4f}, "
-            f"v = {seed['peak_velocity']:.4f}, feasible = {bool(seed['feasible'])}"
-        )
+    # fewer steps than the study: the objective must improve on the seed's; that the study's
+    # optimum beats the seed on both metrics is asserted on its record (tests/test_records.py)
     assert m["objective"][i] < seed["objective"], (m["objective"][i], seed["objective"])
 
 

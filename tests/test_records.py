@@ -101,3 +101,20 @@ def test_ik_rows_follow_the_rules():
             assert len({r["n"] for r in here if r["targets"] == targets}) == 1, (group, targets)
         if group.startswith("iterative"):
             assert len({r["seeds"] for r in here}) == 1, group
+
+
+def test_placement_record_optimum_beats_the_seed_on_both_metrics():
+    """The placement study's claim (docs/placement.md): the optimised placement is feasible and
+    beats the seed's on the manipulability margin AND the peak joint-velocity ratio, and the
+    ratios the docs print are those of the two metrics."""
+    rec = RECORDS["placement"]["data"]
+    seed, best = rec["seed"], rec["optimiser"]["best"]
+    assert best["feasible"] and best["objective"] < seed["objective"], (best, seed)
+    assert best["manipulability"] > seed["manipulability"], (best, seed)
+    assert best["peak_velocity"] < seed["peak_velocity"], (best, seed)
+    gain = rec["optimiser"]["improvement"]
+    assert (
+        abs(gain["manipulability_ratio"] - best["manipulability"] / seed["manipulability"]) < 1e-12
+    )
+    assert abs(gain["peak_velocity_ratio"] - best["peak_velocity"] / seed["peak_velocity"]) < 1e-12
+    assert rec["sweep"]["optimiser_at_least_as_good"]

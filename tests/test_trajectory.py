@@ -163,8 +163,7 @@ def test_spline_float32():
     v32 = ppoly_eval(pp32, x.astype(np.float32), 1)
     assert pp32.coef.dtype == jnp.float32 and v32.dtype == jnp.float32
     err = float(jnp.max(jnp.abs(v32 - ppoly_eval(pp64, x, 1))))
-    print(f"float32 spline velocity error {err:.2e}")
-    assert err < 1e-4
+    assert err < 1e-4, f"float32 spline velocity error {err:.2e}"
 
 
 def test_natural_spline_derivatives_are_the_natural_cubic_spline_at_its_knots():
