@@ -5,8 +5,8 @@ imports only the ones below it): ``lie`` and ``angles`` → ``robot`` → ``kine
 ``inverse`` (IK) → ``dynamics`` → ``limits``, ``clearance``, ``trajectory`` → ``singularity``;
 ``sharding`` runs sweeps across devices.
 
-* robots: :func:`ur3e`, :func:`ur5e`, :func:`ur10e`, :func:`ur16e`, :func:`make_robot`,
-  :class:`Robot`;
+* robots: :func:`ur3e`, :func:`ur5e`, :func:`ur10e`, :func:`ur16e`, :func:`make_robot` (a DH
+  table), :func:`make_chain` (any serial chain), :class:`Robot`;
 * kinematics: :func:`fk`, :func:`fk_frames`, :func:`jacobian`, :func:`manipulability`, ...;
 * inverse kinematics: :func:`ik` (Levenberg–Marquardt), :func:`ik_analytic` (the UR closed
   form), :func:`ik_path`, :class:`IKConfig`, :class:`IKResult`, :class:`PathResult`;
@@ -43,6 +43,7 @@ from jaxkin.inverse import ik_path as ik_path
 from jaxkin.kinematics import fk as fk
 from jaxkin.kinematics import fk_and_jacobian as fk_and_jacobian
 from jaxkin.kinematics import fk_frames as fk_frames
+from jaxkin.kinematics import fk_reference as fk_reference
 from jaxkin.kinematics import jacobian as jacobian
 from jaxkin.kinematics import jacobian_autodiff as jacobian_autodiff
 from jaxkin.kinematics import jacobian_det as jacobian_det
@@ -50,6 +51,7 @@ from jaxkin.kinematics import manipulability as manipulability
 from jaxkin.kinematics import singular_values as singular_values
 from jaxkin.robot import PRESETS as PRESETS
 from jaxkin.robot import Robot as Robot
+from jaxkin.robot import make_chain as make_chain
 from jaxkin.robot import make_robot as make_robot
 from jaxkin.robot import simplified_mass_model as simplified_mass_model
 from jaxkin.robot import ur3e as ur3e
@@ -73,6 +75,7 @@ __all__ = [
     "fk",
     "fk_and_jacobian",
     "fk_frames",
+    "fk_reference",
     "forward_dynamics",
     "gravity_torques",
     "ik",
@@ -85,6 +88,7 @@ __all__ = [
     "jacobian_det",
     "lie",
     "limits",
+    "make_chain",
     "make_robot",
     "manipulability",
     "mass_matrix",

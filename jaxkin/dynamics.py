@@ -13,7 +13,7 @@ axes (positive along ``z_{i-1}``), so that ``τ = M(q)·q̈ + C(q, q̇)·q̇ + g
 velocities rad/s, accelerations rad/s², gravity m/s².
 
 Implementation: the Newton–Euler recursion is written in base coordinates with every
-quantity stacked over the six joints, ``(..., 6, 3)``: the outward pass (angular velocities and
+quantity stacked over the ``n`` joints, ``(..., n, 3)``: the outward pass (angular velocities and
 accelerations, accelerations of the frame origins) is a prefix sum over the joints and the
 inward pass (forces and moments) a suffix sum, so apart from the six ``3×3`` products that place
 the DH frames there is no loop, no ``lax.scan``, and any leading batch dimensions broadcast.
@@ -29,8 +29,8 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
-from jaxkin.kinematics import check_batch_shapes, check_pose, check_q
-from jaxkin.robot import N_JOINTS, Robot, validate_robot
+from jaxkin.kinematics import check_batch_shapes, check_pose, check_q, fk_frames_reference
+from jaxkin.robot import Robot, validate_robot
 
 #: standard gravity in the world frame [m/s²] (world z up)
 GRAVITY = (0.0, 0.0, -9.81)
@@ -40,8 +40,8 @@ GRAVITY = (0.0, 0.0, -9.81)
 # ---------------------------------------------------------------------------------------
 
 
-def _check_like_q(x, name: str, dtype) -> jax.Array:
-    x = check_q(x, name)
+def _check_like_q(x, name: str, dtype, n: int) -> jax.Array:
+    x = check_q(x, name, n)
     return x.astype(dtype)
 
 
@@ -59,10 +59,11 @@ def _check_gravity(gravity, dtype) -> jax.Array:
 def _prepare(robot: Robot, q, qd, qdd, T_world_base, gravity):
     """Validate, cast everything to ``q``'s dtype and broadcast to one batch shape."""
     validate_robot(robot)
-    q = check_q(q)
+    n = robot.n_joints
+    q = check_q(q, n=n)
     dtype = q.dtype
-    qd = _check_like_q(qd, "qd", dtype)
-    qdd = _check_like_q(qdd, "qdd", dtype)
+    qd = _check_like_q(qd, "qd", dtype, n)
+    qdd = _check_like_q(qdd, "qdd", dtype, n)
     robot = robot.astype(dtype) if robot.dtype != dtype else robot
     g = _check_gravity(gravity, dtype)
     shapes = dict(q=(q.shape, 1), qd=(qd.shape, 1), qdd=(qdd.shape, 1), gravity=(g.shape, 1))
@@ -73,7 +74,7 @@ def _prepare(robot: Robot, q, qd, qdd, T_world_base, gravity):
         g = jnp.einsum("...ji,...j->...i", T[..., :3, :3], g)
     else:
         batch = check_batch_shapes(**shapes)
-    q, qd, qdd = (jnp.broadcast_to(x, batch + (N_JOINTS,)) for x in (q, qd, qdd))
+    q, qd, qdd = (jnp.broadcast_to(x, batch + (n,)) for x in (q, qd, qdd))
     g = jnp.broadcast_to(g, batch + (3,))
     return robot, q, qd, qdd, g
 
@@ -86,8 +87,8 @@ def _prepare(robot: Robot, q, qd, qdd, T_world_base, gravity):
 def _spatial_inertias(robot: Robot):
     """Per link: mass ``m``, first moment ``h = m·c`` and inertia ``I_o`` about the frame origin.
 
-    The payload (a point mass in the tool frame) is merged into link 6.
-    Returns ``(m (6,), h (6, 3), I_o (6, 3, 3))`` in DH-frame-``i`` coordinates.
+    The payload (a point mass in the tool frame) is merged into the last link.
+    Returns ``(m (n,), h (n, 3), I_o (n, 3, 3))`` in ``frame_i`` coordinates.
     """
     m = robot.link_mass
     c = robot.link_com
@@ -103,9 +104,9 @@ def _spatial_inertias(robot: Robot):
     T = robot.T_flange_tool
     r_p = T[:3, :3] @ robot.payload_com + T[:3, 3]  # payload position in frame 6
     mp = robot.payload_mass
-    m = m.at[5].add(mp)
-    h = h.at[5].add(mp * r_p)
-    I_o = I_o.at[5].add(shift(mp, r_p))
+    m = m.at[-1].add(mp)
+    h = h.at[-1].add(mp * r_p)
+    I_o = I_o.at[-1].add(shift(mp, r_p))
     return m, h, I_o
 
 
@@ -121,53 +122,33 @@ def _rev_cumsum(x):
 
 @jax.jit
 def _rnea(robot: Robot, q, qd, qdd, g_base):
-    """The recursion on prepared, broadcast inputs; returns ``(..., 6)`` torques.
+    """The recursion on prepared, broadcast inputs; returns ``(..., n)`` torques.
 
-    All quantities are in base coordinates, stacked over the joints as ``(..., 6, 3)``, so
+    All quantities are in base coordinates, stacked over the joints as ``(..., n, 3)``, so
     the outward recursions (angular velocity and acceleration, origin accelerations) are
     prefix sums and the inward one (forces, moments) a suffix sum: no loop but the six
     ``3×3`` products that place the DH frames. Jitted on its own so that an eager call
     compiles one small program (cached per shape and dtype) rather than dispatching each
     operation; inside an outer ``jit`` it is simply inlined.
     """
-    theta = q + robot.theta_offset
-    c, s = jnp.cos(theta), jnp.sin(theta)
-    ca = jnp.broadcast_to(jnp.cos(robot.alpha), c.shape)
-    sa = jnp.broadcast_to(jnp.sin(robot.alpha), c.shape)
-    zero = jnp.zeros_like(c)
-    # A_i = Rz(θ_i)·Rx(α_i) and the step from origin i-1 to origin i, in frame i-1
-    A = jnp.stack(
-        [
-            jnp.stack([c, -s * ca, s * sa], -1),
-            jnp.stack([s, c * ca, -c * sa], -1),
-            jnp.stack([zero, sa, ca], -1),
-        ],
-        -2,
-    )  # (..., 6, 3, 3)
-    step = jnp.stack([robot.a * c, robot.a * s, zero + robot.d], -1)  # (..., 6, 3)
-    R = jnp.broadcast_to(jnp.eye(3, dtype=q.dtype), q.shape[:-1] + (3, 3))
-    o = jnp.zeros(q.shape[:-1] + (3,), q.dtype)
-    R_prev, o_prev, R_all, o_all = [], [], [], []
-    for i in range(N_JOINTS):
-        R_prev.append(R)
-        o_prev.append(o)
-        o = o + jnp.einsum("...ij,...j->...i", R, step[..., i, :])
-        R = R @ A[..., i, :, :]
-        R_all.append(R)
-        o_all.append(o)
-    Rp = jnp.stack(R_prev, -3)
-    R = jnp.stack(R_all, -3)  # (..., 6, 3, 3) frame i in the base
-    Op = jnp.stack(o_prev, -2)  # (..., 6, 3) origin i-1: a point on joint i's axis
-    O = jnp.stack(o_all, -2)  # origin i
+    F = fk_frames_reference(robot, q)  # (..., n+1, 4, 4): frame_0 … frame_n in the base
+    R, O = F[..., :3, :3], F[..., :3, 3]
+    Rp, Op = R[..., :-1, :, :], O[..., :-1, :]  # frame i-1: carries joint i
+    R, O = R[..., 1:, :, :], O[..., 1:, :]  # frame i, attached to link i
     Z = Rp[..., :, 2]  # joint i's axis z_{i-1}
 
-    # outward: ω_i = Σ_{j≤i} q̇_j z_{j-1};  α_i = Σ_{j≤i} (q̈_j z_{j-1} + ω_{j-1} × q̇_j z_{j-1})
-    w = qd[..., None] * Z
+    rev = jnp.asarray(robot.revolute, q.dtype)[:, None]  # (n, 1): 1 revolute, 0 prismatic
+    # outward: ω_i = Σ_{j≤i} q̇_j z_{j-1} (revolute j);
+    # α_i = Σ_{j≤i} (q̈_j z_{j-1} + ω_{j-1} × q̇_j z_{j-1}) (revolute j)
+    w = rev * qd[..., None] * Z
     omega = jnp.cumsum(w, axis=-2)
-    alpha = jnp.cumsum(qdd[..., None] * Z + jnp.cross(_shift_in(omega), w), axis=-2)
-    # origin accelerations (o_{i-1} belongs to both links i-1 and i); gravity as −g at the base
+    alpha = jnp.cumsum(rev * qdd[..., None] * Z + jnp.cross(_shift_in(omega), w), axis=-2)
+    # origin accelerations: o_{i-1} is on joint i's axis, so for a revolute joint it moves with
+    # link i too; a prismatic joint adds its sliding q̈·z and Coriolis 2ω × q̇·z there.
+    # Gravity enters as −g at the base.
     r = O - Op
-    acc = jnp.cumsum(jnp.cross(alpha, r) + jnp.cross(omega, jnp.cross(omega, r)), axis=-2)
+    slide = (1.0 - rev) * (qdd[..., None] * Z + 2.0 * jnp.cross(omega, qd[..., None] * Z))
+    acc = jnp.cumsum(jnp.cross(alpha, r) + jnp.cross(omega, jnp.cross(omega, r)) + slide, -2)
     acc = acc - g_base[..., None, :]
 
     # link loads about each origin o_i, in base axes
@@ -181,10 +162,11 @@ def _rnea(robot: Robot, q, qd, qdd, g_base):
         + jnp.cross(omega, Iw_omega)
         + jnp.cross(hw, acc)
     )
-    # inward: link i carries links i..6; moments about o_{i-1} = Σ_k (N_k + (o_k − o_{i-1}) × F_k)
+    # inward: link i carries links i..n; moments about o_{i-1} = Σ_k (N_k + (o_k − o_{i-1}) × F_k)
     f = _rev_cumsum(force)
     n = _rev_cumsum(moment + jnp.cross(O, force)) - jnp.cross(Op, f)
-    return jnp.sum(n * Z, axis=-1)
+    # a revolute joint carries the moment about its axis, a prismatic one the force along it
+    return jnp.sum(jnp.where(rev > 0, n, f) * Z, axis=-1)
 
 
 # ---------------------------------------------------------------------------------------
@@ -197,16 +179,17 @@ def inverse_dynamics(robot: Robot, q, qd, qdd, T_world_base=None, gravity=GRAVIT
 
     Args:
         robot: the arm (link masses, centres of mass, inertias, payload, tool).
-        q: ``(..., 6)`` joint angles [rad].
-        qd: ``(..., 6)`` joint velocities [rad/s].
-        qdd: ``(..., 6)`` joint accelerations [rad/s²].
+        q: ``(..., n)`` joint values [rad; m for prismatic joints].
+        qd: ``(..., n)`` joint velocities [rad/s or m/s].
+        qdd: ``(..., n)`` joint accelerations [rad/s² or m/s²].
         T_world_base: optional ``(4, 4)`` or ``(..., 4, 4)`` base pose in the world; only its
             rotation matters (it turns ``gravity`` into the base frame). ``None``: the base
             frame is the world frame.
         gravity: ``(3,)`` or ``(..., 3)`` gravitational acceleration in the world [m/s²];
             ``(0, 0, 0)`` for none.
     Returns:
-        ``(..., 6)`` joint torques [N·m] (batch dims broadcast), in ``q``'s dtype:
+        ``(..., n)`` joint torques [N·m] (forces [N] for prismatic joints; batch dims
+        broadcast), in ``q``'s dtype:
         ``τ = M(q)·q̈ + C(q, q̇)·q̇ + g(q)``.
     Raises:
         ValueError: wrong shapes, non-float or non-finite inputs, non-broadcastable batches.
@@ -216,23 +199,23 @@ def inverse_dynamics(robot: Robot, q, qd, qdd, T_world_base=None, gravity=GRAVIT
 
 
 def gravity_torques(robot: Robot, q, T_world_base=None, gravity=GRAVITY) -> jax.Array:
-    """Static holding torques ``g(q)`` [N·m], ``(..., 6)`` → ``(..., 6)`` (the seed's check).
+    """Static holding torques ``g(q)`` [N·m], ``(..., n)`` → ``(..., n)`` (the seed's check).
 
     Same model and arguments as :func:`inverse_dynamics` with ``q̇ = q̈ = 0``.
     """
-    q = check_q(q)
+    q = check_q(q, n=validate_robot(robot).n_joints)
     zero = jnp.zeros_like(q)
     return inverse_dynamics(robot, q, zero, zero, T_world_base, gravity)
 
 
 def mass_matrix(robot: Robot, q) -> jax.Array:
-    """Joint-space inertia matrix ``M(q)`` [kg·m²], ``(..., 6)`` → ``(..., 6, 6)``.
+    """Joint-space inertia matrix ``M(q)`` [kg·m²], ``(..., n)`` → ``(..., n, n)``.
 
     Column ``j`` is the inverse dynamics at ``q̇ = 0``, ``q̈ = e_j`` without gravity; symmetric
     positive definite for a physical model. Includes the payload.
     """
-    q = check_q(q)
-    eye = jnp.eye(N_JOINTS, dtype=q.dtype)
+    q = check_q(q, n=validate_robot(robot).n_joints)
+    eye = jnp.eye(robot.n_joints, dtype=q.dtype)
     zero = jnp.zeros(3, q.dtype)
     # row j of the result is τ for q̈ = e_j, i.e. column j of M (M is symmetric)
     cols = inverse_dynamics(robot, q[..., None, :], jnp.zeros_like(eye), eye, None, zero)
@@ -240,19 +223,19 @@ def mass_matrix(robot: Robot, q) -> jax.Array:
 
 
 def bias_torques(robot: Robot, q, qd, T_world_base=None, gravity=GRAVITY) -> jax.Array:
-    """Coriolis, centrifugal and gravity torques ``C(q, q̇)·q̇ + g(q)`` [N·m], ``(..., 6)``."""
-    q = check_q(q)
+    """Coriolis, centrifugal and gravity torques ``C(q, q̇)·q̇ + g(q)`` [N·m], ``(..., n)``."""
+    q = check_q(q, n=validate_robot(robot).n_joints)
     return inverse_dynamics(robot, q, qd, jnp.zeros_like(q), T_world_base, gravity)
 
 
 def forward_dynamics(robot: Robot, q, qd, tau, T_world_base=None, gravity=GRAVITY) -> jax.Array:
     """Joint accelerations [rad/s²] under joint torques ``tau`` [N·m]: ``M⁻¹·(τ − C·q̇ − g)``.
 
-    Args as :func:`inverse_dynamics`, with ``tau`` ``(..., 6)`` in place of ``qdd``.
-    Returns ``(..., 6)`` (batch dims broadcast).
+    Args as :func:`inverse_dynamics`, with ``tau`` ``(..., n)`` in place of ``qdd``.
+    Returns ``(..., n)`` (batch dims broadcast).
     """
-    q = check_q(q)
-    tau = _check_like_q(tau, "tau", q.dtype)
+    q = check_q(q, n=validate_robot(robot).n_joints)
+    tau = _check_like_q(tau, "tau", q.dtype, robot.n_joints)
     bias = bias_torques(robot, q, qd, T_world_base, gravity)
     check_batch_shapes(
         tau=(tau.shape, 1), **{"the batch of q, qd, T_world_base, gravity": (bias.shape, 1)}

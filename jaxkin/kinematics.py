@@ -1,6 +1,7 @@
 """Forward kinematics, geometric Jacobians and manipulability measures.
 
-Every function takes joint angles ``q`` of shape ``(..., 6)`` [rad] with any leading batch
+Every function takes joint values ``q`` of shape ``(..., n)`` (``n = robot.n_joints``; rad for
+revolute joints, m for prismatic ones) with any leading batch
 dimensions, and an optional base pose ``T_world_base`` of shape ``(4, 4)`` or broadcastable
 ``(..., 4, 4)``; results are in the world frame (the base frame when ``T_world_base`` is
 ``None``). They are pure, so ``jit``, ``vmap`` and ``grad`` compose with them; jit the
@@ -27,7 +28,7 @@ Implementation (what makes it fast on XLA's CPU backend; ``jaxkin bench`` measur
   so those row passes stay in the cache and the result goes to memory once.
 * ``manipulability(measure="yoshikawa")`` is ``|det J|`` in the UR closed form.
 
-Inputs (see the failure contract in the docs): ``q`` float32 or float64 ``(..., 6)`` (Python
+Inputs (see the failure contract in the docs): ``q`` float32 or float64 ``(..., n)`` (Python
 sequences become the default float dtype), finite when concrete; ``T_world_base`` a rigid
 transform when concrete (:func:`jaxkin.lie.check_rigid`, the rule ``ik`` applies to its poses);
 batch shapes that broadcast. Results are in ``q``'s dtype. Under ``jit`` values are not checked:
@@ -46,7 +47,7 @@ import numpy as np
 
 from jaxkin import lie
 from jaxkin._fastmath import dispatch
-from jaxkin.robot import FLOAT_DTYPES, N_JOINTS, Robot, validate_robot
+from jaxkin.robot import FLOAT_DTYPES, N_JOINTS, Robot, dh_links, validate_robot
 
 # ---------------------------------------------------------------------------------------
 # input checking at the public boundary
@@ -77,14 +78,15 @@ def _float_array(x, name: str) -> jax.Array:
     return jnp.asarray(x)
 
 
-def check_q(q, name: str = "q") -> jax.Array:
-    """Validate joint angles: float32/float64 ``(..., 6)`` [rad], finite when concrete.
+def check_q(q, name: str = "q", n: int = N_JOINTS) -> jax.Array:
+    """Validate joint values: float32/float64 ``(..., n)`` [rad or m], finite when concrete.
 
-    Python sequences are converted to JAX's default float dtype. Returns a jax array.
+    ``n`` is the robot's number of joints (``robot.n_joints``). Python sequences are converted
+    to JAX's default float dtype. Returns a jax array.
     """
     q = _float_array(q, name)
-    if q.ndim < 1 or q.shape[-1] != N_JOINTS:
-        raise ValueError(f"{name} must have shape (..., {N_JOINTS}), got {tuple(q.shape)}")
+    if q.ndim < 1 or q.shape[-1] != n:
+        raise ValueError(f"{name} must have shape (..., {n}), got {tuple(q.shape)}")
     if _concrete(q) and not np.all(np.isfinite(np.asarray(q))):
         raise ValueError(f"{name} must be finite, got NaN or infinite values")
     return q
@@ -123,7 +125,7 @@ def check_batch_shapes(**args) -> tuple[int, ...]:
 
 def _prepare(robot: Robot, q, T_world_base):
     validate_robot(robot)
-    q = check_q(q)
+    q = check_q(q, n=robot.n_joints)
     robot = robot.astype(q.dtype) if robot.dtype != q.dtype else robot
     if T_world_base is not None:
         T_world_base = check_pose(T_world_base).astype(q.dtype)
@@ -223,7 +225,7 @@ def _dh_structure(robot: Robot):
             for i, (sa, ca) in enumerate(_UR_SIN_COS_ALPHA)
         ]
     sa, ca = jnp.sin(robot.alpha), jnp.cos(robot.alpha)
-    return [(sa[i], ca[i], robot.a[i], robot.d[i]) for i in range(N_JOINTS)]
+    return [(sa[i], ca[i], robot.a[i], robot.d[i]) for i in range(robot.n_joints)]
 
 
 def _base_frame(T_world_base):
@@ -241,7 +243,8 @@ def _joint_sincos(robot: Robot, q: jax.Array, sincos):
     the ``(..., 6)`` layout, which measured as fast or faster there.
     """
     s, c = sincos(jnp.moveaxis(q + robot.theta_offset, -1, 0))
-    return [s[i] for i in range(N_JOINTS)], [c[i] for i in range(N_JOINTS)]
+    n = robot.n_joints
+    return [s[i] for i in range(n)], [c[i] for i in range(n)]
 
 
 def _dh_frames(robot: Robot, q: jax.Array, T_world_base, sincos):
@@ -270,13 +273,47 @@ def _dh_frames(robot: Robot, q: jax.Array, T_world_base, sincos):
     return frames
 
 
-def _apply_tool(robot: Robot, frame):
-    """Flange frame (SoA) → tool frame (SoA)."""
+def _apply(frame, T):
+    """SoA frame · a fixed ``(4, 4)`` transform ``T`` (SoA)."""
     x, y, z, o = frame
-    T = robot.T_flange_tool
     cols = tuple(_lin((T[0, k], x), (T[1, k], y), (T[2, k], z)) for k in range(3))
     origin = _vadd(o, _lin((T[0, 3], x), (T[1, 3], y), (T[2, 3], z)))
     return cols + (origin,)
+
+
+def _apply_tool(robot: Robot, frame):
+    """Flange frame (SoA) → tool frame (SoA)."""
+    return _apply(frame, robot.T_flange_tool)
+
+
+def _chain_frames(robot: Robot, q: jax.Array, T_world_base, sincos):
+    """World frames ``0..n`` of a general chain (see :class:`~jaxkin.robot.Robot`), SoA.
+
+    ``frame_i = frame_{i-1}·M_i(q_i)·T_links[i]``: a revolute step rotates the x/y columns
+    (``u = c·x + s·y``, ``w = c·y − s·x``), a prismatic one moves the origin along z, and each
+    fixed link is one dense :func:`_apply`.
+    """
+    s, c = sincos(q)
+    links = robot.T_links
+    frame = _apply(_base_frame(T_world_base), links[0])
+    frames = [frame]
+    for i, kind in enumerate(robot.joint_types):
+        x, y, z, o = frame
+        if kind == "revolute":
+            ci, si = c[..., i], s[..., i]
+            frame = (_lin((ci, x), (si, y)), _lin((ci, y), (_neg(si), x)), z, o)
+        else:
+            frame = (x, y, z, _vadd(o, _lin((q[..., i], z))))
+        frame = _apply(frame, links[i + 1])
+        frames.append(frame)
+    return frames
+
+
+def _frames(robot: Robot, q: jax.Array, T_world_base, sincos):
+    """World frames ``0..n`` (SoA): the DH fast path when the robot has a DH table."""
+    if robot.dh is not None:
+        return _dh_frames(robot, q, T_world_base, sincos)
+    return _chain_frames(robot, q, T_world_base, sincos)
 
 
 def _full(x, shape, dtype) -> jax.Array:
@@ -309,13 +346,15 @@ def _batch_shape(q, T_world_base) -> tuple[int, ...]:
     return tuple(jnp.broadcast_shapes(q.shape[:-1], T_world_base.shape[:-2]))
 
 
-def _jacobian_rows(frames, tool):
-    """Rows ``[v; ω]`` of the geometric Jacobian as nested lists of SoA scalars."""
+def _jacobian_rows(frames, tool, joint_types):
+    """Rows ``[v; ω]`` of the geometric Jacobian as nested lists of SoA scalars: column ``i``
+    is ``[z × (p − o); z]`` (revolute) or ``[z; 0]`` (prismatic) with ``z``, ``o`` the axis and
+    origin of ``frame_{i-1}``."""
     p = tool[3]
     cols = []
-    for i in range(N_JOINTS):
+    for i, kind in enumerate(joint_types):
         z, o = frames[i][2], frames[i][3]
-        cols.append(_cross(z, _vsub(p, o)) + z)
+        cols.append(_cross(z, _vsub(p, o)) + z if kind == "revolute" else z + (0.0, 0.0, 0.0))
     return [[col[r] for col in cols] for r in range(6)]
 
 
@@ -371,15 +410,20 @@ def _ur_jacobian_rows(robot: Robot, q: jax.Array, T_world_base, sincos):
 def _jacobian_rows_for(robot: Robot, q, T_world_base, sincos, frames=None):
     if robot.family == "ur":
         return _ur_jacobian_rows(robot, q, T_world_base, sincos)
-    frames = _dh_frames(robot, q, T_world_base, sincos) if frames is None else frames
-    return _jacobian_rows(frames, _apply_tool(robot, frames[-1]))
+    frames = _frames(robot, q, T_world_base, sincos) if frames is None else frames
+    return _jacobian_rows(frames, _apply_tool(robot, frames[-1]), robot.joint_types)
 
 
 def _with_sincos(robot: Robot, q, body):
     """``body(sincos)`` with the polynomial sin/cos when every joint angle is in its exact range
     (one ``lax.cond`` over the whole computation, so it stays one fused program), else with the
     one that falls back to XLA's ``sin``/``cos`` for the others (see :mod:`jaxkin._fastmath`)."""
-    return dispatch(body, q + robot.theta_offset)
+    return dispatch(body, _angles(robot, q))
+
+
+def _angles(robot: Robot, q: jax.Array) -> jax.Array:
+    """The angles whose sin/cos the chain needs (``q + θ_off`` for a DH table, else ``q``)."""
+    return q + robot.theta_offset if robot.dh is not None else q
 
 
 # ---------------------------------------------------------------------------------------
@@ -451,7 +495,7 @@ def fk(robot: Robot, q, T_world_base=None) -> jax.Array:
 
     Args:
         robot: the arm.
-        q: ``(..., 6)`` joint angles [rad].
+        q: ``(..., n)`` joint values [rad or m].
         T_world_base: optional ``(4, 4)`` or ``(..., 4, 4)`` base pose in the world.
     Returns:
         ``(..., 4, 4)`` pose of the tool frame in the world, in ``q``'s dtype.
@@ -460,7 +504,7 @@ def fk(robot: Robot, q, T_world_base=None) -> jax.Array:
 
     def run(sincos):  # the range test once for the whole batch, outside the chunks
         def kernel(q, T_world_base):
-            tool = _apply_tool(robot, _dh_frames(robot, q, T_world_base, sincos)[-1])
+            tool = _apply_tool(robot, _frames(robot, q, T_world_base, sincos)[-1])
             return (_to_matrix(tool, _batch_shape(q, T_world_base), q.dtype),)
 
         return _map_chunks(kernel, q, T_world_base, [(4, 4)])[0]
@@ -474,18 +518,20 @@ def fk_frames(robot: Robot, q, T_world_base=None) -> jax.Array:
     Args:
         robot, q, T_world_base: as for :func:`fk`.
     Returns:
-        ``(..., 7, 4, 4)``: index 0 the base (``T_world_base``), index ``i`` DH frame ``i``
-        (after joint ``i``); index 6 is the flange (the tool is :func:`fk`).
+        ``(..., n+1, 4, 4)``: ``frame_0 … frame_n`` of :class:`~jaxkin.robot.Robot` in the
+        world — ``frame_{i-1}`` carries joint ``i`` (z = its axis); for a DH arm index ``i``
+        is DH frame ``i`` and index 0 the base; index ``n`` is the flange (the tool is
+        :func:`fk`).
     """
     robot, q, T_world_base = _prepare(robot, q, T_world_base)
 
     def run(sincos):  # the range test once for the whole batch, outside the chunks
         def kernel(q, T_world_base):
             shape = _batch_shape(q, T_world_base)
-            frames = _dh_frames(robot, q, T_world_base, sincos)
+            frames = _frames(robot, q, T_world_base, sincos)
             return (jnp.stack([_to_matrix(f, shape, q.dtype) for f in frames], axis=-3),)
 
-        return _map_chunks(kernel, q, T_world_base, [(N_JOINTS + 1, 4, 4)])[0]
+        return _map_chunks(kernel, q, T_world_base, [(robot.n_joints + 1, 4, 4)])[0]
 
     return _with_sincos(robot, q, run)
 
@@ -494,19 +540,19 @@ def fk_and_jacobian(robot: Robot, q, T_world_base=None) -> tuple[jax.Array, jax.
     """Tool pose and geometric Jacobian from one pass over the chain.
 
     Returns:
-        ``(T_world_tool (..., 4, 4), J (..., 6, 6))`` — see :func:`jacobian`.
+        ``(T_world_tool (..., 4, 4), J (..., 6, n))`` — see :func:`jacobian`.
     """
     robot, q, T_world_base = _prepare(robot, q, T_world_base)
 
     def run(sincos):  # the range test once for the whole batch, outside the chunks
         def kernel(q, T_world_base):
-            frames = _dh_frames(robot, q, T_world_base, sincos)
+            frames = _frames(robot, q, T_world_base, sincos)
             tool = _apply_tool(robot, frames[-1])
             shape = _batch_shape(q, T_world_base)
             rows = _jacobian_rows_for(robot, q, T_world_base, sincos, frames)
             return _to_matrix(tool, shape, q.dtype), _stack_rows(rows, shape, q.dtype)
 
-        return _map_chunks(kernel, q, T_world_base, [(4, 4), (6, 6)])
+        return _map_chunks(kernel, q, T_world_base, [(4, 4), (6, robot.n_joints)])
 
     return _with_sincos(robot, q, run)
 
@@ -521,7 +567,8 @@ def jacobian(robot: Robot, q, T_world_base=None) -> jax.Array:
     Args:
         robot, q, T_world_base: as for :func:`fk`.
     Returns:
-        ``(..., 6, 6)`` [m/rad for the top rows, dimensionless below].
+        ``(..., 6, n)`` [m/rad for the top rows, dimensionless below; a prismatic joint's
+        column is ``[z_{i-1}; 0]``, dimensionless over zero].
     """
     robot, q, T_world_base = _prepare(robot, q, T_world_base)
 
@@ -530,7 +577,7 @@ def jacobian(robot: Robot, q, T_world_base=None) -> jax.Array:
             rows = _jacobian_rows_for(robot, q, T_world_base, sincos)
             return (_stack_rows(rows, _batch_shape(q, T_world_base), q.dtype),)
 
-        return _map_chunks(kernel, q, T_world_base, [(6, 6)])[0]
+        return _map_chunks(kernel, q, T_world_base, [(6, robot.n_joints)])[0]
 
     return _with_sincos(robot, q, run)
 
@@ -539,7 +586,7 @@ def jacobian_autodiff(robot: Robot, q, T_world_base=None) -> jax.Array:
     """The same geometric Jacobian, from ``jax.jacfwd`` of :func:`fk` (a cross-check).
 
     The linear rows are ``∂p/∂q``; the angular rows are ``vee(∂R/∂q · Rᵀ)``.
-    Returns ``(..., 6, 6)``.
+    Returns ``(..., 6, n)``.
     """
     robot, q, T_world_base = _prepare(robot, q, T_world_base)
 
@@ -548,7 +595,7 @@ def jacobian_autodiff(robot: Robot, q, T_world_base=None) -> jax.Array:
 
     def jac_one(qi, Tb):
         T = single(qi, Tb)
-        dT = jax.jacfwd(single)(qi, Tb)  # (4, 4, 6)
+        dT = jax.jacfwd(single)(qi, Tb)  # (4, 4, n)
         Jv = dT[:3, 3, :]
         W = jnp.einsum("ijk,lj->kil", dT[:3, :3, :], T[:3, :3])  # (6, 3, 3) = dR_k Rᵀ
         Jw = jnp.stack([W[:, 2, 1], W[:, 0, 2], W[:, 1, 0]], axis=0)
@@ -564,7 +611,7 @@ def jacobian_autodiff(robot: Robot, q, T_world_base=None) -> jax.Array:
 
 
 def jacobian_det(robot: Robot, q) -> jax.Array:
-    """``det J(q)`` of the 6×6 geometric Jacobian, ``(..., 6)`` → ``(...,)``.
+    """``det J(q)`` of the 6×6 geometric Jacobian of a six-joint arm, ``(..., 6)`` → ``(...,)``.
 
     The determinant does not depend on the base pose (a rotation of both blocks) nor on the
     tool point (a unimodular change of reference point), only on the arm's own joints.
@@ -573,6 +620,11 @@ def jacobian_det(robot: Robot, q) -> jax.Array:
     the general LU determinant is used for any other geometry.
     """
     robot, q, _ = _prepare(robot, q, None)
+    if robot.n_joints != 6:
+        raise ValueError(
+            f"jacobian_det needs a square Jacobian (6 joints), robot {robot.name!r} has "
+            f"{robot.n_joints}: use manipulability(..., measure='yoshikawa')"
+        )
     if robot.family != "ur":
         return jnp.linalg.det(jacobian(robot, q))
 
@@ -599,7 +651,8 @@ _MEASURES = (
 
 
 def singular_values(robot: Robot, q, T_world_base=None, *, translational: bool = False):
-    """Singular values of the Jacobian, descending: ``(..., 6)`` (or ``(..., 3)`` for ``J_v``).
+    """Singular values of the Jacobian, descending: ``(..., min(6, n))`` (``(..., min(3, n))``
+    for ``J_v``).
 
     Gradients are finite everywhere (only singular values are differentiated, never vectors).
     """
@@ -610,13 +663,14 @@ def singular_values(robot: Robot, q, T_world_base=None, *, translational: bool =
 
 
 def manipulability(robot: Robot, q, T_world_base=None, *, measure: str = "yoshikawa") -> jax.Array:
-    """Manipulability of the arm at ``q``, ``(..., 6)`` → ``(...,)``.
+    """Manipulability of the arm at ``q``, ``(..., n)`` → ``(...,)``.
 
     Measures (``_translational`` variants use the 3×6 linear block ``J_v`` only, which is
     unit-consistent [m/rad]; the full ones mix metres and radians, so they depend on the tool
     offset and are best compared between poses of the same tool):
 
-    * ``"yoshikawa"``: ``sqrt(det(J Jᵀ)) = |det J|`` (volume of the velocity ellipsoid).
+    * ``"yoshikawa"``: ``sqrt(det(J Jᵀ))`` (volume of the velocity ellipsoid; ``|det J|`` for
+      six joints, zero for fewer than six).
     * ``"min_singular"``: ``σ_min(J)`` — the worst-direction gain; zero at any singularity.
     * ``"inverse_condition"``: ``σ_min / σ_max`` in ``[0, 1]`` (isotropy).
     * ``"yoshikawa_translational"``: ``sqrt(det(J_v J_vᵀ)) = Π σ_i(J_v)`` [m³].
@@ -626,9 +680,12 @@ def manipulability(robot: Robot, q, T_world_base=None, *, measure: str = "yoshik
     """
     if measure not in _MEASURES:
         raise ValueError(f"measure must be one of {_MEASURES}, got {measure!r}")
-    if measure == "yoshikawa":  # |det J| does not depend on the base pose; it is checked alike
-        _prepare(robot, q, T_world_base)
+    if measure == "yoshikawa" and robot.n_joints == 6:  # |det J| does not depend on the base
+        _prepare(robot, q, T_world_base)  # pose; it is checked alike
         return jnp.abs(jacobian_det(robot, q))
+    if measure == "yoshikawa" and robot.n_joints < 6:
+        robot, q, T_world_base = _prepare(robot, q, T_world_base)
+        return jnp.zeros(_batch_shape(q, T_world_base), q.dtype)
     sv = singular_values(robot, q, T_world_base, translational=measure.endswith("_translational"))
     base = measure.removesuffix("_translational")
     if base == "yoshikawa":
@@ -636,3 +693,50 @@ def manipulability(robot: Robot, q, T_world_base=None, *, measure: str = "yoshik
     if base == "min_singular":
         return sv[..., -1]
     return sv[..., -1] / sv[..., 0]
+
+
+def fk_frames_reference(robot: Robot, q, T_world_base=None) -> jax.Array:
+    """``frame_0 … frame_n`` as plain products of ``4×4`` matrices,
+    ``frame_i = frame_{i-1}·M_i(q_i)·T_links[i]`` — the law of :func:`fk_frames` in its
+    textbook form (for a DH-built robot the links are formed from ``robot.dh`` here, so
+    derivatives with respect to the table propagate).
+
+    A small graph, fast to compile under nested ``jacfwd``/``grad`` (the dynamics and the
+    implicit-gradient rule of :func:`jaxkin.ik` use it), and an independent cross-check of the
+    fast paths. No input checks.
+
+    Args:
+        robot: the arm. q: ``(..., n)`` joint values [rad or m].
+        T_world_base: optional ``(4, 4)`` or ``(..., 4, 4)`` base pose.
+    Returns:
+        ``(..., n+1, 4, 4)`` frames in the world (the base when ``T_world_base`` is None).
+    """
+    q = jnp.asarray(q)
+    if robot.dh is not None:
+        dh = robot.dh
+        links = dh_links(dh.d, dh.a, dh.alpha, dh.theta_offset).astype(q.dtype)
+    else:
+        links = robot.T_links.astype(q.dtype)
+    zero, one = jnp.zeros_like(q[..., 0]), jnp.ones_like(q[..., 0])
+    T = jnp.broadcast_to(links[0], q.shape[:-1] + (4, 4))
+    if T_world_base is not None:
+        T = jnp.asarray(T_world_base, q.dtype) @ T
+    frames = [T]
+    for i, kind in enumerate(robot.joint_types):
+        qi = q[..., i]
+        if kind == "revolute":
+            c, s = jnp.cos(qi), jnp.sin(qi)
+            rows = [[c, -s, zero, zero], [s, c, zero, zero], [zero, zero, one, zero]]
+        else:
+            rows = [[one, zero, zero, zero], [zero, one, zero, zero], [zero, zero, one, qi]]
+        rows.append([zero, zero, zero, one])
+        T = T @ jnp.stack([jnp.stack(r, -1) for r in rows], -2) @ links[i + 1]
+        frames.append(T)
+    return jnp.stack(frames, -3)
+
+
+def fk_reference(robot: Robot, q, T_world_base=None) -> jax.Array:
+    """Tool pose ``(..., 4, 4)`` from :func:`fk_frames_reference` (same arguments): the law
+    of :func:`fk` as plain ``4×4`` products, for nested differentiation and cross-checks."""
+    frames = fk_frames_reference(robot, q, T_world_base)
+    return frames[..., -1, :, :] @ robot.T_flange_tool.astype(frames.dtype)

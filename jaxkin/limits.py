@@ -54,11 +54,11 @@ def limit_margins(
         ValueError: shapes or dtypes of the robot or the motion, an ``axis`` that names the
             joint axis.
     """
-    validate_robot(robot)
-    q = check_q(q)
+    n = validate_robot(robot).n_joints
+    q = check_q(q, n=n)
     dtype = q.dtype
     robot = robot.astype(dtype) if robot.dtype != dtype else robot
-    qd = check_q(qd, "qd").astype(dtype)
+    qd = check_q(qd, "qd", n).astype(dtype)
     if axis is None:
         axes = tuple(range(q.ndim - 1))
     else:
@@ -75,13 +75,13 @@ def limit_margins(
 
     out = {"velocity": entry(qd, robot.qd_max)}
     if qdd is not None and qdd_max is not None:
-        out["acceleration"] = entry(check_q(qdd, "qdd").astype(dtype), qdd_max)
+        out["acceleration"] = entry(check_q(qdd, "qdd", n).astype(dtype), qdd_max)
     if qddd is not None and qddd_max is not None:
-        out["jerk"] = entry(check_q(qddd, "qddd").astype(dtype), qddd_max)
+        out["jerk"] = entry(check_q(qddd, "qddd", n).astype(dtype), qddd_max)
     if tau is None and qdd is not None:
         tau = inverse_dynamics(robot, q, qd, qdd, T_world_base, gravity)
     if tau is not None:
-        out["torque"] = entry(check_q(tau, "tau").astype(dtype), robot.tau_max)
+        out["torque"] = entry(check_q(tau, "tau", n).astype(dtype), robot.tau_max)
     centre = 0.5 * (robot.q_max + robot.q_min)
     half = 0.5 * (robot.q_max - robot.q_min)
     to_limit = jnp.minimum(q - robot.q_min, robot.q_max - q)

@@ -87,10 +87,67 @@ def pinocchio_model(robot):
 
 def generic_copy(robot, **changes):
     """The same arm declared ``family="generic"`` (no UR closed forms), with optional changes."""
+    return robot.replace(**{"family": "generic", **changes})
+
+
+def pinocchio_chain(robot):
+    """A Pinocchio model of any jaxkin chain, built from its ``T_links``, joint types and
+    inertials; returns ``(model, tool_frame_id)``.
+
+    Pinocchio's joint ``i`` frame is ``frame_{i-1}·M_i(q_i)``, so joint ``i``'s placement in its
+    parent joint is ``T_links[i-1]``; link ``i``'s inertial (given in ``frame_i``) is moved
+    into the joint frame by ``T_links[i]``; the payload is a point mass on the last joint.
+    """
+    import pinocchio as pin
+
+    model = pin.Model()
+    L = np.asarray(robot.T_links, float)
+    m = np.asarray(robot.link_mass, float)
+    com = np.asarray(robot.link_com, float)
+    inertia = np.asarray(robot.link_inertia, float)
+    parent = 0
+    for i, kind in enumerate(robot.joint_types):
+        joint = pin.JointModelRZ() if kind == "revolute" else pin.JointModelPZ()
+        placement = pin.SE3(L[i][:3, :3], L[i][:3, 3])
+        parent = model.addJoint(parent, joint, placement, f"j{i + 1}")
+        R, p = L[i + 1][:3, :3], L[i + 1][:3, 3]
+        body = pin.Inertia(m[i], R @ com[i] + p, R @ inertia[i] @ R.T)
+        model.appendBodyToJoint(parent, body, pin.SE3.Identity())
+    tool = L[-1] @ np.asarray(robot.T_flange_tool, float)
+    mp = float(robot.payload_mass)
+    if mp > 0:
+        r = tool[:3, :3] @ np.asarray(robot.payload_com, float) + tool[:3, 3]
+        model.appendBodyToJoint(parent, pin.Inertia(mp, r, np.zeros((3, 3))), pin.SE3.Identity())
+    fid = model.addFrame(
+        pin.Frame("tool", parent, 0, pin.SE3(tool[:3, :3], tool[:3, 3]), pin.FrameType.OP_FRAME)
+    )
+    return model, fid
+
+
+def random_chain(rng: np.random.Generator, types, *, dtype=None):
+    """A random jaxkin chain: random rigid links (0.05–0.3 m), the given joint types,
+    random positive inertials, a random tool and payload; limits ±3 (rad or m)."""
     import jaxkin as jk
 
-    fields = {f: getattr(robot, f) for f in robot.__dataclass_fields__ if f != "family"}
-    return jk.make_robot(**{**fields, "family": "generic", **changes})
+    n = len(types)
+    links = random_pose(rng, (n + 1,))
+    links[..., :3, 3] *= 0.3
+    A = rng.normal(size=(n, 3, 3)) * 0.05
+    return jk.make_chain(
+        links,
+        types,
+        -3.0 * np.ones(n),
+        3.0 * np.ones(n),
+        np.ones(n),
+        100.0 * np.ones(n),
+        rng.uniform(0.5, 3.0, n),
+        rng.uniform(-0.1, 0.1, (n, 3)),
+        A @ np.swapaxes(A, -1, -2) + 1e-3 * np.eye(3),
+        T_flange_tool=random_pose(rng),
+        payload_mass=1.0,
+        payload_com=rng.uniform(-0.05, 0.05, 3),
+        dtype=dtype,
+    )
 
 
 def run_on_four_cpu_devices(script: str, timeout: float = 300) -> str:

@@ -196,7 +196,7 @@ def test_vmap_over_robot_parameters():
     """Robots are pytrees: a stacked batch of link lengths vmaps through FK."""
     r = jk.ur5e()
     scales = jnp.array([0.9, 1.0, 1.1])
-    robots = jax.vmap(lambda s: dataclasses.replace(r, a=r.a * s))(scales)
+    robots = jax.vmap(lambda s: r.replace(a=r.a * s))(scales)  # T_links follow the table
     q = jnp.zeros(6)
     x = jax.vmap(lambda rb: jk.fk(rb, q)[0, 3])(robots)
     np.testing.assert_allclose(x, (-0.425 - 0.3922) * scales, atol=1e-14)

@@ -51,7 +51,7 @@ def test_inertia_frames_agree_with_the_urdf_centres_of_mass():
 def test_robot_is_a_pytree_with_static_name():
     r = jk.ur5e()
     leaves, treedef = jax.tree_util.tree_flatten(r)
-    assert len(leaves) == 14
+    assert len(leaves) == 15  # T_links, 10 limits/inertials/tool/payload, the DH table (4)
     r2 = jax.tree_util.tree_unflatten(treedef, leaves)
     assert r2.name == "ur5e" and r2.family == "ur"
     # passes through jit as an argument
