@@ -28,20 +28,20 @@ def limit_margins(
 
     Args:
         robot: the arm (``q_min``, ``q_max``, ``qd_max``, ``tau_max``).
-        q: ``(..., 6)`` joint angles [rad] (e.g. ``(N, 6)`` samples of a trajectory).
-        qd: ``(..., 6)`` joint velocities [rad/s].
-        qdd: optional ``(..., 6)`` accelerations [rad/s²]; with it (and no ``tau``) the torques
+        q: ``(..., n)`` joint values [rad or m] (e.g. ``(N, n)`` samples of a trajectory).
+        qd: ``(..., n)`` joint velocities [rad/s].
+        qdd: optional ``(..., n)`` accelerations [rad/s²]; with it (and no ``tau``) the torques
             are computed by :func:`jaxkin.dynamics.inverse_dynamics` (``T_world_base``,
             ``gravity`` as there).
-        tau: optional ``(..., 6)`` joint torques [N·m].
-        qddd: optional ``(..., 6)`` jerks [rad/s³].
+        tau: optional ``(..., n)`` joint torques [N·m].
+        qddd: optional ``(..., n)`` jerks [rad/s³].
         qdd_max, qddd_max: optional acceleration / jerk limits [rad/s², rad/s³], scalars or
             ``(6,)`` (the robot carries none); each adds an entry when its motion is given.
         q_margin: safety distance to keep from the position limits [rad] (subtracted from the
             position margin).
         axis: leading axes to reduce over (static int or tuple); default all leading axes,
             giving ``(6,)`` margins; ``axis=()`` keeps every sample. E.g. ``axis=-2`` on
-            ``(C, N, 6)`` gives ``(C, 6)``.
+            ``(C, N, n)`` gives ``(C, n)``.
     Returns:
         ``{"position": {...}, "velocity": {...}, "acceleration"``, ``"jerk"``, ``"torque"``
         (each when known) ``, "ok": bool}``; each entry holds ``margin`` (per joint: limit
