@@ -470,11 +470,14 @@ def make_robot(
         d=d, a=a, alpha=alpha, theta_offset=np.zeros(n) if theta_offset is None else theta_offset
     )
     dh = DH(**{k: _as_array(f"dh.{k}", v, dtype) for k, v in dh_in.items()})
-    for k in ("a", "alpha", "theta_offset"):
-        if tuple(getattr(dh, k).shape) != (n,):
-            raise ValueError(
-                f"Robot.dh.{k} must have shape ({n},), got {tuple(getattr(dh, k).shape)}"
-            )
+    shapes = {k: tuple(getattr(dh, k).shape) for k in ("d", "a", "alpha", "theta_offset")}
+    if any(shape != (n,) for shape in shapes.values()):
+        got = ", ".join(f"{k} {v}" for k, v in shapes.items())
+        raise ValueError(f"the DH table must have one entry per joint (shape (n,)), got {got}")
+    for k in shapes:
+        x = getattr(dh, k)
+        if _is_concrete(x) and not np.all(np.isfinite(np.asarray(x))):
+            raise ValueError(f"Robot.dh.{k} must be finite, got {np.asarray(x).tolist()}")
     links = dh_links(dh.d, dh.a, dh.alpha, dh.theta_offset, modified=modified)
     inertia = np.zeros((n, 3, 3)) if link_inertia is None else link_inertia
     com, inertia = link_com, inertia

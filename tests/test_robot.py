@@ -71,16 +71,19 @@ def test_astype_and_replace():
 
 def _good():
     r = jk.ur5e()
-    return {
-        f: np.asarray(getattr(r, f)) for f in r.__dataclass_fields__ if f not in ("name", "family")
-    }
+    fields = ("d", "a", "alpha", "theta_offset", "q_min", "q_max", "qd_max", "tau_max")
+    fields += ("link_mass", "link_com", "link_inertia", "T_flange_tool", "payload_mass")
+    return {f: np.asarray(getattr(r, f)) for f in fields + ("payload_com",)}
 
 
 @pytest.mark.parametrize(
     "change, message",
     [
-        (dict(d=np.zeros(5)), r"Robot\.d must have shape \(6,\), got \(5,\)"),
-        (dict(a=np.full(6, np.nan)), r"Robot\.a must be finite"),
+        (
+            dict(a=np.zeros(5)),
+            r"DH table must have one entry per joint \(shape \(n,\)\), got d \(6,\), a \(5,\)",
+        ),
+        (dict(a=np.full(6, np.nan)), r"Robot\.dh\.a must be finite"),
         (dict(q_min=np.full(6, 1.0), q_max=np.full(6, 1.0)), r"q_min must be < Robot\.q_max"),
         (dict(qd_max=-np.ones(6)), r"Robot\.qd_max must be positive"),
         (dict(tau_max=np.zeros(6)), r"Robot\.tau_max must be positive"),
@@ -90,7 +93,7 @@ def _good():
         (dict(T_flange_tool=2 * np.eye(4)), "T_flange_tool must be a rigid transform"),
         (dict(T_flange_tool=np.diag([1.0, 1.0, -1.0, 1.0])), "determinant"),
         (dict(link_com=np.zeros((6, 2))), r"Robot\.link_com must have shape \(6, 3\)"),
-        (dict(d=np.array(["a"] * 6)), r"Robot\.d must be numeric"),
+        (dict(d=np.array(["a"] * 6)), r"Robot\.dh\.d must be numeric"),
     ],
 )
 def test_malformed_robot_names_the_field(change, message):
