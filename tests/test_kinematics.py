@@ -339,7 +339,10 @@ def test_bad_base_pose_is_rejected(robot):
 
 def test_batched_robot_is_rejected(robot):
     batched = jax.tree_util.tree_map(lambda x: jnp.stack([x, x]), robot)
-    with pytest.raises(ValueError, match=r"Robot\.d must have shape \(6,\), got \(2, 6\)"):
+    with pytest.raises(
+        ValueError,
+        match=r"T_links must have shape \(7, 4, 4\), got \(2, 7, 4, 4\) \(a batched Robot",
+    ):
         jk.fk(batched, np.zeros(6))
 
 
