@@ -1,4 +1,4 @@
-"""Placement: closed-form branch, invariances, smooth bounds, implicit gradients vs central
+"""Placement: the path vs ik_analytic, invariances, smooth bounds, implicit gradients vs central
 differences, the optimiser against a small exhaustive grid, sharded == unsharded sweeps."""
 
 from __future__ import annotations
@@ -14,9 +14,9 @@ from helpers import run_on_four_cpu_devices
 
 from jaxkin.angles import wrap
 from jaxkin.inverse import ik_analytic
-from jaxkin.kinematics import fk
 from jaxkin.painting import placement as pl
 from jaxkin.painting import scene as sc
+from jaxkin.painting import task
 
 BRANCH = pl.DEFAULT_BRANCH
 # a feasible placement of the default scene (from a random screen), near the optimum's region
@@ -48,37 +48,35 @@ def evaluator(setup):
     return evaluate
 
 
-_PRIVATE_COPY_BUG = pytest.mark.xfail(
-    strict=True,
-    reason="placement's private one-branch closed form has no wrist-singularity guard: in "
-    "float32 its FK round trip misses by 2.8e-4 where ik_analytic (which has the guard) finds a "
-    "valid solution; the fix is to call ik_analytic_branch instead of the private copy",
-)
+# a placement far from the door (base y at the lower bound): most via-points out of reach
+Z_FAR = np.array([0.0, -0.8, 0.0, 0.0, -0.15, 0.10, 0.0])
 
 
-@pytest.mark.parametrize("dtype", [jnp.float64, pytest.param(jnp.float32, marks=_PRIVATE_COPY_BUG)])
-def test_branch_closed_form_matches_ik_analytic(setup, dtype):
+@pytest.mark.parametrize("dtype", [jnp.float64, jnp.float32])
+def test_path_equals_ik_analytic_per_via_point(setup, dtype):
+    """The placement's path is ik_analytic's branch at every via-point (mod 2π), continuous,
+    with reach arguments inside [−1, 1] exactly where that branch exists."""
     scene, robot = setup
     robot = robot.astype(dtype)
-    rng = np.random.default_rng(1)
-    q = rng.uniform(-np.pi, np.pi, (400, 6))
-    T = fk(robot, jnp.asarray(q, dtype))
-    T06 = T @ jnp.linalg.inv(robot.T_flange_tool)
-    q_all, valid = ik_analytic(robot, T)
-    tol = 1e-9 if dtype == jnp.float64 else 2e-3
-    solve = jax.jit(pl._branch_theta, static_argnums=2)
-    for b in range(8):
-        theta, reach = solve(robot, T06, b)
-        ok = np.asarray(valid[:, b])
-        assert ok.mean() > 0.5, ok.mean()
-        # same angles as ik_analytic's branch b (mod 2π) where that branch exists
-        d = np.abs(np.asarray(wrap(theta - q_all[:, b])))[ok]
-        assert d.max() < tol, (b, d.max())
-        # and reachability agrees with the reach arguments
-        inside = np.all(np.abs(np.asarray(reach)) <= 1.0, axis=-1)
-        assert np.all(inside[ok]), b
-        err = np.abs(np.asarray(fk(robot, theta) - T)).max(axis=(-2, -1))
-        assert err[ok].max() < (1e-10 if dtype == jnp.float64 else 1e-4), err[ok].max()
+    Z = np.stack([Z_GOOD, pl.seed_variables(scene), Z_FAR]).astype(dtype)
+    solve = jax.jit(jax.vmap(lambda z: pl.solve_path(robot, scene, z, BRANCH, implicit=False)))
+    q, reach = (np.asarray(a) for a in solve(jnp.asarray(Z)))
+    T = jax.vmap(lambda z: task.tool_targets(scene, x0=z[4], standoff=z[5], spin=z[6]))(Z)
+    Tb = jax.vmap(lambda z: task.base_pose(scene, z[:3], z[3]))(Z)
+    q_all, valid = ik_analytic(robot, T.astype(dtype), Tb[:, None].astype(dtype))
+    ok = np.asarray(valid[..., BRANCH])  # (3, N)
+    assert ok[0].all() and ok[1].all(), ok[:2].mean(axis=-1)
+    assert ok[2].mean() < 0.5, ok[2].mean()  # the far placement: mostly out of reach
+    tol = 1e-12 if dtype == jnp.float64 else 2e-5
+    d = np.abs(np.asarray(wrap(q - q_all[..., BRANCH, :])))[ok]
+    assert d.max() < tol, d.max()
+    inside = np.all(np.abs(reach) <= 1.0, axis=-1)
+    np.testing.assert_array_equal(inside, ok)
+    # the far placement's reach margin is negative; the reachable ones' positive
+    margin = 1.0 - np.abs(reach).max(axis=(-2, -1))
+    assert margin[0] > 0 and margin[1] > 0 and margin[2] < 0, margin
+    # unwrapped: no joint jumps by more than π between via-points
+    assert np.abs(np.diff(q[:2], axis=1)).max() < np.pi
 
 
 def test_input_validation(setup):

@@ -26,7 +26,8 @@ The path of a placement
 The 301 tool targets come from :func:`jaxkin.painting.task.tool_targets` (door, triangle,
 timing law);
 the joint path is the UR closed form on one fixed branch (static, see
-:data:`jaxkin.inverse.BRANCH_LABELS`), unwrapped along the path (:func:`jaxkin.angles.unwrap`).
+:data:`jaxkin.inverse.BRANCH_LABELS`; :func:`jaxkin.inverse.ik_analytic_branch`), unwrapped
+along the path (:func:`jaxkin.angles.unwrap`).
 Its dependence on ``z`` is attached by the **implicit function theorem**: with the residual
 ``r(q, z) = pose_error(fk(q; z), T(z))`` and the converged ``q*`` (no gradient),
 ``q(z) = q* + J(q*)⁻¹·r(q*, z)`` with the Jacobian held constant. Its value is ``q*`` (plus one
@@ -49,8 +50,8 @@ Metrics (:func:`metrics`)
 * **peak joint-velocity ratio** ``max_{j,t} |q̇ⱼ(t)| / q̇ⱼ,max`` from the interpolating cubic
   spline of the joint path (natural end conditions, velocities at the via-points:
   :func:`jaxkin.trajectory.natural_spline_derivatives`), not from finite differences.
-* **feasibility margins** (feasible iff all ``≥ 0``): reach (the closed form's ``acos``
-  arguments, ``1 − max|·|``), joint limits [rad], peak velocity ``1 − ratio``, torque
+* **feasibility margins** (feasible iff all ``≥ 0``): reach (the closed form's three
+  existence arguments, ``1 − max|·|``), joint limits [rad], peak velocity ``1 − ratio``, torque
   ``1 − max |τⱼ|/τⱼ,max`` (full inverse dynamics with the spline's q̇, q̈, the scene's
   payload; the three from :func:`jaxkin.limits.limit_margins`), clearance of every link
   capsule to the door plane and the floor minus the scene's margin [m]
@@ -86,6 +87,7 @@ import optax
 from jaxkin import lie
 from jaxkin.angles import unwrap
 from jaxkin.clearance import capsule_plane_clearance, chain_points
+from jaxkin.inverse import ik_analytic_branch
 from jaxkin.kinematics import fk, fk_frames, jacobian
 from jaxkin.limits import limit_margins
 from jaxkin.painting import task
@@ -197,73 +199,6 @@ def _T_world_tool(scene: Scene, z: jax.Array) -> jax.Array:
 # the joint path: one closed-form branch, unwrapped, with implicit-function gradients
 # ---------------------------------------------------------------------------------------
 
-_SIGNS = [(s, w, e) for s in (1.0, -1.0) for w in (1.0, -1.0) for e in (1.0, -1.0)]
-
-
-def _safe_acos(x):
-    return jnp.arccos(jnp.clip(x, -1.0, 1.0))
-
-
-def _branch_theta(robot: Robot, T06: jax.Array, branch: int):
-    """DH angles ``(..., 6)`` of one closed-form branch of the flange pose ``T06 (..., 4, 4)``
-    in the base frame, and the three reach arguments ``(..., 3)`` (solvable iff all ``|·| ≤ 1``).
-
-    The same derivation (and branch order) as :func:`jaxkin.inverse.ik_analytic`, specialised to one
-    branch with no round-trip check: a sweep solves one branch instead of eight (tested equal
-    to ``ik_analytic``'s branch in ``tests/test_placement.py``).
-    """
-    s_sh, s_wr, s_el = _SIGNS[branch]
-    d1, d4, d5, d6 = robot.d[0], robot.d[3], robot.d[4], robot.d[5]
-    a2, a3 = robot.a[1], robot.a[2]
-    R = T06[..., :3, :3]
-    p = T06[..., :3, 3]
-    p5x = p[..., 0] - d6 * R[..., 0, 2]
-    p5y = p[..., 1] - d6 * R[..., 1, 2]
-    r = jnp.sqrt(p5x * p5x + p5y * p5y)
-    arg1 = d4 / jnp.maximum(r, d4 * 1e-3)
-    th1 = jnp.arctan2(p5y, p5x) + s_sh * _safe_acos(arg1) + 0.5 * math.pi
-    c1, s1 = jnp.cos(th1), jnp.sin(th1)
-    arg5 = (p[..., 0] * s1 - p[..., 1] * c1 - d4) / d6
-    th5 = s_wr * _safe_acos(arg5)
-    y6 = s_wr * (-R[..., 0, 1] * s1 + R[..., 1, 1] * c1)
-    x6 = s_wr * (R[..., 0, 0] * s1 - R[..., 1, 0] * c1)
-    th6 = jnp.arctan2(y6, x6)
-    c5, s5, c6, s6 = jnp.cos(th5), jnp.sin(th5), jnp.cos(th6), jnp.sin(th6)
-    # frame 4 in frame 1: T14 = A1⁻¹ · T06 · (A5·A6)⁻¹ (α1 = π/2, α5 = −π/2, α6 = 0)
-    # (A5·A6)⁻¹ rotation rows / translation
-    # A5 = Rz(θ5)Tz(d5)Rx(−π/2), A6 = Rz(θ6)Tz(d6)
-    R56 = jnp.stack(
-        [
-            jnp.stack([c5 * c6, -c5 * s6, -s5], -1),
-            jnp.stack([s5 * c6, -s5 * s6, c5], -1),
-            jnp.stack([-s6, -c6, jnp.zeros_like(c6)], -1),
-        ],
-        -2,
-    )
-    p56 = jnp.stack([-d6 * s5, d6 * c5, d5 + jnp.zeros_like(c5)], -1)
-    R46 = R @ jnp.swapaxes(R56, -1, -2)  # R04
-    p04 = p - jnp.einsum("...ij,...j->...i", R46, p56)
-    # A1 = Rz(θ1)Tz(d1)Rx(π/2): rows of A1's rotation are (c1, 0, s1), (s1, 0, −c1), (0, 1, 0)
-    dx, dy, dz = p04[..., 0], p04[..., 1], p04[..., 2] - d1
-    px = c1 * dx + s1 * dy
-    py = dz
-    x4 = R46[..., :, 0]
-    x4x = c1 * x4[..., 0] + s1 * x4[..., 1]
-    x4y = x4[..., 2]
-    arg3 = (px * px + py * py - a2 * a2 - a3 * a3) / (2.0 * a2 * a3)
-    th3 = s_el * _safe_acos(arg3)
-    th2 = jnp.arctan2(py, px) - jnp.arctan2(a3 * jnp.sin(th3), a2 + a3 * jnp.cos(th3))
-    th23 = th2 + th3
-    c23, s23 = jnp.cos(th23), jnp.sin(th23)
-    th4 = jnp.arctan2(c23 * x4y - s23 * x4x, c23 * x4x + s23 * x4y)
-    theta = jnp.stack([th1, th2, th3, th4, th5, th6], -1)
-    return theta, jnp.stack([arg1, arg5, arg3], -1)
-
-
-def _flange_targets(robot: Robot, T_world_base, T_world_tool):
-    T = lie.pose_inverse(T_world_base) @ T_world_tool
-    return T @ lie.pose_inverse(robot.T_flange_tool)
-
 
 def solve_path(robot: Robot, scene: Scene, z: jax.Array, branch: int, *, implicit: bool = True):
     """Joint path of one placement on one closed-form branch.
@@ -277,18 +212,20 @@ def solve_path(robot: Robot, scene: Scene, z: jax.Array, branch: int, *, implici
             returns the closed-form values only (no gradient through ``q``; for sweeps).
     Returns:
         ``(q (N, 6) [rad], reach (N, 3))``: the unwrapped path and the closed form's three
-        ``acos`` arguments per via-point (the path exists iff every ``|reach| ≤ 1``).
+        existence arguments per via-point (:func:`jaxkin.inverse.ik_analytic_branch`'s
+        ``reach``; the path exists iff every ``|reach| ≤ 1``).
     """
     if not 0 <= int(branch) < 8:
         raise ValueError(f"branch must be an integer in [0, 8), got {branch!r}")
     Tb = _T_world_base(scene, z)
     T_world_tool = _T_world_tool(scene, z)
-    T06 = _flange_targets(robot, Tb, T_world_tool)
-    theta, reach = _branch_theta(robot, jax.lax.stop_gradient(T06), int(branch))
+    # the closed form's angles carry no gradient (it is attached below); its existence
+    # arguments depend on z directly (differentiable)
+    q_branch, _, reach = ik_analytic_branch(
+        robot, T_world_tool, int(branch), Tb, verify=False, return_reach=True
+    )
     # continuous along the path, each joint's mean in [−π, π)
-    q_star = unwrap(theta - robot.theta_offset, axis=-2, reference=0.0, anchor="mean")
-    # the reach arguments depend on z directly (differentiable), the angles only through q
-    _, reach = _branch_theta(robot, T06, int(branch))
+    q_star = unwrap(jax.lax.stop_gradient(q_branch), axis=-2, reference=0.0, anchor="mean")
     if not implicit:
         return q_star, reach
     q_star = jax.lax.stop_gradient(q_star)
