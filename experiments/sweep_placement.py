@@ -7,7 +7,7 @@
 Each cell is one placement of the default painting scene (``jaxkin.painting.placement``): the
 whole 301-via-point path is solved on one closed-form branch, splined, and checked (reach,
 joint limits, joint speed, torques, clearance to door and floor, stand-off) — feasible when
-every margin is ≥ 0. All cells go through one batched, jitted evaluator (``placement.sweep``,
+every margin is ≥ 0. All cells go through one batched, jitted evaluator (``optimiser.sweep``,
 split over every local device). The heatmaps show the manipulability margin and the peak
 joint-speed ratio over base x and y (at the best cell's height and stand-off); blank cells are
 infeasible. Writes ``experiments/out/sweep_placement.json`` and ``sweep_placement.png``.
@@ -25,7 +25,7 @@ import jax
 import numpy as np
 from matplotlib.figure import Figure
 
-from jaxkin.painting import placement
+from jaxkin.painting import optimiser, placement
 from jaxkin.painting.scene import default_scene, robot_for
 
 
@@ -44,12 +44,12 @@ def main(argv=None) -> int:
     robot = robot_for(scene)
     branch = placement.DEFAULT_BRANCH
     variables = (0, 1, 2, 5)[: len(shape)]  # base x, y (z, stand-off); the rest: the seed's
-    Z = placement.grid(scene, shape, variables=variables)
+    Z = optimiser.grid(scene, shape, variables=variables)
     z_seed = placement.seed_variables(scene)
-    evaluate = placement.make_evaluator(robot, scene, branch)
+    evaluate = optimiser.make_evaluator(robot, scene, branch)
 
     t0 = time.perf_counter()
-    res = placement.sweep(evaluate, np.concatenate([Z, z_seed[None]]))  # the seed in the batch
+    res = optimiser.sweep(evaluate, np.concatenate([Z, z_seed[None]]))  # the seed in the batch
     seconds = time.perf_counter() - t0
     seed = {k: v[-1] for k, v in res.items()}
     res = {k: v[:-1] for k, v in res.items()}

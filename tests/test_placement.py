@@ -14,6 +14,7 @@ from helpers import run_on_four_cpu_devices
 
 from jaxkin.angles import wrap
 from jaxkin.inverse import ik_analytic
+from jaxkin.painting import optimiser as po
 from jaxkin.painting import placement as pl
 from jaxkin.painting import scene as sc
 from jaxkin.painting import task
@@ -36,7 +37,7 @@ N_EVAL = 48  # every evaluator call is padded to this batch: one compilation for
 @pytest.fixture(scope="module")
 def evaluator(setup):
     scene, robot = setup
-    jitted = jax.jit(pl.make_evaluator(robot, scene, BRANCH))
+    jitted = jax.jit(po.make_evaluator(robot, scene, BRANCH))
 
     def evaluate(Z):
         Z = np.asarray(Z)
@@ -81,7 +82,7 @@ def test_path_equals_ik_analytic_per_via_point(setup, dtype):
 
 def test_input_validation(setup):
     scene, robot = setup
-    run = pl.make_optimiser(robot, scene, BRANCH, steps=1)  # validates before compiling
+    run = po.make_optimiser(robot, scene, BRANCH, steps=1)  # validates before compiling
     with pytest.raises(ValueError, match=r"z_starts must have shape \(\.\.\., 7\)"):
         run(np.zeros(6))
     with pytest.raises(ValueError, match="z_starts must be finite"):
@@ -89,9 +90,9 @@ def test_input_validation(setup):
     with pytest.raises(ValueError, match="branch must be"):
         pl.solve_path(robot, scene, jnp.asarray(Z_GOOD), 8)
     with pytest.raises(ValueError, match="Z must have shape"):
-        pl.sweep(lambda z: z, np.zeros((3, 5)))
+        po.sweep(lambda z: z, np.zeros((3, 5)))
     with pytest.raises(ValueError, match="free must be"):
-        pl.make_optimiser(robot, scene, BRANCH, free=np.ones(3, bool))
+        po.make_optimiser(robot, scene, BRANCH, free=np.ones(3, bool))
 
 
 def test_metrics_feasible_point_and_invariances(setup, evaluator):
@@ -147,14 +148,14 @@ def test_optimiser_decreases_objective_and_beats_the_small_grid(setup, evaluator
     # a small grid over x, y, z (stand-off at its band's centre) around the feasible region
     g_lo, g_hi = lo.copy(), hi.copy()
     g_lo[:3], g_hi[:3] = (-0.3, -0.6, -0.3), (0.3, -0.35, -0.1)
-    Z = pl.grid(scene, (4, 4, 3, 1), lo=g_lo, hi=g_hi)
+    Z = po.grid(scene, (4, 4, 3, 1), lo=g_lo, hi=g_hi)
     out = evaluator(Z)
     obj = np.where(np.asarray(out["feasible"]), np.asarray(out["objective"]), np.inf)
     k = int(np.argmin(obj))
     assert np.isfinite(obj[k]), "no feasible grid cell"
     starts = np.stack([pl.seed_variables(scene), Z_GOOD, Z[k], 0.5 * (lo + hi)])
     starts[3, 3:] = Z_GOOD[3:]
-    run = pl.make_optimiser(robot, scene, BRANCH, free=pl.EFFECTIVE, steps=30, learning_rate=0.05)
+    run = po.make_optimiser(robot, scene, BRANCH, free=pl.EFFECTIVE, steps=30, learning_rate=0.05)
     res = run(starts)
     hist = np.asarray(res["history"])  # (steps, S)
     assert np.all(np.asarray(res["objective"]) < hist[0] - 1e-6), (res["objective"], hist[0])
@@ -178,22 +179,22 @@ import json
 import jax
 jax.config.update("jax_enable_x64", True)
 import numpy as np
-from jaxkin.painting import placement as pl, scene as sc
+from jaxkin.painting import optimiser as po, placement as pl, scene as sc
 scene = sc.default_scene()
 robot = sc.robot_for(scene)
-Z = pl.grid(scene, (3, 3, 1, 1))
+Z = po.grid(scene, (3, 3, 1, 1))
 out = dict(devices=len(jax.devices()))
 if "sweep" in MODE:
-    ev = pl.make_evaluator(robot, scene, pl.DEFAULT_BRANCH)
-    sharded = pl.sweep(ev, Z, chunk_size=1)
+    ev = po.make_evaluator(robot, scene, pl.DEFAULT_BRANCH)
+    sharded = po.sweep(ev, Z, chunk_size=1)
     plain = jax.jit(ev)(Z)
     out["diff"] = max(
         float(np.abs(np.asarray(plain[k], float) - np.asarray(sharded[k], float)).max())
-        for k in pl.SWEEP_FIELDS
+        for k in po.SWEEP_FIELDS
     )
     out["n"] = len(sharded["objective"])
 if "optimiser" in MODE:  # 5 starts over 4 devices (padded) vs one device
-    run = pl.make_optimiser(robot, scene, pl.DEFAULT_BRANCH, free=pl.EFFECTIVE, steps=3)
+    run = po.make_optimiser(robot, scene, pl.DEFAULT_BRANCH, free=pl.EFFECTIVE, steps=3)
     a = run(Z[:5])
     b = run(Z[:5], devices=jax.devices()[:1])
     out["diff_opt"] = max(float(np.abs(a[k] - b[k]).max()) for k in ("z", "objective", "history"))

@@ -8,11 +8,14 @@ of its own.
 * :mod:`~jaxkin.painting.task` — the task geometry: moving door, triangle path, tool targets;
 * :mod:`~jaxkin.painting.planner` — plan (IK of the via-points, joint trajectory) and verify
   (every check against its limit);
-* :mod:`~jaxkin.painting.placement` — placement metrics, sweeps and the gradient optimiser of the
-  robot base and the door offset;
+* :mod:`~jaxkin.painting.placement` — the metrics and objective of a robot base placement and
+  door offset (differentiable);
+* :mod:`~jaxkin.painting.optimiser` — the search over placements: sharded sweeps, grids and the
+  gradient optimiser;
 * :mod:`~jaxkin.painting.workspace` — the reachable nozzle positions in the nozzle plane.
 """
 
+from jaxkin.painting import optimiser as optimiser
 from jaxkin.painting import placement as placement
 from jaxkin.painting import planner as planner
 from jaxkin.painting import scene as scene
@@ -31,6 +34,7 @@ __all__ = [
     "default_scene",
     "load_scene",
     "load_scene_file",
+    "optimiser",
     "placement",
     "planner",
     "robot_for",

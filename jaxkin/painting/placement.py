@@ -1,4 +1,4 @@
-r"""Differentiable placement: metrics of a robot base placement and door offset, optax search.
+r"""Differentiable placement: the metrics and objective of a robot base placement and door offset.
 
 Decision variables
 ------------------
@@ -19,7 +19,8 @@ about the base axis and the nozzle axis), so every metric except the joint-limit
 invariant to them, and along the conveyor only ``x − x0`` matters: :data:`EFFECTIVE` (base x,
 y, z and the stand-off) are the variables that change the motion.
 A boolean ``free`` mask chooses which of them an optimiser moves (the others keep the seed's
-values); bounds come from the scene (:func:`bounds`).
+values; :func:`jaxkin.painting.optimiser.make_optimiser`); bounds come from the scene
+(:func:`bounds`).
 
 The path of a placement
 -----------------------
@@ -63,15 +64,12 @@ Exact values use ``min``/``max``. The optimiser uses smooth surrogates:
 conservative (``softmin ≤ min``, ``softmax ≥ max``, gap ``≤ τ·log n``), at temperatures
 :data:`TEMPERATURES` in each metric's units; :func:`metrics` returns both.
 
-Objective and optimiser
------------------------
+Objective
+---------
 ``f(z) = −w_m·margin + w_v·peak_ratio + ρ·Σ_c relu(−g_c / s_c)²`` (smooth surrogates, penalty
 on each margin ``g_c`` with scale ``s_c``); the exact objective swaps in the exact values.
-:func:`make_optimiser` runs optax Adam with a cosine-decay schedule on the normalised variables
-``u = (z − lo)/(hi − lo) ∈ [0, 1]`` (projection by clipping after each step) for several starts
-at once (``vmap``), the loop one ``lax.scan``, and returns the best feasible iterate per start.
-:func:`sweep` evaluates the exact metrics for any number of candidates through
-:func:`jaxkin.sharding.sharded_map` (all local devices, in chunks).
+The search over placements (gradient optimiser, grids, sharded sweeps) is
+:mod:`jaxkin.painting.optimiser`.
 """
 
 from __future__ import annotations
@@ -82,7 +80,6 @@ import math
 import jax
 import jax.numpy as jnp
 import numpy as np
-import optax
 
 from jaxkin import lie
 from jaxkin.angles import unwrap
@@ -93,7 +90,6 @@ from jaxkin.limits import limit_margins
 from jaxkin.painting import task
 from jaxkin.painting.scene import Scene
 from jaxkin.robot import Robot
-from jaxkin.sharding import sharded_map
 from jaxkin.singularity import singularity_factors
 from jaxkin.trajectory import natural_spline_derivatives
 
@@ -361,195 +357,6 @@ def exact_objective(m: dict, weights: Weights = Weights()):
     return _combine(m["manipulability"], m["peak_velocity"], m["margins"], weights)
 
 
-# ---------------------------------------------------------------------------------------
-# sweeps (exact metrics of many candidates, sharded over the local devices)
-# ---------------------------------------------------------------------------------------
-
-#: the per-candidate outputs of an evaluator / sweep
-SWEEP_FIELDS = ("objective", "manipulability", "peak_velocity", "margins", "feasible")
-
-
-def make_evaluator(robot: Robot, scene: Scene, branch: int, weights: Weights = Weights()):
-    """A batched function ``Z (B, 7) → dict`` of the exact metrics of ``B`` candidates.
-
-    Outputs (leading axis ``B``): ``objective`` (exact objective), ``manipulability``,
-    ``peak_velocity``, ``margins (B, 6)``, ``feasible``. No gradients through the IK (the
-    sweep's fast path). Build it once and reuse it: :func:`sweep` then compiles once per chunk
-    shape.
-    """
-
-    def one(z):
-        m = metrics(robot, scene, z, branch, implicit=False)
-        out = {k: m[k] for k in SWEEP_FIELDS if k != "objective"}
-        out["objective"] = exact_objective(m, weights)
-        return out
-
-    return jax.vmap(one)
-
-
-def sweep(evaluator, Z, *, chunk_size: int | None = None, devices=None) -> dict:
-    """Evaluate candidates ``Z (N, 7)`` with an evaluator from :func:`make_evaluator`.
-
-    The candidate axis is split over every local device with
-    :func:`jaxkin.sharding.sharded_map` (a 1-D ``Mesh`` and ``NamedSharding``), ``chunk_size``
-    candidates per device per step. Returns a dict of NumPy arrays with leading axis ``N``.
-    """
-    Z = np.asarray(Z)
-    if Z.ndim != 2 or Z.shape[1] != N_VARS:
-        raise ValueError(f"Z must have shape (N, {N_VARS}), got {Z.shape}")
-    if not np.all(np.isfinite(Z)):
-        raise ValueError("Z must be finite, got NaN or infinite values")
-    return sharded_map(evaluator, Z, chunk_size=chunk_size, devices=devices)
-
-
-def grid(scene: Scene, shape, *, variables=(0, 1, 2, 5), z_fixed=None, lo=None, hi=None):
-    """A regular grid over four placement variables (default base x, y, z and the stand-off).
-
-    Args:
-        scene: the scene (bounds and the seed's values of the other variables).
-        shape: ``(n_a, n_b, n_c, n_d)`` points per variable, spanning the bounds (a yaw or spin
-            axis excludes its repeated endpoint ``+π``; one point: the box centre).
-        variables: indices into :data:`VARIABLES` of the four gridded variables. Base yaw and
-            spin are pure joint-1 / joint-6 offsets for the UR (see :func:`metrics`), so the
-            default grids stand-off instead of yaw.
-        z_fixed: ``(7,)`` values of the other variables (default :func:`seed_variables`).
-        lo, hi: optional ``(7,)`` bounds overriding :func:`bounds`.
-    Returns:
-        ``(prod(shape), 7)`` candidates in C order (the first variable slowest).
-    """
-    if len(shape) != len(variables) or min(shape) < 1:
-        raise ValueError(
-            f"shape must hold one positive count per gridded variable {tuple(variables)}, "
-            f"got {tuple(shape)}"
-        )
-    blo, bhi = bounds(scene)
-    lo = blo if lo is None else np.asarray(lo, float)
-    hi = bhi if hi is None else np.asarray(hi, float)
-    axes = []
-    for v, n in zip(variables, shape, strict=True):
-        if n == 1:
-            axes.append(np.array([0.5 * (lo[v] + hi[v])]))
-        elif VARIABLES[v] in ("yaw", "spin"):
-            axes.append(lo[v] + (hi[v] - lo[v]) * np.arange(n) / n)
-        else:
-            axes.append(np.linspace(lo[v], hi[v], n))
-    mesh = np.meshgrid(*axes, indexing="ij")
-    z_fixed = seed_variables(scene) if z_fixed is None else np.asarray(z_fixed, float)
-    Z = np.broadcast_to(z_fixed, mesh[0].shape + (N_VARS,)).copy()
-    for v, m in zip(variables, mesh, strict=True):
-        Z[..., v] = m
-    return Z.reshape(-1, N_VARS)
-
-
-# ---------------------------------------------------------------------------------------
-# the optimiser: optax Adam, several starts vmapped, the loop one lax.scan
-# ---------------------------------------------------------------------------------------
-
-
-def make_optimiser(
-    robot: Robot,
-    scene: Scene,
-    branch: int,
-    *,
-    free=BASE_ONLY,
-    steps: int = 200,
-    learning_rate: float = 0.02,
-    lo=None,
-    hi=None,
-    progress=None,
-    progress_every: int = 20,
-):
-    """Build ``run(z_starts (S, 7), weights) -> dict``: projected Adam from ``S`` starts at once.
-
-    The variables are normalised, ``u = (z − lo)/(hi − lo)``; each step takes the gradient of
-    :func:`objective` (implicit-function gradients through the IK), an optax Adam update with
-    a cosine-decay schedule (``learning_rate`` → 5 % of it over ``steps``, in units of the box
-    width), and clips ``u`` back into ``[0, 1]`` (projection onto the bounds); the
-    variables not ``free`` keep their start values. Non-finite gradients are zeroed. The loop
-    is a ``lax.scan``; the starts are vmapped and the whole run is one jitted function.
-
-    ``weights`` is a :class:`Weights` whose leaves are scalars or ``(S,)`` arrays (one weight
-    set per start, e.g. for a Pareto sweep). The starts are sharded over every local device
-    (or ``devices``) with :func:`jaxkin.sharding.sharded_map`; results are NumPy arrays.
-
-    ``progress``, if given, is a host function ``progress(step, objective)`` called through
-    ``jax.debug.callback`` every ``progress_every`` steps for each start (the library does no
-    I/O itself; the study prints a progress line from it).
-
-    Returns (from ``run``):
-        ``z (S, 7)`` the best iterate of each start (lowest smooth objective), ``objective
-        (S,)`` its smooth objective, ``history (steps, S)`` the smooth objective per step,
-        ``path (steps, S, 7)`` the iterates.
-    """
-    blo, bhi = bounds(scene)
-    lo = jnp.asarray(blo if lo is None else lo)
-    hi = jnp.asarray(bhi if hi is None else hi)
-    free = jnp.asarray(np.asarray(free, bool))
-    if free.shape != (N_VARS,):
-        raise ValueError(f"free must be a boolean mask of shape ({N_VARS},), got {free.shape}")
-    if int(steps) < 1:
-        raise ValueError(f"steps must be a positive integer, got {steps}")
-    span = hi - lo
-    schedule = optax.cosine_decay_schedule(learning_rate, int(steps), alpha=0.05)
-    opt = optax.adam(schedule)
-
-    def to_z(u, z_fix):
-        return jnp.where(free, lo + span * jnp.clip(u, 0.0, 1.0), z_fix)
-
-    def loss(u, z_fix, w):
-        return objective(robot, scene, to_z(u, z_fix), branch, w)
-
-    value_and_grad = jax.value_and_grad(loss)
-
-    def one_start(z0, w):
-        u0 = jnp.clip((z0 - lo) / span, 0.0, 1.0)
-
-        def step(carry, i):
-            u, state, best_u, best_f = carry
-            f, g = value_and_grad(u, z0, w)
-            if progress is not None:
-                jax.lax.cond(
-                    i % int(progress_every) == 0,
-                    lambda: jax.debug.callback(progress, i, f),
-                    lambda: None,
-                )
-            g = jnp.where(jnp.isfinite(g) & free, g, 0.0)
-            better = jnp.isfinite(f) & (f < best_f)
-            best_u = jnp.where(better, u, best_u)
-            best_f = jnp.where(better, f, best_f)
-            upd, state = opt.update(g, state, u)
-            u = jnp.clip(optax.apply_updates(u, upd), 0.0, 1.0)
-            return (u, state, best_u, best_f), (f, to_z(u, z0))
-
-        init = (u0, opt.init(u0), u0, jnp.asarray(jnp.inf, u0.dtype))
-        steps_ = jnp.arange(int(steps))
-        (u, _, best_u, best_f), (hist, path) = jax.lax.scan(step, init, steps_)
-        f_last = loss(u, z0, w)  # the final iterate may be the best
-        better = jnp.isfinite(f_last) & (f_last < best_f)
-        best_u = jnp.where(better, u, best_u)
-        best_f = jnp.where(better, f_last, best_f)
-        return dict(z=to_z(best_u, z0), objective=best_f, history=hist, path=path)
-
-    batched = jax.jit(jax.vmap(one_start))
-
-    def run(z_starts, weights: Weights = Weights(), *, devices=None):
-        z_starts = _check_variables(z_starts, "z_starts")
-        if z_starts.ndim != 2:
-            raise ValueError(f"z_starts must have shape (S, {N_VARS}), got {z_starts.shape}")
-        S = z_starts.shape[0]
-        w = jax.tree_util.tree_map(
-            lambda x: np.broadcast_to(np.asarray(x, z_starts.dtype), (S,)), weights
-        )
-        # the starts are independent: shard them over every local device
-        out = sharded_map(batched, np.asarray(z_starts), w, devices=devices)
-        out["history"] = np.swapaxes(out["history"], 0, 1)
-        out["path"] = np.swapaxes(out["path"], 0, 1)
-        return out
-
-    run.batched = batched
-    return run
-
-
 __all__ = [
     "ALL_FREE",
     "BASE_ONLY",
@@ -558,18 +365,13 @@ __all__ = [
     "MARGINS",
     "MARGIN_SCALES",
     "N_VARS",
-    "SWEEP_FIELDS",
     "TEMPERATURES",
     "VARIABLES",
     "Weights",
     "bounds",
     "exact_objective",
-    "grid",
-    "make_evaluator",
-    "make_optimiser",
     "metrics",
     "objective",
     "seed_variables",
     "solve_path",
-    "sweep",
 ]

@@ -4,12 +4,12 @@ Steps (each result saved before it is plotted):
 
 1. the seed's manual placement (base at the origin, door 0.40 m away, ``x0 = −v·T/2``) and its
    exact metrics;
-2. multi-start projected Adam (:func:`jaxkin.painting.placement.make_optimiser`) over base x, y,
+2. multi-start projected Adam (:func:`jaxkin.painting.optimiser.make_optimiser`) over base x, y,
    z and the
    stand-off (base yaw and tool spin are pure joint-1 / joint-6 offsets for the UR and only
    ``x − x0`` matters along the conveyor, so those stay at the seed's values): starts = the seed
    plus the best cells of a small random screen; compile time and run time reported apart;
-3. the exhaustive sweep (:func:`jaxkin.painting.placement.sweep`, sharded over all local
+3. the exhaustive sweep (:func:`jaxkin.painting.optimiser.sweep`, sharded over all local
    devices) on a
    regular grid over base x, y, z and the stand-off (100 000 candidates by default), its time
    and throughput in via-point IK solves per second, and whether the optimiser matched the
@@ -129,6 +129,7 @@ def compute(args) -> dict:
     import jax.numpy as jnp
 
     from jaxkin.inverse import BRANCH_LABELS
+    from jaxkin.painting import optimiser as po
     from jaxkin.painting import placement as pl
     from jaxkin.painting import scene as sc
 
@@ -155,7 +156,7 @@ def compute(args) -> dict:
         environment=_common.environment(),
     )
 
-    evaluator = pl.make_evaluator(robot, scene, branch)
+    evaluator = po.make_evaluator(robot, scene, branch)
     eval_jit = jax.jit(evaluator)
 
     def evaluate(Z):
@@ -179,7 +180,7 @@ def compute(args) -> dict:
     order = np.argsort(np.where(s_out["feasible"], s_out["objective"], np.inf))
     starts = np.concatenate([z_seed[None], screen[order[: n_starts - 1]]])
     progress = _Progress(steps, n_starts)
-    run = pl.make_optimiser(
+    run = po.make_optimiser(
         robot, scene, branch, free=free, steps=steps, learning_rate=args.lr, progress=progress
     )
     print(f"optimiser: {n_starts} starts x {steps} Adam steps (compiling...)")
@@ -237,14 +238,14 @@ def compute(args) -> dict:
 
     # 3. the sweep
     if not args.no_sweep:
-        Z = pl.grid(scene, grid_shape)
+        Z = po.grid(scene, grid_shape)
         n = len(Z)
         chunk = max(1, min(args.chunk, math.ceil(n / jax.local_device_count())))
-        warm = pl.grid(scene, grid_shape)[: chunk * jax.local_device_count()]
-        _, warming = _common.call_timed(lambda: pl.sweep(evaluator, warm, chunk_size=chunk))
+        warm = po.grid(scene, grid_shape)[: chunk * jax.local_device_count()]
+        _, warming = _common.call_timed(lambda: po.sweep(evaluator, warm, chunk_size=chunk))
         t_warm = warming.wall_s
         print(f"sweep: {n} candidates x {n_via} via-points (chunk {chunk} per device)...")
-        sw, sweeping = _common.call_timed(lambda: pl.sweep(evaluator, Z, chunk_size=chunk))
+        sw, sweeping = _common.call_timed(lambda: po.sweep(evaluator, Z, chunk_size=chunk))
         t_sweep = sweeping.wall_s
         feas = sw["feasible"]
         obj = np.where(feas, sw["objective"], np.inf)
