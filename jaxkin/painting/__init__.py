@@ -7,7 +7,8 @@ of its own.
   and its shipped defaults ``scene_default.toml``;
 * :mod:`~jaxkin.painting.task` — the task geometry: moving door, triangle path, tool targets;
 * :mod:`~jaxkin.painting.planner` — plan (IK of the via-points, joint trajectory) and verify
-  (every check against its limit);
+  (the motion sampled on the fine grid, then every check);
+* :mod:`~jaxkin.painting.checks` — the checks of a sampled motion, each against its limit;
 * :mod:`~jaxkin.painting.placement` — the metrics and objective of a robot base placement and
   door offset (differentiable);
 * :mod:`~jaxkin.painting.optimiser` — the search over placements: sharded sweeps, grids and the
@@ -15,6 +16,7 @@ of its own.
 * :mod:`~jaxkin.painting.workspace` — the reachable nozzle positions in the nozzle plane.
 """
 
+from jaxkin.painting import checks as checks
 from jaxkin.painting import optimiser as optimiser
 from jaxkin.painting import placement as placement
 from jaxkin.painting import planner as planner
@@ -31,6 +33,7 @@ from jaxkin.painting.scene import robot_for as robot_for
 __all__ = [
     "Scene",
     "SceneError",
+    "checks",
     "default_scene",
     "load_scene",
     "load_scene_file",

@@ -25,24 +25,7 @@ included) and returns every metric as arrays plus a table of checks (value, limi
 pass). Everything is jittable: :func:`plan_and_verify` runs both laws — the corner-aware one
 and the seed's constant-speed baseline — as one batched computation.
 
-Checks (margin ≥ 0 ⇔ pass; the part of the motion each covers is in parentheses):
-
-* ``ik`` — every via-point has a valid closed-form solution on the chosen branch;
-* ``tracking`` — nozzle position error vs the ideal moving triangle [m] (spray window);
-* ``standoff`` — nozzle distance to the door inside the band [m] (spray window);
-* ``nozzle_angle`` — angle between nozzle axis and the door's inward normal [rad] (spray);
-* ``q_limits``, ``qd_limits`` [rad, rad/s]; ``qdd_limits``, ``qddd_limits`` against the
-  scene's engineering limits (UR publishes none) — whole motion;
-* ``torque`` — RNEA torques with the scene payload vs 150 / 28 N·m (whole motion);
-  ``torque_rated`` the same with the rated payload;
-* ``door_clearance``, ``floor_clearance`` — every link as a capsule (segment between DH frame
-  origins, plus the sprayer body flange → nozzle) against the door plane and the floor, minus
-  the safety margin [m] (whole motion);
-* ``wrist``, ``elbow``, ``shoulder`` — the factors of det J along the path vs thresholds;
-* ``paint_speed`` — share of the spray window within ±band of the nominal speed, against
-  ``min_speed_share``.
-
-Only ``torque_rated`` is reported without deciding feasibility (:data:`GATING`).
+The checks and their limits are :mod:`jaxkin.painting.checks`.
 """
 
 from __future__ import annotations
@@ -59,8 +42,12 @@ from jaxkin.clearance import capsule_plane_clearance, chain_points
 from jaxkin.dynamics import inverse_dynamics
 from jaxkin.inverse import ik_analytic
 from jaxkin.kinematics import fk_and_jacobian, fk_frames
-from jaxkin.limits import limit_margins
 from jaxkin.painting import task
+from jaxkin.painting.checks import CHECKS as CHECKS
+from jaxkin.painting.checks import GATING as GATING
+from jaxkin.painting.checks import _spray_max
+from jaxkin.painting.checks import evaluate as evaluate_checks
+from jaxkin.painting.checks import failing_checks as failing_checks
 from jaxkin.painting.scene import Scene
 from jaxkin.robot import Robot
 from jaxkin.trajectory import (
@@ -70,44 +57,6 @@ from jaxkin.trajectory import (
     ppoly_concat,
     ppoly_derivatives,
     ppoly_eval,
-)
-
-#: names and units of the checks, in report order
-CHECKS = (
-    ("ik", "via-points solved (closed form, one branch)", "count"),
-    ("tracking", "nozzle position error vs moving triangle", "m"),
-    ("standoff", "stand-off inside band", "m"),
-    ("nozzle_angle", "nozzle axis vs door normal", "rad"),
-    ("q_limits", "joint positions inside limits", "rad"),
-    ("qd_limits", "joint velocities", "rad/s"),
-    ("qdd_limits", "joint accelerations", "rad/s²"),
-    ("qddd_limits", "joint jerks", "rad/s³"),
-    ("torque", "RNEA torques, scene payload", "N·m"),
-    ("torque_rated", "RNEA torques, rated payload", "N·m"),
-    ("door_clearance", "link capsules to door (minus margin)", "m"),
-    ("floor_clearance", "link capsules to floor (minus margin)", "m"),
-    ("wrist", "wrist singularity |sin θ5|", ""),
-    ("elbow", "elbow singularity |sin θ3|", ""),
-    ("shoulder", "shoulder singularity |a2c2+a3c23+d5s234|", "m"),
-    ("paint_speed", "share of spray window within ±band of nominal speed", ""),
-)
-#: checks that decide the exit code (the rest are reported)
-GATING = (
-    "ik",
-    "tracking",
-    "standoff",
-    "nozzle_angle",
-    "q_limits",
-    "qd_limits",
-    "qdd_limits",
-    "qddd_limits",
-    "torque",
-    "door_clearance",
-    "floor_clearance",
-    "wrist",
-    "elbow",
-    "shoulder",
-    "paint_speed",
 )
 
 
@@ -298,28 +247,10 @@ def joint_state(p: Plan, t: jax.Array):
 # ---------------------------------------------------------------------------------------
 
 
-def _check(value, limit, margin, passed):
-    return dict(value=value, limit=limit, margin=margin, passed=passed)
+def sample_motion(scene: Scene, p: Plan, robots: Robot, *, law: str | None = None, p_ideal=None):
+    """The plan sampled on the fine grid: every quantity the checks of :func:`verify` judge.
 
-
-def verify(scene: Scene, p: Plan, robots: Robot, *, law: str | None = None, p_ideal=None):
-    """Sample the plan on the fine grid and evaluate every check.
-
-    Args:
-        scene: the scene the plan was made for (``law`` as in :func:`plan`).
-        p: the plan.
-        robots: ``(robot with the scene payload, robot with the rated payload)``.
-        p_ideal: optional ``(T, 3)`` ideal nozzle positions on the fine grid (default from
-            ``law``; :func:`plan_and_verify` passes them to vmap over laws).
-    Returns:
-        ``(metrics, checks)``: ``metrics`` a dict of arrays over the fine grid ``t (T,)``
-        (``q``, ``qd``, ``qdd``, ``qddd``, ``tau``, ``tau_rated``, ``tau_static``,
-        ``p_nozzle``, ``p_ideal``, ``err`` [m], ``standoff`` [m], ``angle`` [rad],
-        ``speed`` [m/s] door-relative, ``door_clear``/``floor_clear`` ``(T, 7)`` [m],
-        ``chain`` ``(T, 8, 3)`` the frame origins 0..6 and the nozzle [m],
-        singularity factors ``wrist``/``elbow``/``shoulder``, ``spray`` bool; ``tau_static``
-        and ``t_via`` at the via-points); ``checks`` a dict name →
-        ``{value, limit, margin, passed}`` of scalars (margin > 0 ⇔ pass).
+    Args and the returned ``metrics`` dict: as for :func:`verify`.
     """
     robot, robot_rated = robots
     dtype = robot.dtype
@@ -366,67 +297,10 @@ def verify(scene: Scene, p: Plan, robots: Robot, *, law: str | None = None, p_id
     wrist, elbow, shoulder = singularity_factors(robot, q)
     family_dist = singularity.family_distances(robot, q)  # (T, 3) joint-space distances [rad]
 
-    big = jnp.asarray(jnp.inf, dtype)
-
-    def spray_max(x):
-        return jnp.max(jnp.where(spray, x, -big))
-
-    def spray_min(x):
-        return jnp.min(jnp.where(spray, x, big))
-
-    checks = {}
-    n_bad = jnp.sum(~p.valid)
-    checks["ik"] = _check(n_bad, 0, 0.0 - n_bad.astype(dtype), n_bad == 0)
-    e = spray_max(err)
-    checks["tracking"] = _check(
-        e, scene.tracking_tol, scene.tracking_tol - e, e <= scene.tracking_tol
-    )
-    so_lo, so_hi = spray_min(standoff), spray_max(standoff)
-    so_margin = jnp.minimum(so_lo - scene.standoff_min, scene.standoff_max - so_hi)
-    checks["standoff"] = _check(
-        jnp.stack([so_lo, so_hi]),
-        jnp.array([scene.standoff_min, scene.standoff_max]),
-        so_margin,
-        so_margin >= 0,
-    )
-    a = spray_max(angle)
-    tol = scene.nozzle_angle_tol
-    checks["nozzle_angle"] = _check(a, tol, tol - a, a <= tol)
-    limits = dict(
-        qdd_max=jnp.full(6, scene.qdd_max, dtype), qddd_max=jnp.full(6, scene.qddd_max, dtype)
-    )
-    lm = limit_margins(robot, q, qd, qdd, tau, qddd=qddd, q_margin=scene.q_margin, axis=0, **limits)
-    lm["torque_rated"] = limit_margins(robot_rated, q, qd, tau=tau_rated, axis=0)["torque"]
-    pos = lm["position"]
-    checks["q_limits"] = _check(pos["peak"], robot.q_max - scene.q_margin, pos["margin"], pos["ok"])
-    for name, key, lim in (
-        ("qd_limits", "velocity", robot.qd_max),
-        ("qdd_limits", "acceleration", limits["qdd_max"]),
-        ("qddd_limits", "jerk", limits["qddd_max"]),
-        ("torque", "torque", robot.tau_max),
-        ("torque_rated", "torque_rated", robot.tau_max),
-    ):
-        checks[name] = _check(lm[key]["peak"], lim, lm[key]["margin"], lm[key]["ok"])
-    for name, clear in (("door_clearance", door_clear), ("floor_clearance", floor_clear)):
-        per_link = jnp.min(clear, axis=0) - scene.margin  # (7,)
-        checks[name] = _check(
-            jnp.min(clear, axis=0), scene.margin, per_link, jnp.all(per_link >= 0)
-        )
-    for name, x, lim in (
-        ("wrist", wrist, scene.wrist_min),
-        ("elbow", elbow, scene.elbow_min),
-        ("shoulder", shoulder, scene.shoulder_min),
-    ):
-        lo = jnp.min(x)
-        checks[name] = _check(lo, lim, lo - lim, lo >= lim)
     nominal = task.nominal_speed(scene)
     in_band = spray & (jnp.abs(speed - nominal) <= scene.speed_band * nominal)
     share = jnp.sum(in_band) / jnp.sum(spray)
-    checks["paint_speed"] = _check(
-        share, scene.min_speed_share, share - scene.min_speed_share, share >= scene.min_speed_share
-    )
-
-    metrics = dict(
+    return dict(
         t=t,
         t_via=p.t_via,
         spray=spray,
@@ -452,11 +326,34 @@ def verify(scene: Scene, p: Plan, robots: Robot, *, law: str | None = None, p_id
         chain=chain,  # frame origins 0..6 and the nozzle
         static_peak=jnp.max(jnp.abs(tau_static), axis=0),
         family_dist_min=jnp.min(family_dist, axis=0),
-        path_error_max=spray_max(path_dist),
+        path_error_max=_spray_max(spray, path_dist),
         speed_share=share,
         nominal_speed=jnp.asarray(nominal, dtype),
     )
-    return metrics, checks
+
+
+def verify(scene: Scene, p: Plan, robots: Robot, *, law: str | None = None, p_ideal=None):
+    """Sample the plan on the fine grid and evaluate every check.
+
+    Args:
+        scene: the scene the plan was made for (``law`` as in :func:`plan`).
+        p: the plan.
+        robots: ``(robot with the scene payload, robot with the rated payload)``.
+        p_ideal: optional ``(T, 3)`` ideal nozzle positions on the fine grid (default from
+            ``law``; :func:`plan_and_verify` passes them to vmap over laws).
+    Returns:
+        ``(metrics, checks)``: ``metrics`` a dict of arrays over the fine grid ``t (T,)``
+        (``q``, ``qd``, ``qdd``, ``qddd``, ``tau``, ``tau_rated``, ``tau_static``,
+        ``p_nozzle``, ``p_ideal``, ``err`` [m], ``standoff`` [m], ``angle`` [rad],
+        ``speed`` [m/s] door-relative, ``door_clear``/``floor_clear`` ``(T, 7)`` [m],
+        ``chain`` ``(T, 8, 3)`` the frame origins 0..6 and the nozzle [m],
+        singularity factors ``wrist``/``elbow``/``shoulder``, ``spray`` bool; ``tau_static``
+        and ``t_via`` at the via-points); ``checks`` a dict name →
+        ``{value, limit, margin, passed}`` of scalars (margin > 0 ⇔ pass), in :data:`CHECKS`
+        order.
+    """
+    m = sample_motion(scene, p, robots, law=law, p_ideal=p_ideal)
+    return m, evaluate_checks(scene, robots, m, p.valid)
 
 
 def plan_and_verify(scene: Scene, robot: Robot, robot_rated: Robot, hold_spin: bool = False):
@@ -484,8 +381,3 @@ def plan_and_verify(scene: Scene, robot: Robot, robot_rated: Robot, hold_spin: b
         return jax.tree_util.tree_map(lambda x: x[k], (plans, metrics, checks))
 
     return {"plan": pick(0), "baseline": pick(1)}
-
-
-def failing_checks(checks: dict, gating=GATING) -> list[str]:
-    """Names of the gating checks that fail (concrete ``checks`` from :func:`verify`)."""
-    return [name for name in gating if not bool(np.asarray(checks[name]["passed"]))]
