@@ -25,7 +25,7 @@ from hypothesis import strategies as st
 
 from jaxkin.painting import planner as paint
 from jaxkin.painting.scene import default_scene, robot_for
-from jaxkin.studies import _io
+from jaxkin.studies import _io, export
 from jaxkin.studies import paint as study
 
 # UR5e, standard DH (UR's published table): T_i = Rz(θ_i)·Tz(d_i)·Tx(a_i)·Rx(α_i)
@@ -480,34 +480,34 @@ def robot():
 def test_urscript_rejects_parameters_out_of_range(robot, change, pattern):
     t, q, spray = _stream()
     with pytest.raises(ValueError, match=pattern):
-        study.urscript(robot, t, q, spray, **(dict(dt=0.01, qdd_max=60.0) | change))
+        export.urscript(robot, t, q, spray, **(dict(dt=0.01, qdd_max=60.0) | change))
 
 
 def test_urscript_refuses_unsafe_motions(robot):
     t, q, spray = _stream()
-    study.urscript(robot, t, q, spray, dt=0.01, qdd_max=60.0)  # the safe stream is accepted
+    export.urscript(robot, t, q, spray, dt=0.01, qdd_max=60.0)  # the safe stream is accepted
     bad = q.copy()
     bad[5:, 3] += 8.01 - bad[5, 3]  # the 0.10 m nozzle's plan: q4 = 8.01 rad, beyond ±2π
     with pytest.raises(ValueError, match=r"refusing .* q of joint 4 at sample 5 .* 8.01 rad"):
-        study.urscript(robot, t, bad, spray, dt=0.01, qdd_max=1e9)
+        export.urscript(robot, t, bad, spray, dt=0.01, qdd_max=1e9)
     bad = q.copy()
     bad[6:, 0] += 0.04  # a 4 rad/s step
     with pytest.raises(ValueError, match=r"commanded speed \|Δq\|/dt of joint 1 at sample 5"):
-        study.urscript(robot, t, bad, spray, dt=0.01, qdd_max=1e9)
+        export.urscript(robot, t, bad, spray, dt=0.01, qdd_max=1e9)
     bad = q.copy()
     bad[6:, 1] += np.arange(1, 7) * 0.02  # a velocity jump of 2 rad/s within one sample
     with pytest.raises(ValueError, match=r"commanded acceleration .* of joint 2 at sample 4"):
-        study.urscript(robot, t, bad, spray, dt=0.01, qdd_max=60.0)
+        export.urscript(robot, t, bad, spray, dt=0.01, qdd_max=60.0)
     for x, pattern in (
         (np.where(np.arange(12)[:, None] == 3, np.nan, q), "NaN"),
         (q[:, :5], "shapes"),
     ):
         with pytest.raises(ValueError, match=pattern):
-            study.urscript(robot, t, x, spray, dt=0.01, qdd_max=60.0)
+            export.urscript(robot, t, x, spray, dt=0.01, qdd_max=60.0)
     with pytest.raises(ValueError, match="spaced dt"):
-        study.urscript(robot, t * 1.5, q, spray, dt=0.01, qdd_max=60.0)
+        export.urscript(robot, t * 1.5, q, spray, dt=0.01, qdd_max=60.0)
     with pytest.raises(ValueError, match="shapes"):
-        study.urscript(robot, t, q, spray[:-1], dt=0.01, qdd_max=60.0)
+        export.urscript(robot, t, q, spray[:-1], dt=0.01, qdd_max=60.0)
 
 
 @settings(max_examples=60, deadline=None)
@@ -536,9 +536,9 @@ def test_urscript_writes_exactly_the_motions_inside_every_limit(robot, edits, qd
     )
     if not safe:
         with pytest.raises(ValueError, match="refusing to write a robot program"):
-            study.urscript(robot, t, q, spray, dt=dt, qdd_max=qdd_max)
+            export.urscript(robot, t, q, spray, dt=dt, qdd_max=qdd_max)
         return
-    text = study.urscript(robot, t, q, spray, dt=dt, qdd_max=qdd_max)
+    text = export.urscript(robot, t, q, spray, dt=dt, qdd_max=qdd_max)
     lines = text.splitlines()
     got = [[float(v) for v in m.group(1).split(",")] for m in map(_SERVOJ.match, lines) if m]
     assert np.allclose(got, q, atol=1e-6)
