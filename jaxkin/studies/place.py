@@ -4,35 +4,37 @@ Steps (each result saved before it is plotted):
 
 1. the seed's manual placement (base at the origin, door 0.40 m away, ``x0 = −v·T/2``) and its
    exact metrics;
-2. multi-start projected Adam (:func:`jaxkin.painting.optimiser.make_optimiser`) over base x, y,
-   z and the
-   stand-off (base yaw and tool spin are pure joint-1 / joint-6 offsets for the UR and only
-   ``x − x0`` matters along the conveyor, so those stay at the seed's values): starts = the seed
-   plus the best cells of a small random screen; compile time and run time reported apart;
+2. multi-start projected Adam (:func:`jaxkin.painting.optimiser.make_optimiser`) over base x,
+   y, z and the stand-off (base yaw and tool spin are pure joint-1 / joint-6 offsets for the UR
+   and only ``x − x0`` matters along the conveyor, so those stay at the seed's values): starts =
+   the seed plus the best cells of a small random screen; compile time and run time reported
+   apart;
 3. the exhaustive sweep (:func:`jaxkin.painting.optimiser.sweep`, sharded over all local
-   devices) on a
-   regular grid over base x, y, z and the stand-off (100 000 candidates by default), its time
-   and throughput in via-point IK solves per second, and whether the optimiser matched the
-   best grid cell;
+   devices) on a regular grid over base x, y, z and the stand-off (100 000 candidates by
+   default), its time and throughput in via-point IK solves per second, and whether the
+   optimiser matched the best grid cell;
 4. the Pareto front between manipulability margin and peak joint-velocity ratio (weights
    swept, all runs in one vmapped call);
-5. figures (heatmaps with the optimiser's path, convergence, Pareto front) in ``figures/``,
-   then the report JSON + Markdown and the sweep NPZ published together in
-   ``results/placement/`` (:class:`jaxkin.studies._io.RunFolder`).
+5. figures (heatmaps with the optimiser's path, convergence, Pareto front;
+   :mod:`jaxkin.studies.place_figures`) in ``figures/``, then the report JSON + Markdown and
+   the sweep NPZ published together in ``results/placement/``
+   (:class:`jaxkin.studies._io.RunFolder`).
 
+With ``--speeds`` or ``--times`` the command runs the speed / painting-time study instead
+(:mod:`jaxkin.studies.place_speed`).
 """
 
 from __future__ import annotations
 
 import argparse
 import math
-import os
 import sys
 from pathlib import Path
 
 import numpy as np
 
 from jaxkin.studies import _common
+from jaxkin.studies.place_speed import speed_study as speed_study
 
 FIG_DIR = "figures"
 RESULTS_DIR = "results"
@@ -311,103 +313,8 @@ def compute(args) -> dict:
 
 
 # ---------------------------------------------------------------------------------------
-# figures and report
+# report
 # ---------------------------------------------------------------------------------------
-
-
-def _figures(res: dict, fig_dir: str) -> list[str]:
-    from jaxkin.studies._io import save_figure
-
-    plt = _common.pyplot()
-    os.makedirs(fig_dir, exist_ok=True)
-    paths = []
-    # convergence
-    hist = res["_history"]  # (steps, S)
-    fig, ax = plt.subplots(figsize=(5.5, 3.4), dpi=110)
-    for s in range(hist.shape[1]):
-        ax.plot(hist[:, s], lw=1.2, label="seed start" if s == 0 else None)
-    ax.axhline(res["seed"]["objective"], color="k", ls=":", lw=1, label="seed (exact)")
-    if "sweep" in res:
-        ax.axhline(res["sweep"]["best"]["objective"], color="r", ls="--", lw=1,
-                   label="best grid cell (exact)")  # fmt: skip
-    ax.set_xlabel("Adam step")
-    ax.set_ylabel("smooth objective")
-    lo = np.nanmin(hist[np.isfinite(hist)])
-    ax.set_ylim(lo - 0.05, max(0.6, res["seed"]["objective"] + 0.1))
-    ax.set_title(f"placement optimiser: {hist.shape[1]} starts")
-    ax.legend(fontsize=7)
-    fig.tight_layout()
-    p = os.path.join(fig_dir, "placement_convergence.png")
-    save_figure(fig, p)
-    plt.close(fig)
-    paths.append(p)
-
-    if "_sweep" in res:
-        sw = res["_sweep"]
-        shape = tuple(res["sweep"]["grid_shape"])
-        Z = sw["Z"].reshape(shape + (-1,))
-        man = sw["manipulability"].reshape(shape)
-        vel = sw["peak_velocity"].reshape(shape)
-        feas = sw["feasible"].reshape(shape)
-        xs, ys = Z[:, 0, 0, 0, 0], Z[0, :, 0, 0, 1]
-        zs = Z[0, 0, :, 0, 2]
-        best = res["optimiser"]["best"]["z"]
-        k_s = int(np.argmin(np.abs(Z[0, 0, 0, :, 5] - best["standoff"])))
-        kb = int(np.argmin(np.abs(zs - best["z"])))
-        k_z = sorted({max(kb - 2, 0), kb, min(kb + 2, len(zs) - 1)})
-        path = res["_path"][:, res["optimiser"]["best_start"], :]  # (steps, 7)
-        fig, axes = plt.subplots(2, len(k_z), figsize=(3.6 * len(k_z), 6.4), dpi=110,
-                                 squeeze=False)  # fmt: skip
-        for col, kz in enumerate(k_z):
-            for row, (data, label, cmap) in enumerate(
-                [(man, "manipulability margin", "viridis"), (vel, "peak |q̇|/q̇max", "magma_r")]
-            ):
-                ax = axes[row, col]
-                d = np.where(feas[:, :, kz, k_s], data[:, :, kz, k_s], np.nan)
-                im = ax.pcolormesh(xs, ys, d.T, cmap=cmap, shading="nearest")
-                fig.colorbar(im, ax=ax, shrink=0.8, label=label)
-                ax.plot(path[:, 0], path[:, 1], "w-", lw=1.2)
-                ax.plot(path[0, 0], path[0, 1], "wo", ms=4)
-                ax.plot(best["x"], best["y"], "r*", ms=10)
-                ax.plot(res["seed"]["z"]["x"], res["seed"]["z"]["y"], "cs", ms=5)
-                ax.set_title(f"base z = {zs[kz]:+.2f} m, stand-off {Z[0, 0, 0, k_s, 5]:.3f} m",
-                             fontsize=8)  # fmt: skip
-                ax.set_xlabel("base x [m]")
-                ax.set_ylabel("base y [m]")
-        fig.suptitle(
-            "sweep (blank = infeasible); white: optimiser path of the best start, "
-            "red star: optimum, cyan: seed",
-            fontsize=8,
-        )
-        fig.tight_layout()
-        p = os.path.join(fig_dir, "placement_heatmaps.png")
-        save_figure(fig, p)
-        plt.close(fig)
-        paths.append(p)
-
-    if "pareto" in res:
-        fig, ax = plt.subplots(figsize=(5, 3.6), dpi=110)
-        if "_sweep" in res:
-            sw = res["_sweep"]
-            f = sw["feasible"]
-            ax.scatter(sw["peak_velocity"][f], sw["manipulability"][f], s=1, c="0.8",
-                       label="feasible grid cells", rasterized=True)  # fmt: skip
-        fr = [r for r in res["pareto"]["front"] if r["feasible"]]
-        ax.plot([r["peak_velocity"] for r in fr], [r["manipulability"] for r in fr], "o-",
-                color="C0", label="optimiser, weights swept")  # fmt: skip
-        ax.plot(res["seed"]["peak_velocity"], res["seed"]["manipulability"], "ks", label="seed")
-        b = res["optimiser"]["best"]
-        ax.plot(b["peak_velocity"], b["manipulability"], "r*", ms=10, label="optimum (w=1:1)")
-        ax.set_xlabel("peak joint-velocity ratio (lower is better)")
-        ax.set_ylabel("manipulability margin (higher is better)")
-        ax.legend(fontsize=7)
-        ax.set_title("trade-off: singularity margin vs joint speed", fontsize=9)
-        fig.tight_layout()
-        p = os.path.join(fig_dir, "placement_pareto.png")
-        save_figure(fig, p)
-        plt.close(fig)
-        paths.append(p)
-    return paths
 
 
 def _markdown(res: dict) -> str:
@@ -468,83 +375,6 @@ def _markdown(res: dict) -> str:
 
 def _json_ready(res: dict) -> dict:
     return {k: v for k, v in res.items() if not k.startswith("_")}
-
-
-def speed_study(args) -> dict:
-    """For each conveyor speed (or, with ``--times``, each painting time T), the share of
-    random placements (base x, y, z, stand-off and the door offset around ``−v·T/2``) that are
-    feasible, and the best one's metrics.
-
-    The scene's speed is a pytree leaf, so one compiled function (vmapped over speed and
-    candidate) serves every speed. A speed with no feasible sample is *probably* infeasible (a
-    random search, not a proof); the largest speed with one is a lower bound of the limit.
-    """
-    import jax
-    import jax.numpy as jnp
-
-    from jaxkin.painting import placement as pl
-    from jaxkin.painting import scene as sc
-
-    scene = sc.load_scene_file(args.config) if args.config else sc.default_scene()
-    robot = sc.robot_for(scene)
-    branch = pl.DEFAULT_BRANCH if args.branch is None else int(args.branch)
-    lo, hi = pl.bounds(scene)
-    rng = np.random.default_rng(1)
-    n = int(args.candidates)
-    u = rng.uniform(size=(n, pl.N_VARS))
-
-    def one(v, u_row):
-        sc_v = scene.replace(conveyor_speed=v)
-        z = jnp.asarray(lo) + (jnp.asarray(hi) - jnp.asarray(lo)) * u_row
-        x0 = -scene.direction * v * scene.T / 2 + (u_row[4] - 0.5) * 0.9
-        z = z.at[3].set(0.0).at[4].set(x0).at[6].set(0.0)
-        m = pl.metrics(robot, sc_v, z, branch, implicit=False)
-        return z, m["feasible"], m["manipulability"], m["peak_velocity"], m["margins"]
-
-    fn = jax.jit(jax.vmap(one, in_axes=(None, 0)))
-    if args.times:
-        # T fixes the number of via-points (a static shape): one compilation per time
-        cfg = sc.default_config() if not args.config else None
-        if cfg is None:
-            raise ValueError("--times works with the default scene only")
-        values = args.times
-    else:
-        values = args.speeds
-    rows = []
-    for v in values:
-        clock = _common.Stopwatch()
-        if args.times:
-            cfg["timing"]["T_s"] = float(v)
-            scene = sc.scene_from_dict(cfg)
-            fn = jax.jit(jax.vmap(one, in_axes=(None, 0)))
-            speed = float(scene.conveyor_speed)
-        else:
-            speed = float(v)
-        z, feas, man, vel, mar = (np.asarray(x) for x in fn(jnp.asarray(speed), u))
-        key = "T" if args.times else "speed"
-        row = {key: float(v), "feasible_share": float(feas.mean()), "seconds": 0.0}
-        if feas.any():
-            score = np.where(feas, -man + vel, np.inf)
-            k = int(np.argmin(score))
-            row.update(z=_z_dict(z[k], pl.VARIABLES), manipulability=float(man[k]),
-                       peak_velocity=float(vel[k]))  # fmt: skip
-        else:
-            worst = np.min(mar, axis=0)
-            row["best_margins"] = dict(zip(pl.MARGINS, np.max(mar, axis=0).tolist(), strict=True))
-            row["limiting"] = pl.MARGINS[int(np.argmax(np.mean(mar < 0, axis=0)))]
-            del worst
-        row["seconds"] = clock.wall_s
-        rows.append(row)
-        print(f"{key} {v:.3f}: {100 * row['feasible_share']:.2f} % of {n} feasible")
-    ok = [r[key] for r in rows if r["feasible_share"] > 0]
-    out = dict(candidates=n, rows=rows, branch=branch)
-    if args.times:
-        out.update(speed=float(scene.conveyor_speed), shortest_feasible_T=min(ok) if ok else None)
-        out["note"] = "random search (an upper bound of the shortest painting time)"
-    else:
-        out.update(T=scene.T, fastest_feasible_speed=max(ok) if ok else None)
-        out["note"] = "random search (a lower bound of the speed limit)"
-    return out
 
 
 def _check_args(args) -> None:
@@ -612,7 +442,9 @@ def _main(argv) -> int:
     out_dir = _io.check_run_folder(args.out, run_name, "--out")
     _io.check_folder(args.figures, "--figures")
     res = compute(args)
-    figs = _figures(res, args.figures)
+    from jaxkin.studies.place_figures import placement_figures
+
+    figs = placement_figures(res, args.figures)
     files = (f"placement{suffix}.json", f"placement_sweep{suffix}.npz", f"placement{suffix}.md")
     meta = dict(
         study="jaxkin place",
