@@ -1,0 +1,246 @@
+"""The benchmark tables of the README and ``docs/benchmarks.md``, rendered from the records
+``benchmarks/bench_kinematics.json`` and ``benchmarks/bench_ik.json`` (registered in
+:data:`jaxkin.studies.tables.RENDERERS`)."""
+
+from __future__ import annotations
+
+from jaxkin.studies._markdown import fmt_ms, fmt_ns, fmt_pct, markdown_table, spaced_count
+
+PEER_NAMES = {
+    "jaxkin": "jaxkin",
+    "numpy": "NumPy",
+    "pinocchio": "Pinocchio",
+    "rtb": "Robotics Toolbox",
+    "pytorch_kinematics": "pytorch_kinematics",
+    "jaik": "jaik",
+}
+
+
+# ---------------------------------------------------------------------------------------
+# kinematics benchmark
+# ---------------------------------------------------------------------------------------
+
+
+def _op_table(record: dict, op: str, group: str) -> str:
+    rows = [r for r in record["rows"] if r["op"] == op and r["group"] == group]
+    peers = [p for p in PEER_NAMES if p != "jaxkin" and any(r["library"] == p for r in rows)]
+    subsampled: dict[int, None] = {}
+    body = []
+    keys = sorted({(r["n"], r["dtype"]) for r in rows}, key=lambda k: (k[0], k[1]))
+    for n, dtype in keys:
+        here = {r["library"]: r for r in rows if (r["n"], r["dtype"]) == (n, dtype)}
+        ours = here["jaxkin"]
+        cells = [spaced_count(n), dtype, fmt_ns(ours["ns"]), f"{ours['compile_s']:.2f}"]
+        for p in peers:
+            r = here.get(p)
+            if r is None:
+                cells.append("—")
+            elif r["status"] == "disagrees":
+                cells.append(f"disagrees (Δ {r['max_abs_diff']:.1e})")
+            elif r["status"] != "timed":
+                cells.append(r["status"])
+            else:
+                mark = ""
+                if r["timed_n"] < n:
+                    subsampled[r["timed_n"]] = None
+                    mark = f" ⁽{spaced_count(r['timed_n'])}⁾"
+                cells.append(f"{fmt_ns(r['ns'])} (×{r['ns'] / ours['ns']:.1f}){mark}")
+        body.append(cells)
+    head = ["N", "dtype", "jaxkin [ns]", "jaxkin compile [s]"] + [PEER_NAMES[p] for p in peers]
+    text = markdown_table(head, body, "rl" + "r" * (len(head) - 2))
+    methods = {r["library"]: r["method"] for r in rows}
+    notes = [
+        "How each library computes it: "
+        + "; ".join(f"{PEER_NAMES[k]}: {v}" for k, v in methods.items())
+        + "."
+    ]
+    if subsampled:
+        notes.append(
+            "⁽m⁾ timed on the first m configurations of the same batch (a per-configuration "
+            "loop or a slow batched call), per configuration."
+        )
+    return text + "\n\n" + "\n".join(notes)
+
+
+def _rules_line(record: dict) -> str:
+    rules = record["rules"]
+    return (
+        f"Per configuration, wall time [ns]. Thread budget: {rules['threads']}. Inputs: "
+        f"{rules['configurations']}. Check: {rules['check']}. Timing: {rules['timing']}. A "
+        "float32 row lists only libraries that computed in float32. (×k): the peer's time over "
+        "jaxkin's in the same row."
+    )
+
+
+def bench_fk(records: dict) -> str:
+    rec = records["bench_kinematics"]
+    return _rules_line(rec) + "\n\n" + _op_table(rec, "fk", "fk")
+
+
+def bench_jacobian(records: dict) -> str:
+    rec = records["bench_kinematics"]
+    return "Same rules as the FK table.\n\n" + _op_table(rec, "jacobian", "jacobian")
+
+
+def bench_manipulability(records: dict) -> str:
+    rec = records["bench_kinematics"]
+    head = (
+        "Yoshikawa's measure |det J|. **From the Jacobian** (every library builds the 6×6 "
+        "Jacobian and takes its determinant; same rules as the FK table):\n\n"
+    )
+    jac = _op_table(rec, "manipulability", "from the Jacobian")
+    rows = [r for r in rec["rows"] if r["op"] == "manipulability" and r["group"] == "closed form"]
+    closed = markdown_table(
+        ["N", "dtype", "jaxkin closed form [ns]", "compile [s]"],
+        [
+            [spaced_count(r["n"]), r["dtype"], fmt_ns(r["ns"]), f"{r['compile_s']:.2f}"]
+            for r in sorted(rows, key=lambda r: (r["n"], r["dtype"]))
+        ],
+        "rlrr",
+    )
+    return (
+        head
+        + jac
+        + '\n\n**Closed form** (jaxkin only: `jk.manipulability(measure="yoshikawa")`, the UR '
+        "factorisation `|a2·a3·sin θ3·sin θ5·(a2 cos θ2 + a3 cos θ23 + d5 sin θ234)|`, no "
+        "Jacobian; a different computation, so no ratio to the group above):\n\n" + closed
+    )
+
+
+def _targets_table(targets: list[dict]) -> str:
+    return markdown_table(
+        ["target", "measured", "met"],
+        [
+            [t["target"], f"{t['got']:.3g} {t['unit']}", "yes" if t["met"] else "**no**"]
+            for t in targets
+        ],
+        "lrl",
+    )
+
+
+def bench_targets(records: dict) -> str:
+    kin = records["bench_kinematics"]["targets"]
+    ik = records.get("bench_ik", {}).get("targets", [])
+    return _targets_table(kin + ik)
+
+
+# ---------------------------------------------------------------------------------------
+# IK benchmark
+# ---------------------------------------------------------------------------------------
+
+
+def bench_ik(records: dict) -> str:
+    rec = records["bench_ik"]
+    rules = rec["rules"]
+    out = [
+        f"Success criterion for every row: {rules['criterion']}. Seeds: {rules['seeds']}. "
+        f"Checks: {rules['check']}. Thread budget: {rules['threads']}. Timing: "
+        f"{rules['timing']}. Rows compare within their group only."
+    ]
+    order = list(rules["groups"])
+    for group in order:
+        rows = [r for r in rec["rows"] if r.get("group") == group]
+        if not rows:
+            continue
+        body = []
+        for r in rows:
+            if r["status"] == "timed":
+                t = [fmt_ms(r["run_ms"]), fmt_ns(r["per_target_us"])]
+                conv = fmt_pct(r["converged_pct"])
+            else:
+                agree = r.get("agree_pct")
+                why = f" ({agree:.1f} % agree)" if agree is not None else ""
+                t = [r["status"] + why, "—"]
+                conv = fmt_pct(r["converged_pct"]) if "converged_pct" in r else "—"
+            compile_s = f"{r['compile_s']:.1f}" if "compile_s" in r else "—"
+            if r["library"] == "jaxkin":
+                check = "reference"
+            elif "agree_pct" in r:
+                check = "agrees" if r["agree_pct"] == 100 else f"{r['agree_pct']:.1f} % agree"
+                if "same_choice_pct" in r:
+                    check += f" (same choice: {fmt_pct(r['same_choice_pct'])})"
+            else:
+                check = "criterion only"
+            body.append(
+                [
+                    r["library"],
+                    r["method"],
+                    r["targets"],
+                    spaced_count(r["n"]),
+                    r["seeds"],
+                    *t,
+                    compile_s,
+                    conv,
+                    check,
+                ]
+            )
+        out.append(f"**{group}** — {rules['groups'][group]}:")
+        out.append(
+            markdown_table(
+                [
+                    "solver",
+                    "method",
+                    "targets",
+                    "N",
+                    "seeds",
+                    "run [ms]",
+                    "per target [µs]",
+                    "compile [s]",
+                    "converged",
+                    "check vs jaxkin",
+                ],
+                body,
+                "lllrlrrrrl",
+            )
+        )
+    skipped = [r for r in rec["rows"] if r.get("status") == "skipped"]
+    if skipped:
+        out.append("Not run: " + "; ".join(f"{r['library']} ({r['why']})" for r in skipped) + ".")
+    return "\n\n".join(out)
+
+
+# ---------------------------------------------------------------------------------------
+# measurement logistics (docs/benchmarks.md)
+# ---------------------------------------------------------------------------------------
+
+
+def bench_environment(records: dict) -> str:
+    rows = []
+    for name in ("bench_kinematics", "bench_ik"):
+        rec = records.get(name)
+        if rec is None:
+            continue
+        env = rec["environment"]
+        load = f"{env['load_average_start'][0]:.2f} → {env['load_average_end'][0]:.2f}"
+        rows.append(
+            [
+                f"`benchmarks/{name}.json`",
+                env["timestamp_utc"],
+                f"`{rec['command']}`" + (" (quick)" if rec["quick"] else ""),
+                f"{env['cpu']}, {env['cpu_count']} cores",
+                rec["rules"]["threads"] + f" (CPUs {env['threads']['pinned_cpus']})",
+                load,
+                f"{rec['wall_s']:.0f} s",
+            ]
+        )
+    table = markdown_table(
+        [
+            "record",
+            "started (UTC)",
+            "command",
+            "CPU",
+            "threads",
+            "1-min load, start → end",
+            "run time",
+        ],
+        rows,
+    )
+    lines = []
+    for name in ("bench_kinematics", "bench_ik"):
+        versions = records.get(name, {}).get("environment", {}).get("versions", {})
+        if versions:
+            ver = ", ".join(f"{k} {v}" for k, v in sorted(versions.items()))
+            lines.append(f"- versions in `{name}.json`: {ver}")
+    skipped = records.get("bench_kinematics", {}).get("skipped", {})
+    lines += [f"- skipped {k}: {v}" for k, v in skipped.items()]
+    return table + "\n\n" + "\n".join(lines)

@@ -1,0 +1,275 @@
+"""The study tables and sentences of the docs, rendered from the study records in
+``benchmarks/`` (copies of the ``jaxkin paint`` / ``place`` / ``singularities`` reports;
+registered in :data:`jaxkin.studies.tables.RENDERERS`)."""
+
+from __future__ import annotations
+
+from jaxkin.studies._markdown import fmt_ns, markdown_table
+
+STUDIES = {  # record name: (report in results/, the command that writes it)
+    "paint": ("paint_report.json", "jaxkin paint"),
+    "placement": ("placement.json", "jaxkin place"),
+    "placement_speed": (
+        "placement_speed.json",
+        "jaxkin place --speeds 0.1 0.2 0.3 0.4 0.42 0.44 0.46 0.48 0.5 0.6",
+    ),
+    "placement_time": (
+        "placement_time.json",
+        "jaxkin place --times 3.0 1.5 1.2 1.14 1.08 1.02 0.96 0.9",
+    ),
+    "singularities": ("singularities.json", "jaxkin singularities --bench"),
+}
+
+
+def _peak(values, unit: str) -> str:
+    k = max(range(len(values)), key=lambda i: abs(values[i]))
+    return f"{abs(values[k]):.0f} {unit} (joint {k + 1})"
+
+
+def paint_checks(records: dict) -> str:
+    from jaxkin.studies.paint import _summary_table
+
+    d = records["paint"]["data"]
+    return _summary_table(d["plan"]["checks"], d["baseline"]["checks"])
+
+
+def paint_seed(records: dict) -> str:
+    b = records["paint"]["data"]["baseline"]
+    tau = b["dynamic_peak_Nm"]
+    k = max(range(len(tau)), key=lambda i: abs(tau[i]))
+    limit = next(c for c in b["checks"] if c["name"] == "torque")["limit"][k]
+    return (
+        f"the seed's constant-speed law needs peaks of {_peak(b['qdd_peak'], 'rad/s²')} and "
+        f"{_peak(tau, 'N·m')} against a limit of {limit:.0f} N·m, while its static-gravity "
+        f"check sees at most {_peak(b['static_gravity_peak_Nm'], 'N·m')}."
+    )
+
+
+def paint_speed(records: dict) -> str:
+    d = records["paint"]["data"]
+    sc, p = d["scene"], d["plan"]
+    return (
+        f"Paint speed: {100 * p['speed_share']:.1f} % of the spray window within "
+        f"±{100 * sc['speed_band']:.0f} % of the nominal {p['nominal_speed_mps']:.2f} m/s"
+    )
+
+
+def paint_timing(records: dict) -> str:
+    t = records["paint"]["data"]["timing"]
+    rows = [
+        ["whole command (imports, compile, plan, verify, export, figures, GIF)",
+         f"{t['total_s']:.1f} s", f"{t['total_cpu_s']:.1f} s", "≤ 15 s",
+         "yes" if t["total_s"] <= 15 else "**no**"],
+        ["compilation of plan + verify", f"{t['compile_s']:.1f} s",
+         f"{t['compile_cpu_s']:.1f} s", "", ""],
+        [f"plan + verify after compilation (both laws, min of {t['repeats']})",
+         f"{1e3 * t['plan_verify_s']:.0f} ms", f"{1e3 * t['plan_verify_cpu_s']:.0f} ms",
+         "≤ 50 ms", "yes" if t["plan_verify_s"] <= 0.05 else "**no**"],
+    ]  # fmt: skip
+    cache = "on" if t.get("cache_dir") else "off"
+    return (
+        markdown_table(
+            ["`jaxkin paint` in a fresh process", "wall", "CPU", "target", "met"], rows, "lrrrl"
+        )  # fmt: skip
+        + f"\n\nPersistent compilation cache: {cache} (the report does not say whether it "
+        "was already warm); machine and load of this run: docs/benchmarks.md."
+    )
+
+
+def _z(v: float) -> str:
+    return f"{v:+.3f}"
+
+
+def placement_table(records: dict) -> str:
+    d = records["placement"]["data"]
+    rows = []
+    for name, r in (
+        ("seed (manual: base at origin, door 0.40 m away)", d["seed"]),
+        ("optimised", d["optimiser"]["best"]),
+    ):
+        z, m = r["z"], r["margins"]
+        rows.append(
+            [name, _z(z["x"]), _z(z["y"]), _z(z["z"]), f"{z['standoff']:.3f}",
+             f"{r['manipulability']:.3f}", f"{r['peak_velocity']:.3f}", f"{m['torque']:.2f}",
+             f"{100 * m['clearance']:.1f}", f"{r['objective']:+.3f}"]
+        )  # fmt: skip
+    head = ["placement", "base x [m]", "base y [m]", "base z [m]", "stand-off [m]",
+            "manipulability margin", "peak q̇/q̇max", "torque margin", "clearance margin [cm]",
+            "objective"]  # fmt: skip
+    return markdown_table(head, rows)
+
+
+def placement_summary(records: dict) -> str:
+    d = records["placement"]["data"]
+    s, b, o = d["seed"], d["optimiser"]["best"], d["optimiser"]
+    dist = d["scene"]["door_y"] - b["z"]["y"]
+    gap = o["smooth_gap"]
+    return (
+        f"The optimum stands the base {dist:.2f} m from the door and {b['z']['z']:+.2f} m high: "
+        f"the manipulability margin goes from {s['manipulability']:.3f} to "
+        f"{b['manipulability']:.3f} (×{b['manipulability'] / s['manipulability']:.1f}) and the "
+        f"peak joint-velocity ratio from {s['peak_velocity']:.3f} to {b['peak_velocity']:.3f} "
+        f"(÷{s['peak_velocity'] / b['peak_velocity']:.1f}) against the seed's placement. "
+        f"Surrogate gap at the optimum: {gap['manipulability']:.4f} (margin), "
+        f"{gap['peak_velocity']:.4f} (peak ratio)."
+    )
+
+
+def placement_timing(records: dict) -> str:
+    d = records["placement"]["data"]
+    o, w = d["optimiser"], d.get("sweep")
+    out = (
+        f"The optimisation, {o['starts']} starts × {o['steps']} Adam steps plus the "
+        f"{o['screen']['candidates']}-candidate screen, takes "
+        f"**{o['total_seconds_after_compile']:.1f} s** after compilation (compile + first run "
+        f"{o['compile_and_first_run_seconds']:.0f} s)."
+    )
+    if w:
+        out += (
+            f" The sweep of **{w['candidates']:,} candidates × {w['via_points']} via-points** "
+            f"takes **{w['seconds']:.0f} s** = {w['ik_solves_per_second']:,.0f} via-point IK "
+            f"solves/s (with every metric; {100 * w['feasible_share']:.1f} % of the cells are "
+            f"feasible). Its best cell scores {w['best']['objective']:+.3f}; the optimiser "
+            f"reaches {o['best']['objective']:+.3f} (at least as good: "
+            f"{w['optimiser_at_least_as_good']}) in "
+            f"{100 * o['total_seconds_after_compile'] / w['seconds']:.0f} % of the sweep's time."
+            f" Targets: ≤ 10 s ({'met' if o['total_seconds_after_compile'] <= 10 else 'missed'})"
+            f" and ≤ 60 s ({'met' if w['seconds'] <= 60 else 'missed'})."
+        )
+    return out
+
+
+def placement_pareto(records: dict) -> str:
+    front = records["placement"]["data"].get("pareto", {}).get("front", [])
+    if not front:
+        return "No Pareto front in the record."
+    m = [r["manipulability"] for r in front]
+    v = [r["peak_velocity"] for r in front]
+    return (
+        f"margin {min(m):.3f}–{max(m):.3f} against peak ratio {min(v):.3f}–{max(v):.3f} over "
+        f"{len(front)} weights."
+    )
+
+
+def _limit_rows(rec: dict, key: str, unit: str) -> str:
+    rows = rec["data"]["rows"]
+    return "; ".join(f"{r[key]:.2f} {unit}: {100 * r['feasible_share']:.2f} %" for r in rows)
+
+
+def placement_speed(records: dict) -> str:
+    d = records["placement_speed"]["data"]
+    best = d["fastest_feasible_speed"]
+    return (
+        f"The share of {d['candidates']} random placements that pass every check at "
+        f"T = {d['T']:g} s — {_limit_rows(records['placement_speed'], 'speed', 'm/s')}. "
+        f"The fastest speed with a feasible placement found is **{best:.2f} m/s** (a random "
+        f"search: a lower bound of the limit){_beyond(d['rows'], 'speed', best)}."
+    )
+
+
+def placement_time(records: dict) -> str:
+    d = records["placement_time"]["data"]
+    best = d["shortest_feasible_T"]
+    at = next(r for r in d["rows"] if r["T"] == best)
+    return (
+        f"{_limit_rows(records['placement_time'], 'T', 's')}. The shortest time with a feasible "
+        f"placement found is **{best:.2f} s** (a random search: an upper bound), where the best "
+        f"placement's peak joint-velocity ratio is {at['peak_velocity']:.2f}"
+        f"{_beyond(d['rows'], 'T', best)}."
+    )
+
+
+def _beyond(rows: list[dict], key: str, best: float) -> str:
+    """Which margin fails most often at the first value past the limit found."""
+    past = [r for r in rows if r["feasible_share"] == 0 and "limiting" in r]
+    past = [r for r in past if (r[key] > best if key == "speed" else r[key] < best)]
+    if not past:
+        return ""
+    r = min(past, key=lambda r: abs(r[key] - best))
+    where = "beyond" if key == "speed" else "below"
+    return f"; {where} it the {r['limiting']} margin fails most often"
+
+
+_SWEEP_OPS = {
+    "singularity_classify": "classify (3 factors, det J, distances, nearest family)",
+    "singularity_classify_svd": "classify + σ_min by SVD",
+    "cartesian_sweep": "Cartesian sweep, closed-form IK × 8 branches, best branch",
+}
+
+
+def singularity_sweeps(records: dict) -> str:
+    d = records["singularities"]["data"]
+    rows = []
+    for r in d.get("benchmark", []):
+        target = r.get("target_seconds")
+        met = "" if target is None else f"≤ {target:g} s — {'met' if r['meets_target'] else 'no'}"
+        rows.append(
+            [_SWEEP_OPS.get(r["op"], r["op"]), r["dtype"], f"{r['n']:.0e}".replace("e+0", "e"),
+             f"{r['seconds']:.3g} s", fmt_ns(r["ns_per_item"]), f"{r['cpu_seconds']:.3g} s",
+             f"{r['compile_s']:.2f} s", met]
+        )  # fmt: skip
+    return markdown_table(
+        ["op", "dtype", "N", "wall", "ns / item", "CPU", "compile", "target"], rows, "llrrrrrl"
+    )
+
+
+def singularity_run(records: dict) -> str:
+    d = records["singularities"]["data"]
+    j, c = d["joint_space"], d["cartesian"]
+    return (
+        f"{j['cells']:,} joint cells, {c['cells']:,} Cartesian cells and the door-plane slice; "
+        f"the committed run, timing rows included, computed for {d['seconds_total_compute']:.0f} s"
+    )
+
+
+def singularity_door(records: dict) -> str:
+    door = records["singularities"]["data"]["door_plane"]
+    out = (
+        f"{100 * door['swept_region_reachable_fraction']:.0f} % of the swept region is "
+        "reachable. At every point of it the best branch is at least "
+        f"{door['swept_region_min_best_distance_deg']:.0f}° from every singular family. "
+    )
+    if door["path_best_branch"] is None:
+        return out + "No single branch reaches the whole path."
+    return out + (
+        "A path cannot switch branches, though: on the single branch "
+        f"`{door['path_best_branch']}` the whole path stays at least "
+        f"{door['path_best_branch_min_distance_deg']:.0f}° from every family"
+    )
+
+
+def singularity_summary(records: dict) -> str:
+    j = records["singularities"]["data"]["joint_space"]
+    f = {k: 100 * v[0] for k, v in j["fraction"].items()}
+    return (
+        f"Over the (θ2..θ5) grid, {f['wrist']:.1f} % of the cells lie within "
+        f"{j['thresholds_deg'][0]:g}° of the wrist family, {f['elbow']:.1f} % of the elbow family "
+        f"(the measure 2δ/π is {100 * j['exact_wrist_elbow_measure'][0]:.1f} %), "
+        f"{f['shoulder']:.1f} % of the shoulder family and {100 * j['fraction_any'][0]:.1f} % of "
+        "at least one"
+    )
+
+
+def _study_load(name: str, data: dict):
+    """The load averages a study report recorded (newer reports: ``environment``'s
+    ``load_average_start``; older ones: their own keys)."""
+    if name == "paint":
+        return data["timing"].get("load_average")
+    env = data.get("environment", {})
+    if "load_average_start" in env:
+        return env["load_average_start"]
+    if name == "singularities":
+        return [data.get("load_average_1min")]
+    return env.get("load_average")
+
+
+def study_environment(records: dict) -> str:
+    rows = []
+    for name in STUDIES:
+        rec = records.get(name)
+        if rec is None:
+            continue
+        load = _study_load(name, rec["data"])
+        load = "—" if not load or load[0] is None else f"{load[0]:.2f}"
+        rows.append([f"`benchmarks/{name}.json`", rec["written_utc"], f"`{rec['command']}`", load])
+    return markdown_table(["record", "report written (UTC)", "command", "1-min load"], rows)
