@@ -10,6 +10,10 @@ at the vertices, or constant speed). Angle unwrapping is :func:`jaxkin.angles.un
 
 Units: times [s]; positions in the units of ``y`` (rad for joints, m for paths); derivatives
 in those units per second, per second², per second³.
+
+One module on purpose (just over 500 lines): every piece here builds or samples a
+time-parametrised path on the one :class:`PPoly` representation, so splines, segments, the time
+law and derivatives are read side by side; limit checks are :mod:`jaxkin.limits`.
 """
 
 from __future__ import annotations

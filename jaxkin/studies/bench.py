@@ -21,6 +21,9 @@ Run time is the minimum over warm calls (``block_until_ready``), compile time ap
 The record (``benchmarks/bench_kinematics.json``, with the IK rows of
 :mod:`jaxkin.studies.bench_ik` in ``benchmarks/bench_ik.json``) holds the environment and every
 row; ``python -m jaxkin.studies.tables`` turns records into the README's tables.
+
+One module on purpose (over 500 lines): the comparability rules above and every peer adapter
+they constrain (DH table, dtype, thread pinning, check) are reviewed together, row by row.
 """
 
 from __future__ import annotations

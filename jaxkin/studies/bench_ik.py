@@ -22,6 +22,9 @@ Like for like (``docs/benchmarks.md`` explains each rule):
 
 ``record(quick)`` returns the record (environment and rows) that ``jaxkin bench`` writes to
 ``benchmarks/bench_ik.json``.
+
+One module on purpose (over 500 lines): the like-for-like rules above and every solver's rows
+they constrain (targets, seeds, criterion, checks) are reviewed together, row by row.
 """
 
 from __future__ import annotations
