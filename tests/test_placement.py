@@ -1,4 +1,4 @@
-"""Placement: closed-form branch, invariances, smooth bounds, implicit gradients vs central
+"""Placement: the path vs ik_analytic, invariances, smooth bounds, implicit gradients vs central
 differences, the optimiser against a small exhaustive grid, sharded == unsharded sweeps."""
 
 from __future__ import annotations
@@ -14,9 +14,10 @@ from helpers import run_on_four_cpu_devices
 
 from jaxkin.angles import wrap
 from jaxkin.inverse import ik_analytic
-from jaxkin.kinematics import fk
+from jaxkin.painting import optimiser as po
 from jaxkin.painting import placement as pl
 from jaxkin.painting import scene as sc
+from jaxkin.painting import task
 
 BRANCH = pl.DEFAULT_BRANCH
 # a feasible placement of the default scene (from a random screen), near the optimum's region
@@ -36,7 +37,7 @@ N_EVAL = 48  # every evaluator call is padded to this batch: one compilation for
 @pytest.fixture(scope="module")
 def evaluator(setup):
     scene, robot = setup
-    jitted = jax.jit(pl.make_evaluator(robot, scene, BRANCH))
+    jitted = jax.jit(po.make_evaluator(robot, scene, BRANCH))
 
     def evaluate(Z):
         Z = np.asarray(Z)
@@ -48,42 +49,40 @@ def evaluator(setup):
     return evaluate
 
 
-_PRIVATE_COPY_BUG = pytest.mark.xfail(
-    strict=True,
-    reason="placement's private one-branch closed form has no wrist-singularity guard: in "
-    "float32 its FK round trip misses by 2.8e-4 where ik_analytic (which has the guard) finds a "
-    "valid solution; the fix is to call ik_analytic_branch instead of the private copy",
-)
+# a placement far from the door (base y at the lower bound): most via-points out of reach
+Z_FAR = np.array([0.0, -0.8, 0.0, 0.0, -0.15, 0.10, 0.0])
 
 
-@pytest.mark.parametrize("dtype", [jnp.float64, pytest.param(jnp.float32, marks=_PRIVATE_COPY_BUG)])
-def test_branch_closed_form_matches_ik_analytic(setup, dtype):
+@pytest.mark.parametrize("dtype", [jnp.float64, jnp.float32])
+def test_path_equals_ik_analytic_per_via_point(setup, dtype):
+    """The placement's path is ik_analytic's branch at every via-point (mod 2π), continuous,
+    with reach arguments inside [−1, 1] exactly where that branch exists."""
     scene, robot = setup
     robot = robot.astype(dtype)
-    rng = np.random.default_rng(1)
-    q = rng.uniform(-np.pi, np.pi, (400, 6))
-    T = fk(robot, jnp.asarray(q, dtype))
-    T06 = T @ jnp.linalg.inv(robot.T_flange_tool)
-    q_all, valid = ik_analytic(robot, T)
-    tol = 1e-9 if dtype == jnp.float64 else 2e-3
-    solve = jax.jit(pl._branch_theta, static_argnums=2)
-    for b in range(8):
-        theta, reach = solve(robot, T06, b)
-        ok = np.asarray(valid[:, b])
-        assert ok.mean() > 0.5, ok.mean()
-        # same angles as ik_analytic's branch b (mod 2π) where that branch exists
-        d = np.abs(np.asarray(wrap(theta - q_all[:, b])))[ok]
-        assert d.max() < tol, (b, d.max())
-        # and reachability agrees with the reach arguments
-        inside = np.all(np.abs(np.asarray(reach)) <= 1.0, axis=-1)
-        assert np.all(inside[ok]), b
-        err = np.abs(np.asarray(fk(robot, theta) - T)).max(axis=(-2, -1))
-        assert err[ok].max() < (1e-10 if dtype == jnp.float64 else 1e-4), err[ok].max()
+    Z = np.stack([Z_GOOD, pl.seed_variables(scene), Z_FAR]).astype(dtype)
+    solve = jax.jit(jax.vmap(lambda z: pl.solve_path(robot, scene, z, BRANCH, implicit=False)))
+    q, reach = (np.asarray(a) for a in solve(jnp.asarray(Z)))
+    T = jax.vmap(lambda z: task.tool_targets(scene, x0=z[4], standoff=z[5], spin=z[6]))(Z)
+    Tb = jax.vmap(lambda z: task.base_pose(scene, z[:3], z[3]))(Z)
+    q_all, valid = ik_analytic(robot, T.astype(dtype), Tb[:, None].astype(dtype))
+    ok = np.asarray(valid[..., BRANCH])  # (3, N)
+    assert ok[0].all() and ok[1].all(), ok[:2].mean(axis=-1)
+    assert ok[2].mean() < 0.5, ok[2].mean()  # the far placement: mostly out of reach
+    tol = 1e-12 if dtype == jnp.float64 else 2e-5
+    d = np.abs(np.asarray(wrap(q - q_all[..., BRANCH, :])))[ok]
+    assert d.max() < tol, d.max()
+    inside = np.all(np.abs(reach) <= 1.0, axis=-1)
+    np.testing.assert_array_equal(inside, ok)
+    # the far placement's reach margin is negative; the reachable ones' positive
+    margin = 1.0 - np.abs(reach).max(axis=(-2, -1))
+    assert margin[0] > 0 and margin[1] > 0 and margin[2] < 0, margin
+    # unwrapped: no joint jumps by more than π between via-points
+    assert np.abs(np.diff(q[:2], axis=1)).max() < np.pi
 
 
 def test_input_validation(setup):
     scene, robot = setup
-    run = pl.make_optimiser(robot, scene, BRANCH, steps=1)  # validates before compiling
+    run = po.make_optimiser(robot, scene, BRANCH, steps=1)  # validates before compiling
     with pytest.raises(ValueError, match=r"z_starts must have shape \(\.\.\., 7\)"):
         run(np.zeros(6))
     with pytest.raises(ValueError, match="z_starts must be finite"):
@@ -91,9 +90,9 @@ def test_input_validation(setup):
     with pytest.raises(ValueError, match="branch must be"):
         pl.solve_path(robot, scene, jnp.asarray(Z_GOOD), 8)
     with pytest.raises(ValueError, match="Z must have shape"):
-        pl.sweep(lambda z: z, np.zeros((3, 5)))
+        po.sweep(lambda z: z, np.zeros((3, 5)))
     with pytest.raises(ValueError, match="free must be"):
-        pl.make_optimiser(robot, scene, BRANCH, free=np.ones(3, bool))
+        po.make_optimiser(robot, scene, BRANCH, free=np.ones(3, bool))
 
 
 def test_metrics_feasible_point_and_invariances(setup, evaluator):
@@ -149,14 +148,14 @@ def test_optimiser_decreases_objective_and_beats_the_small_grid(setup, evaluator
     # a small grid over x, y, z (stand-off at its band's centre) around the feasible region
     g_lo, g_hi = lo.copy(), hi.copy()
     g_lo[:3], g_hi[:3] = (-0.3, -0.6, -0.3), (0.3, -0.35, -0.1)
-    Z = pl.grid(scene, (4, 4, 3, 1), lo=g_lo, hi=g_hi)
+    Z = po.grid(scene, (4, 4, 3, 1), lo=g_lo, hi=g_hi)
     out = evaluator(Z)
     obj = np.where(np.asarray(out["feasible"]), np.asarray(out["objective"]), np.inf)
     k = int(np.argmin(obj))
     assert np.isfinite(obj[k]), "no feasible grid cell"
     starts = np.stack([pl.seed_variables(scene), Z_GOOD, Z[k], 0.5 * (lo + hi)])
     starts[3, 3:] = Z_GOOD[3:]
-    run = pl.make_optimiser(robot, scene, BRANCH, free=pl.EFFECTIVE, steps=30, learning_rate=0.05)
+    run = po.make_optimiser(robot, scene, BRANCH, free=pl.EFFECTIVE, steps=30, learning_rate=0.05)
     res = run(starts)
     hist = np.asarray(res["history"])  # (steps, S)
     assert np.all(np.asarray(res["objective"]) < hist[0] - 1e-6), (res["objective"], hist[0])
@@ -180,22 +179,22 @@ import json
 import jax
 jax.config.update("jax_enable_x64", True)
 import numpy as np
-from jaxkin.painting import placement as pl, scene as sc
+from jaxkin.painting import optimiser as po, placement as pl, scene as sc
 scene = sc.default_scene()
 robot = sc.robot_for(scene)
-Z = pl.grid(scene, (3, 3, 1, 1))
+Z = po.grid(scene, (3, 3, 1, 1))
 out = dict(devices=len(jax.devices()))
 if "sweep" in MODE:
-    ev = pl.make_evaluator(robot, scene, pl.DEFAULT_BRANCH)
-    sharded = pl.sweep(ev, Z, chunk_size=1)
+    ev = po.make_evaluator(robot, scene, pl.DEFAULT_BRANCH)
+    sharded = po.sweep(ev, Z, chunk_size=1)
     plain = jax.jit(ev)(Z)
     out["diff"] = max(
         float(np.abs(np.asarray(plain[k], float) - np.asarray(sharded[k], float)).max())
-        for k in pl.SWEEP_FIELDS
+        for k in po.SWEEP_FIELDS
     )
     out["n"] = len(sharded["objective"])
 if "optimiser" in MODE:  # 5 starts over 4 devices (padded) vs one device
-    run = pl.make_optimiser(robot, scene, pl.DEFAULT_BRANCH, free=pl.EFFECTIVE, steps=3)
+    run = po.make_optimiser(robot, scene, pl.DEFAULT_BRANCH, free=pl.EFFECTIVE, steps=3)
     a = run(Z[:5])
     b = run(Z[:5], devices=jax.devices()[:1])
     out["diff_opt"] = max(float(np.abs(a[k] - b[k]).max()) for k in ("z", "objective", "history"))
