@@ -322,6 +322,37 @@ def test_ik_tracking_standoff_and_nozzle_angle(default_run, rebuilt):
     _close("nozzle_angle", angle.max(), checks["nozzle_angle"]["value"], 2e-9)
 
 
+def test_via_points_are_solved_by_lm_and_agree_with_the_closed_form(default_run):
+    """The report's IK is LM over all 301 via-points: every one converged to 1e-10 and within
+    1e-10 rad of the closed form it was seeded with."""
+    ik = default_run["report"]["plan"]["ik"]
+    assert ik["converged"] == ik["via_points"] == 301
+    assert ik["pos_err_max_m"] <= 1e-10 and ik["rot_err_max_rad"] <= 1e-10
+    assert 0.0 <= ik["closed_form_gap_rad"] <= 1e-10
+
+
+@pytest.mark.parametrize("hold_spin", [False, True])
+def test_lm_refinement_pulls_a_perturbed_seed_back_onto_the_targets(hold_spin):
+    """Seeded 1e-3 rad away from the closed form, LM returns to it (pose mode: the same
+    configuration; axis mode: the same position and nozzle axis, every via-point converged)."""
+    import jax.numpy as jnp
+
+    from jaxkin.painting import task
+
+    scene = default_scene()
+    robot = robot_for(scene)
+    targets = task.tool_targets(scene, task.via_times(scene))
+    Tb = task.base_pose(scene)
+    q_cf, valid, _ = paint.solve_via_points(scene, robot, targets, Tb, hold_spin)
+    assert bool(jnp.all(valid))
+    seed = q_cf + 1e-3 * np.sin(np.arange(q_cf.size)).reshape(q_cf.shape)
+    res = paint.refine_via_points(robot, targets, Tb, seed, hold_spin)
+    assert bool(jnp.all(res.converged))
+    assert float(jnp.max(res.pos_err)) <= 1e-10 and float(jnp.max(res.rot_err)) <= 1e-10
+    if not hold_spin:
+        np.testing.assert_allclose(res.q, q_cf, atol=1e-8)
+
+
 def test_joint_positions_velocities_accelerations_jerks(default_run, rebuilt):
     """Peaks over the whole motion: positions (1e-9 rad); velocities and accelerations by
     central finite differences of the rebuilt positions at 1 kHz (error ≤ h²/6·max|q⃛| and

@@ -4,13 +4,17 @@
 
 1. **via-points** — the tool targets of :func:`jaxkin.painting.task.tool_targets` at ``t_k = k·dt``
    (301 by default) under the scene's timing law;
-2. **IK, one batched call** — the UR closed form (:func:`jaxkin.inverse.ik_analytic`) for every
-   via-point and all 8 branches at once; one branch is kept for the whole path (valid at the
-   most via-points, clear of door and floor, then farthest from the singularity families in
-   the worst case), angles unwrapped. The task fixes only 5 constraints (nozzle position and
-   axis): with the nozzle on the flange axis the free spin about the nozzle is exactly joint 6,
-   so ``hold_spin`` holds it constant (no joint-6 motion at all); otherwise the spin stays the
-   targets' (tool x along world x);
+2. **IK, batched Levenberg–Marquardt seeded by the closed form** — the UR closed form
+   (:func:`jaxkin.inverse.ik_analytic`) for every via-point and all 8 branches at once; one
+   branch is kept for the whole path (valid at the most via-points, clear of door and floor,
+   then farthest from the singularity families in the worst case), angles unwrapped. Those
+   solutions seed :func:`jaxkin.ik` (all via-points in one call), whose result is the plan's
+   path; the largest gap between the two is :attr:`Plan.closed_form_gap` (the cross-check of
+   the closed form; LM's own residuals are :attr:`Plan.ik_pos_err`/:attr:`Plan.ik_rot_err`).
+   The task fixes only 5 constraints (nozzle position and axis): with the nozzle on the flange
+   axis the free spin about the nozzle is exactly joint 6, so ``hold_spin`` holds it constant
+   (no joint-6 motion at all; LM in axis mode keeps the held spin); otherwise the spin stays
+   the targets' (tool x along world x; LM in pose mode);
 3. **spray window** ``[0, T]`` — a clamped cubic spline in joint space through the via-points
    (:func:`jaxkin.trajectory.cubic_spline`; end slopes from 4th-order one-sided differences of
    the via-points);
@@ -40,7 +44,7 @@ from jaxkin import singularity
 from jaxkin.angles import unwrap
 from jaxkin.clearance import capsule_plane_clearance, chain_points
 from jaxkin.dynamics import inverse_dynamics
-from jaxkin.inverse import ik_analytic
+from jaxkin.inverse import IKConfig, ik, ik_analytic
 from jaxkin.kinematics import fk_and_jacobian, fk_frames
 from jaxkin.painting import task
 from jaxkin.painting.checks import CHECKS as CHECKS
@@ -71,8 +75,14 @@ class Plan:
         traj: the whole joint trajectory as one :class:`jaxkin.trajectory.PPoly` on
             ``[−lead, T + lead]``: quintic lead-in, the clamped cubic spline through the
             via-points, quintic lead-out.
-        valid: ``(N,)`` the via-point's IK solution is valid on the chosen branch.
+        valid: ``(N,)`` the via-point's IK solution is valid on the chosen branch and LM
+            converged there.
         branch: ``()`` int, index into :data:`jaxkin.inverse.BRANCH_LABELS`.
+        ik_pos_err, ik_rot_err: ``(N,)`` LM's tool position [m] and rotation [rad] errors at
+            the via-points (rotation: of the tool axis when the spin is held).
+        ik_iterations: ``(N,)`` int32 LM iterations.
+        closed_form_gap: ``()`` largest ``|q_LM − q_closed_form|`` over via-points and joints
+            [rad] where both are valid — LM and the closed form agree to this.
         targets: ``(N, 4, 4)`` the via-point tool targets in the world.
         lead: static lead duration [s]; T: static spray time [s].
     """
@@ -83,6 +93,10 @@ class Plan:
     valid: jax.Array
     branch: jax.Array
     targets: jax.Array
+    ik_pos_err: jax.Array
+    ik_rot_err: jax.Array
+    ik_iterations: jax.Array
+    closed_form_gap: jax.Array
     lead: float = dataclasses.field(default=1.0, metadata=dict(static=True))
     T: float = dataclasses.field(default=3.0, metadata=dict(static=True))
 
@@ -178,13 +192,41 @@ def is_axial_tool(robot: Robot) -> bool:
     return bool(np.allclose(T[:2, 3], 0.0, atol=1e-12) and np.allclose(T[:3, 2], [0, 0, 1]))
 
 
+#: LM settings of the plan: the closed-form seed is already converged to ~1e-15, so a few
+#: iterations at the library's default tolerances (1e-10 m / rad) suffice
+PLAN_IK = IKConfig(max_iters=10)
+
+
+def refine_via_points(robot: Robot, targets, T_world_base, q_seed, hold_spin: bool = False):
+    """All via-points by batched Levenberg–Marquardt (:func:`jaxkin.ik`), seeded by ``q_seed``.
+
+    Args:
+        robot: the arm. targets: ``(N, 4, 4)`` tool targets in the world.
+        T_world_base: ``(4, 4)`` base pose. q_seed: ``(N, n)`` seeds [rad] (the closed form's
+            path on its branch).
+        hold_spin: static; True solves in axis mode (position and nozzle axis, the free spin
+            kept nearest the seed, i.e. the held joint 6), False in pose mode.
+    Returns:
+        :class:`jaxkin.IKResult` over the ``N`` via-points.
+    """
+    mode = "axis" if hold_spin else "pose"
+    q_ref = q_seed if hold_spin else None
+    return ik(
+        robot, targets, q_seed, T_world_base=T_world_base, mode=mode, q_ref=q_ref, config=PLAN_IK
+    )
+
+
 def plan_from_targets(
     scene: Scene, robot: Robot, targets: jax.Array, hold_spin: bool = False
 ) -> Plan:
     """Plan through given via-point targets ``(N, 4, 4)`` (see :func:`plan`); vmappable."""
     t_via = task.via_times(scene).astype(robot.dtype)
     T_world_base = task.base_pose(scene).astype(robot.dtype)
-    q_via, valid, branch = solve_via_points(scene, robot, targets, T_world_base, hold_spin)
+    q_cf, valid_cf, branch = solve_via_points(scene, robot, targets, T_world_base, hold_spin)
+    lm = refine_via_points(robot, targets, T_world_base, q_cf, hold_spin)
+    q_via = lm.q
+    valid = valid_cf & lm.converged
+    gap = jnp.max(jnp.where(valid[:, None], jnp.abs(q_via - q_cf), 0.0))
     h = scene.dt
     d0 = _one_sided_slope(q_via, h)
     d1 = -_one_sided_slope(q_via[::-1], h)
@@ -205,6 +247,10 @@ def plan_from_targets(
         valid=valid,
         branch=branch,
         targets=targets,
+        ik_pos_err=lm.pos_err,
+        ik_rot_err=lm.rot_err,
+        ik_iterations=lm.iterations,
+        closed_form_gap=gap,
         lead=D,
         T=scene.T,
     )

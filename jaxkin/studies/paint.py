@@ -172,6 +172,7 @@ def _summary_table(rows_plan, rows_base) -> str:
 def _markdown(report: dict, table: str) -> str:
     s = report["scene"]
     t = report["timing"]
+    ik = report["plan"]["ik"]
     lines = [
         "# jaxkin paint — report",
         "",
@@ -196,7 +197,11 @@ def _markdown(report: dict, table: str) -> str:
         + f" Run `{report['run_id']}`; `manifest.json` lists this run's files with their "
         "SHA-256.",
         "",
-        f"IK branch: {report['plan']['branch_label']}; verified on "
+        f"IK: batched Levenberg–Marquardt over all {ik['via_points']} via-points, seeded by the "
+        f"closed form on branch {report['plan']['branch_label']}: {ik['converged']} converged, "
+        f"errors ≤ {ik['pos_err_max_m']:.1e} m / {ik['rot_err_max_rad']:.1e} rad, "
+        f"≤ {ik['iterations_max']} iterations; LM and the closed form agree to "
+        f"{ik['closed_form_gap_rad']:.1e} rad. Verified on "
         f"{report['plan']['n_fine']} samples at {s['verify_hz']:g} Hz (spray window and leads).",
         "",
         table,
@@ -366,6 +371,16 @@ def _main(argv: list[str] | None, clock) -> int:
         return dict(
             branch=int(p.branch),
             branch_label=BRANCH_LABELS[int(p.branch)],
+            ik=dict(
+                method="Levenberg–Marquardt (jaxkin.ik), all via-points in one batched call, "
+                "seeded by the UR closed form on the chosen branch",
+                converged=int(np.sum(np.asarray(p.valid))),
+                via_points=int(np.asarray(p.valid).shape[0]),
+                pos_err_max_m=float(np.max(p.ik_pos_err)),
+                rot_err_max_rad=float(np.max(p.ik_rot_err)),
+                iterations_max=int(np.max(p.ik_iterations)),
+                closed_form_gap_rad=float(p.closed_form_gap),
+            ),
             n_fine=int(np.asarray(m["t"]).shape[0]),
             checks=rows[key],
             failing=planner.failing_checks(out[key][2]),
