@@ -203,7 +203,7 @@ def test_vmap_matches_batch():
 
 def _batch_sizes(B: int):
     """One size handled by ``lax.map`` (a divisor near ``B``) and one by the overlapping loop."""
-    from jaxkin.kinematics import _divisor_near
+    from jaxkin._soa import _divisor_near
 
     ragged = next(n for n in range(4 * B + 1, 6 * B) if _divisor_near(n, B) is None)
     assert _divisor_near(5 * B, B) == B
@@ -213,7 +213,7 @@ def _batch_sizes(B: int):
 @pytest.mark.parametrize("dtype", [jnp.float64, jnp.float32])
 def test_chunked_large_batches_match_per_configuration(dtype):
     import jaxkin as jk
-    from jaxkin.kinematics import _chunk_size
+    from jaxkin._soa import _chunk_size
 
     robot = jk.ur5e(T_flange_tool=np.diag([1.0, -1.0, -1.0, 1.0])).astype(dtype)
     tol = 1e-14 if dtype == jnp.float64 else 2e-6
