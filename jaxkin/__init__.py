@@ -49,15 +49,15 @@ from jaxkin.kinematics import jacobian_autodiff as jacobian_autodiff
 from jaxkin.kinematics import jacobian_det as jacobian_det
 from jaxkin.kinematics import manipulability as manipulability
 from jaxkin.kinematics import singular_values as singular_values
-from jaxkin.robot import PRESETS as PRESETS
+from jaxkin.models.ur import PRESETS as PRESETS
+from jaxkin.models.ur import simplified_mass_model as simplified_mass_model
+from jaxkin.models.ur import ur3e as ur3e
+from jaxkin.models.ur import ur5e as ur5e
+from jaxkin.models.ur import ur10e as ur10e
+from jaxkin.models.ur import ur16e as ur16e
 from jaxkin.robot import Robot as Robot
 from jaxkin.robot import make_chain as make_chain
 from jaxkin.robot import make_robot as make_robot
-from jaxkin.robot import simplified_mass_model as simplified_mass_model
-from jaxkin.robot import ur3e as ur3e
-from jaxkin.robot import ur5e as ur5e
-from jaxkin.robot import ur10e as ur10e
-from jaxkin.robot import ur16e as ur16e
 
 __version__ = "0.1.0"
 

@@ -10,7 +10,7 @@ from jax.test_util import check_grads
 
 from jaxkin.clearance import capsule_plane_clearance, chain_points
 from jaxkin.kinematics import fk, fk_frames
-from jaxkin.robot import ur5e
+from jaxkin.models.ur import ur5e
 
 
 def _planes(rng, n):

@@ -18,7 +18,8 @@ from jaxkin.dynamics import (
 )
 from jaxkin.kinematics import jacobian
 from jaxkin.lie import make_pose, rot_x, rot_y, rot_z
-from jaxkin.robot import make_robot, simplified_mass_model, ur5e
+from jaxkin.models.ur import simplified_mass_model, ur5e
+from jaxkin.robot import make_robot
 
 G = 9.81
 

@@ -9,7 +9,7 @@ import pytest
 
 from jaxkin.dynamics import inverse_dynamics
 from jaxkin.limits import limit_margins
-from jaxkin.robot import ur5e
+from jaxkin.models.ur import ur5e
 
 ROBOT = ur5e(payload_mass=1.0)
 

@@ -8,7 +8,7 @@ import numpy as np
 import pytest
 
 import jaxkin as jk
-from jaxkin.robot import RATED_PAYLOAD
+from jaxkin.models.ur import RATED_PAYLOAD
 
 
 @pytest.mark.parametrize("name", list(jk.PRESETS))
@@ -35,7 +35,7 @@ def test_ur5e_published_numbers():
 def test_inertia_frames_agree_with_the_urdf_centres_of_mass():
     """The URDF→DH rotation used for the inertias maps UR's DH centres of mass onto the
     URDF ones of the ROS description (links 1, 4, 5, 6, whose frames share an origin)."""
-    from jaxkin.robot import _R_DH_TO_URDF
+    from jaxkin.models.ur import _R_DH_TO_URDF
 
     com_dh = np.asarray(jk.ur5e().link_com)
     com_urdf = {

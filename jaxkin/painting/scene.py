@@ -447,7 +447,7 @@ def robot_for(scene: Scene, payload_kg=None, dtype=None):
     The tool frame is the flange frame translated by ``nozzle_offset_m`` (no rotation): the
     nozzle axis is the flange z-axis. Returns a :class:`jaxkin.robot.Robot`.
     """
-    from jaxkin.robot import PRESETS
+    from jaxkin.models.ur import PRESETS
 
     T_flange_tool = np.eye(4)
     T_flange_tool[:3, 3] = np.asarray(scene.nozzle_offset_m, float)
