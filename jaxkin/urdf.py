@@ -135,6 +135,63 @@ def _read_source(source) -> tuple[bytes, str]:
         return f.read(), os.fspath(path)
 
 
+def _check_numbers(el, attrs, count: int, where: str, label: str, required=False) -> None:
+    if el is None:
+        return
+    for attr in attrs:
+        text = el.get(attr)
+        if text is None:
+            if required:
+                raise ValueError(f"{label}: {where} has no '{attr}'")
+            continue
+        try:
+            ok = len([float(x) for x in text.split()]) == count
+        except ValueError:
+            ok = False
+        if not ok:
+            what = "a number" if count == 1 else f"{count} numbers"
+            raise ValueError(f"{label}: {where} {attr} must be {what}, got {text!r}")
+
+
+_INERTIA = ("ixx", "ixy", "ixz", "iyy", "iyz", "izz")
+
+
+def _check_xml(root, label: str) -> None:
+    """Names, link references and the form of every number, so that errors name the element
+    (yourdfpy would fail with a bare KeyError or ValueError, or default a missing inertia
+    entry to 1)."""
+    if root.tag != "robot":
+        raise ValueError(f"{label}: the root element must be <robot>, got <{root.tag}>")
+    if not root.get("name"):
+        raise ValueError(f"{label}: the <robot> element has no name")
+    for link in root.findall("link"):
+        name = link.get("name")
+        if not name:
+            raise ValueError(f"{label}: a <link> has no name")
+        inertial = link.find("inertial")
+        if inertial is None:
+            continue
+        where = f"link '{name}' <inertial>"
+        _check_numbers(inertial.find("origin"), ("xyz", "rpy"), 3, f"{where} <origin>", label)
+        _check_numbers(inertial.find("mass"), ("value",), 1, f"{where} <mass>", label, True)
+        _check_numbers(inertial.find("inertia"), _INERTIA, 1, f"{where} <inertia>", label, True)
+    for joint in root.findall("joint"):
+        name = joint.get("name")
+        if not name:
+            raise ValueError(f"{label}: a <joint> has no name")
+        if not joint.get("type"):
+            raise ValueError(f"{label}: joint '{name}' has no type")
+        for tag in ("parent", "child"):
+            el = joint.find(tag)
+            if el is None or not el.get("link"):
+                raise ValueError(f"{label}: joint '{name}' has no <{tag} link=...>")
+        where = f"joint '{name}'"
+        _check_numbers(joint.find("origin"), ("xyz", "rpy"), 3, f"{where} <origin>", label)
+        _check_numbers(joint.find("axis"), ("xyz",), 3, f"{where} <axis>", label)
+        limits = ("lower", "upper", "effort", "velocity")
+        _check_numbers(joint.find("limit"), limits, 1, f"{where} <limit>", label)
+
+
 def _parse_yourdfpy(data: bytes, label: str):
     """The yourdfpy robot description (links, joints), meshes and scene graph off."""
     # yourdfpy silently "recovers" broken XML (dropping what it cannot read), so the XML is
@@ -143,8 +200,7 @@ def _parse_yourdfpy(data: bytes, label: str):
         root = ET.fromstring(data)
     except ET.ParseError as err:
         raise ValueError(f"{label}: broken XML ({err})") from err
-    if root.tag != "robot":
-        raise ValueError(f"{label}: the root element must be <robot>, got <{root.tag}>")
+    _check_xml(root, label)
     try:
         import yourdfpy
     except ImportError as err:
@@ -159,7 +215,7 @@ def _parse_yourdfpy(data: bytes, label: str):
             load_meshes=False,
             load_collision_meshes=False,
         )
-    except Exception as err:  # yourdfpy raises KeyError/AttributeError/ValueError on bad elements
+    except Exception as err:  # what the checks above did not foresee
         raise ValueError(f"{label}: not a valid URDF ({type(err).__name__}: {err})") from err
     return urdf.robot
 
@@ -387,8 +443,13 @@ def parse_urdf(
         FileNotFoundError: ``source`` is neither XML nor an existing file.
         ImportError: yourdfpy is not installed.
     """
-    if not (isinstance(continuous_range, int | float) and 0 < continuous_range < math.inf):
+    try:
+        ok = 0 < float(continuous_range) < math.inf
+    except (TypeError, ValueError):
+        ok = False
+    if not ok:
         raise ValueError(f"continuous_range must be positive and finite, got {continuous_range!r}")
+    continuous_range = float(continuous_range)
     data, label = _read_source(source)
     robot = _parse_yourdfpy(data, label)
     tree = _tree(robot, label)
@@ -464,7 +525,7 @@ def parse_urdf(
         link_com=_readonly([c[1] for c in combined]),
         link_inertia=_readonly([c[2] for c in combined]),
         joint_names=tuple(j.name for j in chain),
-        name=robot.name or "robot",
+        name=robot.name,
     )
 
 

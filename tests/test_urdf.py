@@ -238,13 +238,6 @@ def _link(name, inertial="") -> str:
     return f'<link name="{name}">{inertial}</link>'
 
 
-TWO_LINK = _robot(
-    _joint("j1", "revolute", "base", "l1", origin=_origin((0, 0, 0.1))),
-    _joint("j2", "prismatic", "l1", "l2", origin=_origin((0.2, 0, 0), (0.3, 0, 0)), axis="1 0 0"),
-    links=("base", _link("l1", _inertial(1.0, (0.1, 0, 0))), _link("l2", _inertial(0.5))),
-)
-
-
 def test_canonical_axes_and_folding():
     # axis −z: the joint frame is turned by π about x
     spec = parse_urdf(_robot(_joint("j", "revolute", "a", "b", axis="0 0 -1"), links=("a", "b")))
@@ -425,6 +418,38 @@ def test_write_urdf_round_trip(name, tmp_path):
 REV = _joint("j1", "revolute", "a", "b")
 
 ERRORS = [
+    ("no robot name", "<robot><link name='a'/></robot>", {}, "the <robot> element has no name"),
+    ("no link name", _robot(links=("<link/>",)), {}, "a <link> has no name"),
+    (
+        "no joint type",
+        _robot(REV.replace(' type="revolute"', ""), links="ab"),
+        {},
+        "joint 'j1' has no type",
+    ),
+    (
+        "no parent",
+        _robot(REV.replace('<parent link="a"/>', ""), links="ab"),
+        {},
+        "joint 'j1' has no <parent link=...>",
+    ),
+    (
+        "not a number",
+        _robot(_joint("j1", "revolute", "a", "b", origin='<origin xyz="abc 0 0"/>'), links="ab"),
+        {},
+        "joint 'j1' <origin> xyz must be 3 numbers, got 'abc 0 0'",
+    ),
+    (
+        "short axis",
+        _robot(_joint("j1", "revolute", "a", "b", axis="1 0"), links="ab"),
+        {},
+        "joint 'j1' <axis> xyz must be 3 numbers, got '1 0'",
+    ),
+    (
+        "incomplete inertia",
+        _robot(REV, links=("a", _link("b", _inertial(1.0).replace("ixy='0.0' ", "")))),
+        {},
+        "link 'b' <inertial> <inertia> has no 'ixy'",
+    ),
     ("broken", "<robot name='x'><link name='a'></robot>", {}, "broken XML"),
     ("not a robot", "<model/>", {}, "root element must be <robot>"),
     (
