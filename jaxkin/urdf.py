@@ -369,7 +369,7 @@ def _axis(joint, label: str) -> np.ndarray:
 
 
 def _link_inertial(link, label: str) -> tuple[float, np.ndarray, np.ndarray] | None:
-    """(mass, pose of the inertial frame in the link frame, inertia) or None if massless."""
+    """(mass, pose of the inertial frame in the link frame, inertia), or None without one."""
     inertial = link.inertial
     if inertial is None:
         return None
@@ -407,6 +407,62 @@ def _readonly(x) -> np.ndarray:
     arr = np.array(x, dtype=np.float64)
     arr.setflags(write=False)
     return arr
+
+
+def _chain_geometry(path: list, label: str, continuous_range: float):
+    """(T_links (n+1, 4, 4), joint types, [(q_min, q_max, qd_max, tau_max)]) of the joints on
+    ``path``: fixed joints folded, each joint frame turned so that its axis is z."""
+    T_links, types, limits = [], [], []
+    F, R_prev = np.eye(4), None  # F: fixed joints since the last actuated one
+    for joint in path:
+        where = f"{label}: joint '{joint.name}'"
+        O = _origin(joint, label)
+        if joint.type == "fixed":
+            F = F @ O
+            continue
+        if joint.type in _UNSUPPORTED:
+            raise ValueError(f"{where} is {joint.type}: only revolute, continuous, prismatic")
+        if joint.type not in _ACTUATED:
+            raise ValueError(f"{where} has unknown type {joint.type!r}")
+        if joint.mimic is not None:
+            raise ValueError(
+                f"{where} ({joint.type}) mimics '{joint.mimic.joint}': mimic joints on the "
+                "chain are not supported"
+            )
+        R = _pose(_rotation_z_to(_axis(joint, label)))
+        T = F @ O @ R
+        T_links.append(T if R_prev is None else R_prev.T @ T)
+        limits.append(_limits(joint, label, continuous_range))
+        types.append("prismatic" if joint.type == "prismatic" else "revolute")
+        F, R_prev = np.eye(4), R
+    T_links.append(R_prev.T @ F)
+    return np.stack(T_links), tuple(types), limits
+
+
+def _chain_inertials(tree: _Tree, base: str, chain: list, T_links: np.ndarray, label: str):
+    """[(mass, com, inertia)] of links 1..n in frames 1..n: every URDF link below ``base``,
+    posed at q = 0, added to the chain link it moves with (none: the fixed base, ignored)."""
+    index = {j.name: i + 1 for i, j in enumerate(chain)}
+    frames = [T_links[0]]  # frames 0..n at q = 0
+    for T in T_links[1:]:
+        frames.append(frames[-1] @ T)
+    pose, body = {base: np.eye(4)}, {base: 0}
+    parts: list[list] = [[] for _ in chain]
+    for link, joint in _subtree(tree, base):
+        pose[link] = pose[joint.parent] @ _origin(joint, label)
+        body[link] = k = index.get(joint.name, body[joint.parent])
+        if joint.name not in index and joint.mimic is not None and joint.mimic.joint in index:
+            raise ValueError(
+                f"{label}: joint '{joint.name}' mimics chain joint '{joint.mimic.joint}': its "
+                "links would move relative to their chain link; not supported"
+            )
+        inertial = _link_inertial(tree.links[link], label) if k > 0 else None
+        if inertial is None:
+            continue
+        mass, T_link_inertial, inertia = inertial
+        T = _inverse(frames[k]) @ pose[link] @ T_link_inertial
+        parts[k - 1].append((mass, T[:3, 3], T[:3, :3] @ inertia @ T[:3, :3].T))
+    return [_combine(p) for p in parts]
 
 
 def parse_urdf(
@@ -459,64 +515,15 @@ def parse_urdf(
     _check_link(tree, "tip_link", tip, label)
     path = _path(tree, base, tip, label)
 
-    # the chain: T_links and limits
     chain = [j for j in path if j.type != "fixed"]
     if not chain:
         raise ValueError(f"{label}: no actuated joint between '{base}' and '{tip}'")
-    index = {j.name: i + 1 for i, j in enumerate(chain)}
-    T_links, limits, types = [], [], []
-    F, R_prev = np.eye(4), None
-    for joint in path:
-        where = f"{label}: joint '{joint.name}'"
-        O = _origin(joint, label)
-        if joint.type == "fixed":
-            F = F @ O
-            continue
-        if joint.type in _UNSUPPORTED:
-            raise ValueError(f"{where} is {joint.type}: only revolute, continuous, prismatic")
-        if joint.type not in _ACTUATED:
-            raise ValueError(f"{where} has unknown type {joint.type!r}")
-        if joint.mimic is not None:
-            raise ValueError(
-                f"{where} ({joint.type}) mimics '{joint.mimic.joint}': mimic joints on the "
-                "chain are not supported"
-            )
-        R = _pose(_rotation_z_to(_axis(joint, label)))
-        T = F @ O @ R
-        T_links.append(T if R_prev is None else R_prev.T @ T)
-        limits.append(_limits(joint, label, continuous_range))
-        types.append("prismatic" if joint.type == "prismatic" else "revolute")
-        F, R_prev = np.eye(4), R
-    T_links.append(R_prev.T @ F)
-    T_links = np.stack(T_links)
-
-    # inertials: every link below the base, posed at q = 0, in the frame of its chain link
-    frames = [T_links[0]]
-    for T in T_links[1:]:
-        frames.append(frames[-1] @ T)
-    pose, body = {base: np.eye(4)}, {base: 0}
-    parts: list[list] = [[] for _ in chain]
-    for link, joint in _subtree(tree, base):
-        pose[link] = pose[joint.parent] @ _origin(joint, label)
-        body[link] = index.get(joint.name, body[joint.parent])
-        if joint.name not in index and joint.mimic is not None and joint.mimic.joint in index:
-            raise ValueError(
-                f"{label}: joint '{joint.name}' mimics chain joint '{joint.mimic.joint}': its "
-                "links would move relative to their chain link; not supported"
-            )
-        k = body[link]
-        inertial = _link_inertial(tree.links[link], label)
-        if k == 0 or inertial is None:
-            continue
-        mass, T_link_inertial, inertia = inertial
-        T = _inverse(frames[k]) @ pose[link] @ T_link_inertial
-        parts[k - 1].append((mass, T[:3, 3], T[:3, :3] @ inertia @ T[:3, :3].T))
-    combined = [_combine(p) for p in parts]
-
+    T_links, types, limits = _chain_geometry(path, label, continuous_range)
+    combined = _chain_inertials(tree, base, chain, T_links, label)
     lo, hi, qd, tau = (np.array(x) for x in zip(*limits, strict=True))
     return ChainSpec(
         T_links=_readonly(T_links),
-        joint_types=tuple(types),
+        joint_types=types,
         q_min=_readonly(lo),
         q_max=_readonly(hi),
         qd_max=_readonly(qd),
