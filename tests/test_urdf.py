@@ -700,3 +700,15 @@ def test_shipped_files_are_the_ones_the_notice_names():
     assert sorted(listed) == sorted(arm.file for arm in ARMS.values())
     for file, digest in listed.items():
         assert hashlib.sha256(folder.joinpath(file).read_bytes()).hexdigest() == digest, file
+
+
+def test_importing_jaxkin_does_not_import_the_parser():
+    import subprocess
+    import sys
+
+    code = (
+        "import sys, jaxkin, jaxkin.urdf, jaxkin.models; "
+        "assert 'yourdfpy' not in sys.modules and 'trimesh' not in sys.modules"
+    )
+    env = dict(os.environ, JAX_PLATFORMS="cpu")
+    subprocess.run([sys.executable, "-c", code], check=True, env=env)
