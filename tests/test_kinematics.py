@@ -2,8 +2,6 @@
 
 from __future__ import annotations
 
-import dataclasses
-
 import jax
 import jax.numpy as jnp
 import numpy as np
@@ -196,7 +194,7 @@ def test_vmap_over_robot_parameters():
     """Robots are pytrees: a stacked batch of link lengths vmaps through FK."""
     r = jk.ur5e()
     scales = jnp.array([0.9, 1.0, 1.1])
-    robots = jax.vmap(lambda s: dataclasses.replace(r, a=r.a * s))(scales)
+    robots = jax.vmap(lambda s: r.replace(a=r.a * s))(scales)  # T_links follow the table
     q = jnp.zeros(6)
     x = jax.vmap(lambda rb: jk.fk(rb, q)[0, 3])(robots)
     np.testing.assert_allclose(x, (-0.425 - 0.3922) * scales, atol=1e-14)
@@ -341,7 +339,10 @@ def test_bad_base_pose_is_rejected(robot):
 
 def test_batched_robot_is_rejected(robot):
     batched = jax.tree_util.tree_map(lambda x: jnp.stack([x, x]), robot)
-    with pytest.raises(ValueError, match=r"Robot\.d must have shape \(6,\), got \(2, 6\)"):
+    with pytest.raises(
+        ValueError,
+        match=r"T_links must have shape \(7, 4, 4\), got \(2, 7, 4, 4\) \(a batched Robot",
+    ):
         jk.fk(batched, np.zeros(6))
 
 
