@@ -6,7 +6,9 @@ imports only the ones below it): ``lie`` and ``angles`` → ``robot`` → ``kine
 ``sharding`` runs sweeps across devices.
 
 * robots: :func:`ur3e`, :func:`ur5e`, :func:`ur10e`, :func:`ur16e`, :func:`make_robot` (a DH
-  table), :func:`make_chain` (any serial chain), :class:`Robot`;
+  table), :func:`make_chain` (any serial chain), :class:`Robot`; from a URDF
+  :func:`load_urdf` (and :func:`parse_urdf`, :func:`write_urdf`); the shipped URDF arms
+  :func:`panda`, :func:`xarm7`, :func:`ur5`, :func:`kinova_j2s6s200` (:mod:`jaxkin.models`);
 * kinematics: :func:`fk`, :func:`fk_frames`, :func:`jacobian`, :func:`manipulability`, ...;
 * inverse kinematics: :func:`ik` (Levenberg–Marquardt), :func:`ik_analytic` (the UR closed
   form), :func:`ik_path`, :class:`IKConfig`, :class:`IKResult`, :class:`PathResult`;
@@ -23,6 +25,7 @@ from jaxkin import angles as angles
 from jaxkin import clearance as clearance
 from jaxkin import lie as lie
 from jaxkin import limits as limits
+from jaxkin import models as models
 from jaxkin import sharding as sharding
 from jaxkin import singularity as singularity
 from jaxkin import trajectory as trajectory
@@ -49,6 +52,11 @@ from jaxkin.kinematics import jacobian_autodiff as jacobian_autodiff
 from jaxkin.kinematics import jacobian_det as jacobian_det
 from jaxkin.kinematics import manipulability as manipulability
 from jaxkin.kinematics import singular_values as singular_values
+from jaxkin.models import URDF_PRESETS as URDF_PRESETS
+from jaxkin.models import kinova_j2s6s200 as kinova_j2s6s200
+from jaxkin.models import panda as panda
+from jaxkin.models import ur5 as ur5
+from jaxkin.models import xarm7 as xarm7
 from jaxkin.robot import PRESETS as PRESETS
 from jaxkin.robot import Robot as Robot
 from jaxkin.robot import make_chain as make_chain
@@ -58,6 +66,9 @@ from jaxkin.robot import ur3e as ur3e
 from jaxkin.robot import ur5e as ur5e
 from jaxkin.robot import ur10e as ur10e
 from jaxkin.robot import ur16e as ur16e
+from jaxkin.urdf import load_urdf as load_urdf
+from jaxkin.urdf import parse_urdf as parse_urdf
+from jaxkin.urdf import write_urdf as write_urdf
 
 __version__ = "0.1.0"
 
@@ -67,6 +78,7 @@ __all__ = [
     "IKConfig",
     "IKResult",
     "PathResult",
+    "URDF_PRESETS",
     "Robot",
     "angles",
     "bias_torques",
@@ -86,19 +98,27 @@ __all__ = [
     "jacobian",
     "jacobian_autodiff",
     "jacobian_det",
+    "kinova_j2s6s200",
     "lie",
     "limits",
+    "load_urdf",
     "make_chain",
     "make_robot",
     "manipulability",
     "mass_matrix",
+    "models",
+    "panda",
+    "parse_urdf",
     "sharding",
     "simplified_mass_model",
     "singular_values",
     "singularity",
     "trajectory",
     "ur3e",
+    "ur5",
     "ur5e",
     "ur10e",
     "ur16e",
+    "write_urdf",
+    "xarm7",
 ]

@@ -9,6 +9,7 @@ origin and world axis of every joint, the tip pose, and the mass matrix and grav
 
 from __future__ import annotations
 
+import dataclasses
 import math
 import os
 import xml.etree.ElementTree as ET
@@ -712,3 +713,164 @@ def test_importing_jaxkin_does_not_import_the_parser():
     )
     env = dict(os.environ, JAX_PLATFORMS="cpu")
     subprocess.run([sys.executable, "-c", code], check=True, env=env)
+
+
+# ---------------------------------------------------------------------------------------
+# jaxkin on the loaded arms, against Pinocchio on the same files
+# ---------------------------------------------------------------------------------------
+
+import jax  # noqa: E402
+import jax.numpy as jnp  # noqa: E402
+
+import jaxkin  # noqa: E402
+from jaxkin.dynamics import inverse_dynamics  # noqa: E402
+from jaxkin.kinematics import fk_frames_reference  # noqa: E402
+from jaxkin.models import load_arm  # noqa: E402
+from jaxkin.urdf import load_urdf  # noqa: E402
+
+T_FLANGE_TOOL = np.array(
+    [[0.0, -1.0, 0.0, 0.01], [1.0, 0.0, 0.0, -0.02], [0.0, 0.0, 1.0, 0.15], [0.0, 0.0, 0.0, 1.0]]
+)
+PAYLOAD_MASS, PAYLOAD_COM = 1.5, np.array([0.01, 0.02, 0.03])
+N_CONFIGS = 16
+
+
+@jax.jit
+def _kinematics(robot, q, T_world_base):
+    return (
+        jaxkin.fk(robot, q, T_world_base),
+        jaxkin.fk_frames(robot, q, T_world_base),
+        jaxkin.jacobian(robot, q, T_world_base),
+    )
+
+
+@jax.jit
+def _rnea(robot, q, qd, qdd, T_world_base):
+    return inverse_dynamics(robot, q, qd, qdd, T_world_base, jnp.asarray(GRAVITY, q.dtype))
+
+
+def _unlabelled(robot):
+    """``robot`` with its static labels replaced by generic ones, so that arms with the same
+    joint count and types share one compilation of the jitted helpers above (compiling the
+    general FK and Jacobian takes seconds)."""
+    names = tuple(f"joint{i + 1}" for i in range(robot.n_joints))
+    return dataclasses.replace(robot, name="arm", joint_names=names)
+
+
+def _pinocchio_with_tool(name: str) -> tuple[PinChain, int]:
+    """The arm's reduced Pinocchio model with the tool frame and the payload on the last joint."""
+    arm = ARMS[name]
+    chain = PinChain(urdf_path(name), SPECS[name], arm.base_link, arm.tip_link)
+    model = chain.model
+    tip = model.frames[chain.tip]
+    placement = tip.placement * pin.SE3(T_FLANGE_TOOL[:3, :3], T_FLANGE_TOOL[:3, 3])
+    tool = model.addFrame(
+        pin.Frame("tool", tip.parentJoint, chain.tip, placement, pin.FrameType.OP_FRAME)
+    )
+    payload = pin.Inertia(PAYLOAD_MASS, PAYLOAD_COM, np.zeros((3, 3)))
+    model.appendBodyToJoint(tip.parentJoint, payload, placement)
+    model.gravity.linear = GRAVITY
+    chain.data = model.createData()
+    return chain, tool
+
+
+@pytest.mark.parametrize("name", sorted(ARMS))
+def test_jaxkin_on_shipped_arm_matches_pinocchio(name):
+    chain, tool = _pinocchio_with_tool(name)
+    model, data = chain.model, chain.data
+    robot = load_arm(
+        name, T_flange_tool=T_FLANGE_TOOL, payload_mass=PAYLOAD_MASS, payload_com=PAYLOAD_COM
+    )
+    spec = SPECS[name]
+    assert robot.n_joints == len(spec.joint_types) and robot.joint_names == spec.joint_names
+    rng = np.random.default_rng(7)
+    q = random_q(rng, spec, N_CONFIGS)
+    qd = rng.uniform(-1, 1, q.shape) * spec.qd_max
+    qdd = rng.uniform(-5, 5, q.shape)
+    pin.framesForwardKinematics(model, data, chain.q(q[0]))
+    T_world_base = data.oMf[chain.base].homogeneous  # the Kinova's link_base is turned by π/2
+
+    ref_tool, ref_frames, ref_J, ref_tau = [], [], [], []
+    for qk, qdk, qddk in zip(q, qd, qdd, strict=True):
+        q_pin = chain.q(qk)
+        ref_tool.append(pin.updateFramePlacement(model, data, tool).homogeneous)
+        ref_frames.append(T_world_base @ fk_ref(spec, qk))
+        J = pin.computeFrameJacobian(model, data, q_pin, tool, pin.LOCAL_WORLD_ALIGNED)
+        ref_J.append(np.reshape(J, (6, -1)))
+        ref_tau.append(pin.rnea(model, data, q_pin, qdk, qddk).copy())
+        pin.framesForwardKinematics(model, data, q_pin)
+        ref_tool[-1] = data.oMf[tool].homogeneous
+    ref = [np.array(x) for x in (ref_tool, ref_frames, ref_J, ref_tau)]
+
+    # float32 kinematics on the 7-joint arms only (one more compilation); dynamics on all
+    kinematics32 = robot.n_joints == 7
+    for dtype, tol_kin, tol_tau in ((jnp.float64, 1e-12, 1e-10), (jnp.float32, 5e-6, 5e-4)):
+        r = _unlabelled(robot.astype(dtype))
+        args = [jnp.asarray(x, dtype) for x in (q, qd, qdd, T_world_base)]
+        checks = [("inverse_dynamics", _rnea(r, *args), ref[3], tol_tau)]
+        if dtype == jnp.float64 or kinematics32:
+            T, frames, J = _kinematics(r, args[0], args[3])
+            checks += [("fk", T, ref[0], tol_kin), ("fk_frames", frames, ref[1], tol_kin)]
+            checks += [("jacobian", J, ref[2], tol_kin)]
+        for label, got, want, tol in checks:
+            assert got.dtype == dtype, (label, got.dtype)
+            err = float(np.abs(np.asarray(got, np.float64) - want).max())
+            assert err < tol, f"{name} {np.dtype(dtype)}: {label} off by {err:.2e}"
+
+
+def test_ur5e_written_and_read_back_is_the_same_arm(tmp_path):
+    robot = jaxkin.ur5e(
+        T_flange_tool=T_FLANGE_TOOL, payload_mass=PAYLOAD_MASS, payload_com=PAYLOAD_COM
+    )
+    path = tmp_path / "ur5e.urdf"
+    jaxkin.write_urdf(robot, path)
+    # read up to the flange, the tool given again (the payload, a point mass on the tool link,
+    # folds into link 6), and up to the tool leaf (the tool folded into T_links[6])
+    back = jaxkin.load_urdf(path, tip_link="flange", T_flange_tool=robot.T_flange_tool)
+    folded = jaxkin.load_urdf(path)
+    assert back.joint_names == robot.joint_names and back.dh is None
+    assert back.family == "generic"  # the UR fast paths need the DH table; a URDF has none
+    for field in ("q_min", "q_max", "qd_max", "tau_max"):
+        np.testing.assert_array_equal(getattr(back, field), getattr(robot, field), err_msg=field)
+    np.testing.assert_allclose(back.T_links, robot.T_links, atol=1e-15)
+    np.testing.assert_array_equal(back.link_mass[:5], robot.link_mass[:5])
+    np.testing.assert_allclose(back.link_com[:5], robot.link_com[:5], atol=1e-15)
+    np.testing.assert_allclose(back.link_inertia[:5], robot.link_inertia[:5], atol=1e-15)
+    assert float(back.link_mass[5]) == pytest.approx(float(robot.link_mass[5]) + PAYLOAD_MASS)
+    np.testing.assert_array_equal([back.payload_mass, folded.payload_mass], 0.0)
+
+    rng = np.random.default_rng(11)
+    q = jnp.asarray(rng.uniform(robot.q_min, robot.q_max, (N_CONFIGS, 6)))
+    qd, qdd = (jnp.asarray(rng.uniform(-3, 3, (N_CONFIGS, 6))) for _ in range(2))
+    T_world_base = jnp.asarray(
+        [[0.0, 1.0, 0.0, 0.3], [-1.0, 0.0, 0.0, -0.1], [0.0, 0.0, 1.0, 0.2], [0, 0, 0, 1.0]]
+    )
+    # the reference: the textbook product on the DH table of the original
+    frames_ref = jax.jit(fk_frames_reference)(robot, q, T_world_base)
+    T_ref = frames_ref[:, -1] @ robot.T_flange_tool
+    tau_ref = _rnea(robot, q, qd, qdd, T_world_base)
+    for label, other in (("to the flange", back), ("to the tool", folded)):
+        other = _unlabelled(other)
+        T, frames, _ = _kinematics(other, q, T_world_base)
+        err_T = float(np.abs(T - T_ref).max())
+        err_tau = float(np.abs(_rnea(other, q, qd, qdd, T_world_base) - tau_ref).max())
+        assert err_T < 1e-12, f"{label}: fk off by {err_T:.2e}"
+        assert err_tau < 1e-10, f"{label}: inverse dynamics off by {err_tau:.2e}"
+        if label == "to the flange":
+            err_frames = float(np.abs(frames - frames_ref).max())
+            assert err_frames < 1e-12, f"frames off by {err_frames:.2e}"
+
+
+def test_load_urdf_options():
+    xml = _robot(
+        _joint("j1", "continuous", "a", "b"),
+        _joint("j2", "prismatic", "b", "c", axis="0 1 0"),
+        links=("a", _link("b", _inertial(1.0)), _link("c", _inertial(2.0))),
+    )
+    robot = load_urdf(xml, name="slider", dtype=jnp.float32, continuous_range=4.0)
+    assert robot.name == "slider" and robot.dtype == jnp.float32
+    assert robot.joint_types == ("revolute", "prismatic") and robot.joint_names == ("j1", "j2")
+    np.testing.assert_array_equal(robot.q_max, np.float32([4.0, 2.5]))
+    assert load_urdf(xml).name == "test"
+    with pytest.raises(ValueError, match="T_flange_tool"):
+        load_urdf(xml, T_flange_tool=np.ones((4, 4)))
