@@ -178,10 +178,11 @@ def _dh_frames(robot: Robot, q: jax.Array, T_world_base, sincos):
 
 
 def _apply(frame, T):
-    """SoA frame · a fixed ``(4, 4)`` transform ``T`` (SoA)."""
+    """SoA frame · a fixed rigid transform given by its top rows ``T[r][k]`` (r < 3): a
+    ``(4, 4)`` array or nested lists whose Python-number entries fold (SoA)."""
     x, y, z, o = frame
-    cols = tuple(_lin((T[0, k], x), (T[1, k], y), (T[2, k], z)) for k in range(3))
-    origin = _vadd(o, _lin((T[0, 3], x), (T[1, 3], y), (T[2, 3], z)))
+    cols = tuple(_lin((T[0][k], x), (T[1][k], y), (T[2][k], z)) for k in range(3))
+    origin = _vadd(o, _lin((T[0][3], x), (T[1][3], y), (T[2][3], z)))
     return cols + (origin,)
 
 
@@ -198,7 +199,7 @@ def _chain_frames(robot: Robot, q: jax.Array, T_world_base, sincos):
     fixed link is one dense :func:`_apply`.
     """
     s, c = sincos(q)
-    links = robot.T_links
+    links = [_link_entries(robot, i) for i in range(robot.n_joints + 1)]
     frame = _apply(_base_frame(T_world_base), links[0])
     frames = [frame]
     for i, kind in enumerate(robot.joint_types):
@@ -211,6 +212,17 @@ def _chain_frames(robot: Robot, q: jax.Array, T_world_base, sincos):
         frame = _apply(frame, links[i + 1])
         frames.append(frame)
     return frames
+
+
+def _link_entries(robot: Robot, i: int):
+    """``T_links[i]``'s top three rows as nested lists: Python numbers where
+    :attr:`~jaxkin.robot.Robot.link_structure` makes them structural, array scalars else."""
+    T = robot.T_links[i]
+    pattern = robot.link_structure[i] if robot.link_structure is not None else None
+    return [
+        [T[r, k] if pattern is None or pattern[r][k] is None else pattern[r][k] for k in range(4)]
+        for r in range(3)
+    ]
 
 
 def _frames(robot: Robot, q: jax.Array, T_world_base, sincos):

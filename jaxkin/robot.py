@@ -114,6 +114,13 @@ class Robot:
             ``"generic"`` otherwise.
         joint_types: static, ``n`` entries ``"revolute"`` or ``"prismatic"``.
         joint_names: static, ``n`` names.
+        link_structure: static; per link the ``3×4`` entries of ``T_links[i]`` (rotation and
+            translation) that are structurally ``0``, ``1`` or ``−1`` — a URDF's right-angle
+            ``rpy`` and axis-aligned offsets — as those numbers, ``None`` for the others; or
+            ``None`` (nothing folded). :func:`make_chain` finds them on build (within 1e-12,
+            snapping the stored values to them); the general-chain fast path folds them at
+            trace time, so no arithmetic is spent on them and no derivative flows to them
+            (:func:`jaxkin.kinematics.fk_reference` always uses the full arrays).
     """
 
     T_links: jax.Array
@@ -134,6 +141,7 @@ class Robot:
         default=("revolute",) * N_JOINTS, metadata=dict(static=True)
     )
     joint_names: tuple[str, ...] = dataclasses.field(default=(), metadata=dict(static=True))
+    link_structure: tuple | None = dataclasses.field(default=None, metadata=dict(static=True))
 
     @property
     def n_joints(self) -> int:
@@ -341,6 +349,7 @@ def make_chain(
     payload_com=None,
     joint_names=None,
     name: str = "robot",
+    fold_structure: bool = True,
     dtype=None,
 ) -> Robot:
     """Build and validate a :class:`Robot` for any serial chain (see the class for the model).
@@ -355,6 +364,8 @@ def make_chain(
         payload_mass, payload_com: payload [kg] and its centre of mass in the tool frame [m].
         joint_names: ``n`` names (default ``joint1`` …).
         name: label.
+        fold_structure: find the structural entries of ``T_links`` (see
+            :attr:`Robot.link_structure`); False keeps every entry a differentiable leaf.
         dtype: float32 or float64 (default JAX's default float dtype).
     Raises:
         ValueError: naming the field, for a wrong shape, a non-finite value, a non-rigid
@@ -380,10 +391,43 @@ def make_chain(
         payload_com=np.zeros(3) if payload_com is None else payload_com,
     )
     arrays = {k: _as_array(k, v, dtype) for k, v in fields.items()}
+    structure = None
+    if fold_structure and _is_concrete(arrays["T_links"]):
+        arrays["T_links"], structure = _link_structure(arrays["T_links"])
     robot = Robot(
-        **arrays, name=name, joint_types=joint_types, joint_names=tuple(str(s) for s in names)
+        **arrays,
+        name=name,
+        joint_types=joint_types,
+        joint_names=tuple(str(s) for s in names),
+        link_structure=structure,
     )
     return validate_robot(robot)
+
+
+_STRUCTURAL = (0.0, 1.0, -1.0)
+
+
+def _link_structure(T_links: jax.Array) -> tuple[jax.Array, tuple | None]:
+    """``T_links`` with entries within 1e-12 of 0, ±1 snapped to them, and the static pattern
+    of :attr:`Robot.link_structure` (``None`` when no entry is structural)."""
+    L = np.array(T_links, dtype=np.float64)
+    if L.ndim != 3 or L.shape[1:] != (4, 4):
+        return T_links, None  # validate_robot names the shape
+    pattern = []
+    for i in range(L.shape[0]):
+        rows = []
+        for r in range(3):
+            row = []
+            for k in range(4):
+                v = next((c for c in _STRUCTURAL if abs(L[i, r, k] - c) <= 1e-12), None)
+                if v is not None:
+                    L[i, r, k] = v
+                row.append(v)
+            rows.append(tuple(row))
+        pattern.append(tuple(rows))
+    if all(v is None for link in pattern for row in link for v in row):
+        return T_links, None
+    return jnp.asarray(L, T_links.dtype), tuple(pattern)
 
 
 def dh_links(d, a, alpha, theta_offset, *, modified: bool = False) -> jax.Array:

@@ -186,3 +186,25 @@ def test_make_chain_rejects_bad_models():
         jk.fk(good, np.zeros(6))
     with pytest.raises(ValueError, match="has no DH table"):
         _ = good.d
+
+
+def test_structural_link_entries_fold_and_change_nothing():
+    """A URDF's right-angle links: the exact 0/±1 entries are found on build (a static
+    pattern), the folded fast path equals the plain 4×4 product, and fold_structure=False keeps
+    every entry a leaf."""
+    rot = np.array([[1.0, 0, 0, 0], [0, 0, -1, 0], [0, 1, 0, 0.3], [0, 0, 0, 1]])  # Rx(π/2)
+    rot[1, 1] = rot[2, 2] = math.cos(math.pi / 2)  # 6e-17, as a URDF's rpy gives
+    rng = np.random.default_rng(11)
+    links = np.stack([rot, rot, rng.permutation(np.eye(4)[:3]).tolist() + [[0, 0, 0, 1]], rot])
+    links[2][:3, 3] = (0.1, -0.2, 0.05)
+    links[2][:3, :3] *= np.sign(np.linalg.det(links[2][:3, :3]))
+    args = (("revolute", "prismatic", "revolute"), -np.ones(3), np.ones(3), np.ones(3), np.ones(3))
+    folded = jk.make_chain(links, *args)
+    plain = jk.make_chain(links, *args, fold_structure=False)
+    assert folded.link_structure is not None and plain.link_structure is None
+    assert folded.link_structure[0][2][3] is None and folded.link_structure[0][1][2] == -1.0
+    assert float(folded.T_links[0, 1, 1]) == 0.0 and folded.link_structure[0][1][1] == 0.0
+    Q = rng.uniform(-1, 1, (9, 3))
+    for r in (folded, plain):
+        np.testing.assert_allclose(jk.fk(r, Q), kinematics.fk_reference(plain, Q), atol=1e-14)
+        np.testing.assert_allclose(jk.jacobian(r, Q), jk.jacobian_autodiff(plain, Q), atol=1e-13)
