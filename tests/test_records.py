@@ -118,3 +118,19 @@ def test_placement_record_optimum_beats_the_seed_on_both_metrics():
     )
     assert abs(gain["peak_velocity_ratio"] - best["peak_velocity"] / seed["peak_velocity"]) < 1e-12
     assert rec["sweep"]["optimiser_at_least_as_good"]
+
+
+def test_the_chain_record_follows_its_rules():
+    from jaxkin.studies import bench_chain
+
+    rec = RECORDS["fk_chain"]
+    env = rec["environment"]
+    assert env["load_average_start"] is not None and env["load_average_end"] is not None
+    assert env["threads"]["policy"] == rec["rules"]["threads"] == "every library on one CPU core"
+    assert not rec["quick"] and rec["n"] == bench_chain.FULL_N
+    assert {r["arm"] for r in rec["rows"]} == set(bench_chain.ARMS)
+    for r in rec["rows"]:
+        assert r["check_tol"] == bench_chain.CHECK_TOL[r["dtype"]], r
+        assert r["status"] == "timed" and r["max_abs_diff"] <= r["check_tol"], r
+        assert r["timed_n"] == (r["n"] if r["library"] == "jaxkin" else r["timed_n"]) <= r["n"]
+    assert "".join(p.read_text() for p in DOCS).count("<!-- table:bench-chain -->") == 1

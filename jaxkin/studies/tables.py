@@ -19,6 +19,7 @@ from collections.abc import Callable
 from pathlib import Path
 
 from jaxkin.studies.tables_bench import (
+    bench_chain,
     bench_environment,
     bench_fk,
     bench_ik,
@@ -94,6 +95,7 @@ RENDERERS: dict[str, Callable[[dict], str]] = {
     "bench-targets": bench_targets,
     "bench-ik": bench_ik,
     "bench-environment": bench_environment,
+    "bench-chain": bench_chain,
     "paint-checks": paint_checks,
     "paint-seed": paint_seed,
     "paint-speed": paint_speed,

@@ -244,3 +244,104 @@ def bench_environment(records: dict) -> str:
     skipped = records.get("bench_kinematics", {}).get("skipped", {})
     lines += [f"- skipped {k}: {v}" for k, v in skipped.items()]
     return table + "\n\n" + "\n".join(lines)
+
+
+# ---------------------------------------------------------------------------------------
+# general chains from URDF (benchmarks/fk_chain.json)
+# ---------------------------------------------------------------------------------------
+
+CHAIN_ARMS = {
+    "ur5e_dh": "UR5e, DH fast path",
+    "ur5e": "UR5e, URDF chain",
+    "panda": "Franka Panda",
+    "xarm7": "xArm7",
+}
+_OP_NAMES = {"fk": "FK", "jacobian": "Jacobian"}
+
+
+def _chain_cell(r: dict, key: str, fmt) -> str:
+    return fmt(r[key]) if r["status"] == "timed" and key in r else "—"
+
+
+def _chain_target(t: dict) -> str:
+    parts = []
+    for clock in ("cpu", "wall"):
+        c = t[clock]
+        ahead = ", ".join(PEER_NAMES[p] for p in c["ahead_of"]) or "no peer"
+        behind = f", behind {', '.join(PEER_NAMES[p] for p in c['behind'])}" if c["behind"] else ""
+        parts.append(f"{clock} ×{c['per_joint_vs_fast_path']:.2f}, ahead of {ahead}{behind}")
+    ok = "met" if t["met"] else "**not met**"
+    return f"- {_OP_NAMES[t['op']]}, {CHAIN_ARMS[t['arm']]}: {'; '.join(parts)}: {ok}"
+
+
+def bench_chain(records: dict) -> str:
+    """The general-chain FK/Jacobian tables of ``benchmarks/fk_chain.json``."""
+    rec = records["fk_chain"]
+    rules = rec["rules"]
+    out = [
+        f"Per configuration and per joint [ns], N = {spaced_count(rec['n'])}. Thread budget: "
+        f"{rules['threads']}. Inputs: {rules['configurations']}. Check: {rules['check']}. "
+        f"Timing: {rules['timing']}. ÷ fast path: {rules['ratio']}. Wall: elapsed time; CPU: "
+        "the process's CPU time over the same calls."
+    ]
+    for op in ("fk", "jacobian"):
+        body = []
+        for r in (r for r in rec["rows"] if r["op"] == op):
+            timed = r["status"] == "timed"
+            body.append(
+                [
+                    CHAIN_ARMS.get(r["arm"], r["arm"]),
+                    str(r["joints"]),
+                    PEER_NAMES.get(r["library"], r["library"]),
+                    r["dtype"],
+                    spaced_count(r["timed_n"]),
+                    fmt_ns(r["ns"]) if timed else r["status"],
+                    _chain_cell(r, "cpu_ns", fmt_ns),
+                    _chain_cell(r, "cpu_ns", lambda x, j=r["joints"]: f"{x / j:.1f}"),
+                    _chain_cell(r, "cpu_per_joint_vs_fast_path", lambda x: f"×{x:.2f}"),
+                    _chain_cell(r, "per_joint_vs_fast_path", lambda x: f"×{x:.2f}"),
+                    _chain_cell(r, "compile_s", lambda x: f"{x:.2f}"),
+                    f"{r['max_abs_diff']:.1e}" if r.get("max_abs_diff") is not None else "—",
+                ]
+            )
+        out.append(f"**{_OP_NAMES[op]}**:")
+        out.append(
+            markdown_table(
+                [
+                    "arm",
+                    "joints",
+                    "library",
+                    "dtype",
+                    "timed on",
+                    "wall [ns]",
+                    "CPU [ns]",
+                    "CPU per joint [ns]",
+                    "÷ fast path (CPU)",
+                    "÷ fast path (wall)",
+                    "compile [s]",
+                    "check max Δ",
+                ],
+                body,
+                "lrllrrrrrrrr",
+            )
+        )
+    methods = {(r["library"], r["method"]) for r in rec["rows"]}
+    out.append(
+        "How each library computes it: "
+        + "; ".join(f"{PEER_NAMES.get(lib, lib)}: {how}" for lib, how in sorted(methods))
+        + "."
+    )
+    lines = [
+        "Targets (jaxkin float32 on a general chain: per joint within ×2 of the UR5e DH fast "
+        "path, and ahead of every peer on the same URDF per configuration; both clocks):"
+    ]
+    lines += [_chain_target(t) for t in rec["targets"]]
+    env = rec["environment"]
+    load = f"{env['load_average_start'][0]:.2f} → {env['load_average_end'][0]:.2f}"
+    lines.append(
+        f"- run: `{rec['command']}`{' (quick)' if rec['quick'] else ''}, {env['timestamp_utc']}, "
+        f"{env['cpu']}, {env['cpu_count']} cores, CPUs {env['threads']['pinned_cpus']}, 1-min "
+        f"load {load}, {rec['wall_s']:.0f} s"
+    )
+    lines += [f"- skipped {k}: {v}" for k, v in rec["skipped"].items()]
+    return "\n\n".join(out) + "\n\n" + "\n".join(lines)
