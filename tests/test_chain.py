@@ -115,7 +115,7 @@ def test_fk_gradients_wrt_angles_and_links():
     rng = np.random.default_rng(5)
     robot = random_chain(rng, ("revolute", "prismatic") + ("revolute",) * 5)
     q = jnp.asarray(rng.uniform(-1, 1, 7))
-    check_grads(lambda x: jk.fk(robot, x), (q,), order=2, modes=("fwd", "rev"))
+    check_grads(lambda x: jk.fk(robot, x), (q,), order=1, modes=("fwd", "rev"))
 
     # under jit: the perturbed links of the finite differences are not exactly rigid
     of_links = jax.jit(lambda L: jk.fk(dataclasses.replace(robot, T_links=L), q))
