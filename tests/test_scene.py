@@ -13,7 +13,9 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from jaxkin import kinematics
+from jaxkin.models import urdf_path
 from jaxkin.painting.scene import (
+    OPTIONAL,
     SCHEMA,
     Scene,
     SceneError,
@@ -22,6 +24,7 @@ from jaxkin.painting.scene import (
     load_scene,
     load_scene_file,
     robot_for,
+    robot_source,
     scene_from_dict,
 )
 
@@ -43,7 +46,7 @@ def test_schema_matches_shipped_defaults_exactly():
     text = resources.files("jaxkin.painting").joinpath("scene_default.toml").read_text()
     cfg = tomllib.loads(text)
     keys = {f"{sec}.{k}" for sec, table in cfg.items() for k in table}
-    assert keys == set(SCHEMA), keys ^ set(SCHEMA)
+    assert keys == set(SCHEMA) - set(OPTIONAL), keys ^ (set(SCHEMA) - set(OPTIONAL))
 
 
 def test_override_changes_only_that_value():
@@ -248,9 +251,92 @@ def test_any_overrides_give_a_valid_scene_or_a_named_error(overrides):
         cfg[section].update(table)
     for key, spec in SCHEMA.items():
         section, name = key.split(".")
+        if key in OPTIONAL and name not in cfg[section]:
+            continue
         value = cfg[section][name]
         if spec.kind == "float":
             assert spec.lo <= value <= spec.hi, (key, value)
         elif spec.kind == "vec":
-            assert len(value) == spec.length and all(spec.lo <= v <= spec.hi for v in value)
+            assert len(value) == spec.length or (spec.length == 0 and len(value) >= 2)
+            assert all(spec.lo <= v <= spec.hi for v in value)
     assert scene.n_intervals * scene.dt == pytest.approx(scene.T)
+
+
+# ---------------------------------------------------------------------------------------
+# the scene picks the robot: UR presets, shipped URDF arms, a URDF file, --robot
+# ---------------------------------------------------------------------------------------
+
+
+def test_shipped_arm_presets_build_chains_of_their_joint_count():
+    for name, n in (("panda", 7), ("xarm7", 7), ("kinova_j2s6s200", 6)):
+        s = load_scene(f'[robot]\npreset = "{name}"\n')
+        robot = robot_for(s, dtype=jnp.float64)
+        assert s.robot == name and s.n_joints == n == robot.n_joints
+        assert robot.family != "ur" and robot.dh is None
+        # no radii list for this arm: one generic radius per link, then the sprayer's
+        assert s.link_radii.shape == (n + 1,) and s.link_radii[-1] == 0.025
+        assert np.all(s.link_radii[:-1] == 0.06)
+        assert "no closed form" in robot_source(s)
+    assert default_scene().robot == "ur5e" and "UR closed form" in robot_source(default_scene())
+    # the documented per-arm base placements, and an explicit base.xyz_m wins
+    assert np.allclose(default_scene("panda").base_xyz, [0.0, -0.2, 0.1])
+    assert np.allclose(default_scene("xarm7").base_xyz, [0.0, -0.2, 0.0])
+    s = load_scene('[robot]\npreset = "panda"\n[base]\nxyz_m = [0.1, 0.0, 0.0]\n')
+    assert np.allclose(s.base_xyz, [0.1, 0.0, 0.0])
+
+
+def test_robot_override_replaces_the_preset_and_any_urdf(tmp_path):
+    p = tmp_path / "scene.toml"
+    p.write_text('[robot]\nurdf = "missing.urdf"\n[door]\nplane_y_m = 0.5\n')
+    s = load_scene_file(p, robot="panda")
+    assert s.robot == "panda" and s.robot_urdf is None and s.door_y == 0.5
+    assert default_scene("ur10e").robot == "ur10e" and default_scene("ur10e").n_joints == 6
+    with pytest.raises(SceneError, match=r"robot override must be one of \[.*'panda'.*got 'kuka'"):
+        default_scene("kuka")
+
+
+def test_urdf_path_is_relative_to_the_scene_file(tmp_path):
+    (tmp_path / "arms").mkdir()
+    (tmp_path / "arms" / "my_arm.urdf").write_text(open(urdf_path("panda")).read())
+    p = tmp_path / "scene.toml"
+    p.write_text(
+        '[robot]\nurdf = "arms/my_arm.urdf"\nbase_link = "panda_link0"\ntip_link = "panda_link8"\n'
+    )
+    s = load_scene_file(p)
+    assert s.robot_urdf == str(tmp_path / "arms" / "my_arm.urdf") and s.n_joints == 7
+    assert s.robot_tip_link == "panda_link8" and "URDF file" in robot_source(s)
+    robot = robot_for(s, dtype=jnp.float64)
+    ref = robot_for(default_scene("panda"), dtype=jnp.float64)
+    q = jnp.linspace(-0.5, 0.5, 7)
+    assert np.allclose(kinematics.fk(robot, q), kinematics.fk(ref, q), atol=1e-14)
+
+
+@pytest.mark.parametrize(
+    "text, pattern",
+    [
+        ('[robot]\npreset = "kuka"\n', r"'robot.preset' must be one of \[.*'panda', 'xarm7'"),
+        ('[robot]\nurdf = "nowhere.urdf"\n', r"'robot.urdf': no such file .*nowhere.urdf"),
+        ('[robot]\nurdf = ""\n', r"'robot.urdf' must be a non-empty string"),
+        ('[robot]\ntip_link = "tool0"\n', r"'robot.tip_link' needs 'robot.urdf'"),
+        (
+            '[robot]\npreset = "panda"\n[environment]\nlink_radii_m = [0.1, 0.1]\n',
+            r"'environment.link_radii_m' must list 8 radii for the 7-joint panda",
+        ),
+        ("[base]\narm_xyz_m = { kuka = [0, 0, 0] }\n", r"'base.arm_xyz_m' must be a table"),
+        ("[checks]\nsigma_min = -1\n", r"'checks.sigma_min' must be in \[0, 10\]"),
+    ],
+)
+def test_bad_robot_choices_are_named(text, pattern):
+    with pytest.raises(SceneError, match=pattern):
+        load_scene(text)
+
+
+def test_urdf_errors_name_the_key(tmp_path):
+    (tmp_path / "arm.urdf").write_text(open(urdf_path("panda")).read())
+    p = tmp_path / "scene.toml"
+    p.write_text('[robot]\nurdf = "arm.urdf"\ntip_link = "no_such_link"\n')
+    with pytest.raises(SceneError, match=r"scene key 'robot.urdf'.*no_such_link"):
+        load_scene_file(p)
+    p.write_text('[robot]\npreset = "ur5e"\nurdf = "arm.urdf"\n')
+    with pytest.raises(SceneError, match=r"'robot.preset' and 'robot.urdf' exclude each other"):
+        load_scene_file(p)

@@ -4,7 +4,8 @@ Each takes the scene and the sampled motion ``m`` (:func:`jaxkin.painting.planne
 arrays over the fine grid) and returns ``{name: {value, limit, margin, passed}}`` of arrays;
 :func:`evaluate` runs them all. The checks (the part of the motion each covers in parentheses):
 
-* ``ik`` — every via-point has a valid closed-form solution on the chosen branch;
+* ``ik`` — every via-point solved: UR family, a valid closed-form solution on the chosen
+  branch that LM confirms; other arms, LM converged (one continuous self-motion);
 * ``tracking`` — nozzle position error vs the ideal moving triangle [m] (spray window);
 * ``standoff`` — nozzle distance to the door inside the band [m] (spray window);
 * ``nozzle_angle`` — angle between nozzle axis and the door's inward normal [rad] (spray);
@@ -15,11 +16,16 @@ arrays over the fine grid) and returns ``{name: {value, limit, margin, passed}}`
 * ``door_clearance``, ``floor_clearance`` — every link as a capsule (segment between DH frame
   origins, plus the sprayer body flange → nozzle) against the door plane and the floor, minus
   the safety margin [m] (whole motion);
-* ``wrist``, ``elbow``, ``shoulder`` — the factors of det J along the path vs thresholds;
+* ``wrist``, ``elbow``, ``shoulder`` — UR family only: the factors of the closed-form det J
+  along the path vs thresholds;
+* ``singularity`` — every other arm: the least singular value of the 6×n geometric Jacobian at
+  the nozzle along the path vs ``sigma_min`` (those factors do not exist for a generic chain);
 * ``paint_speed`` — share of the spray window within ±band of the nominal speed, against
   ``min_speed_share``.
 
 Only ``torque_rated`` is reported without deciding feasibility (:data:`GATING`).
+:data:`CHECKS` / :data:`GATING` are the UR family's lists, :data:`GENERIC_CHECKS` /
+:data:`GENERIC_GATING` those of every other arm; :func:`checks_for` picks them for a robot.
 """
 
 from __future__ import annotations
@@ -51,6 +57,17 @@ CHECKS = (
     ("shoulder", "shoulder singularity |a2c2+a3c23+d5s234|", "m"),
     ("paint_speed", "share of spray window within ±band of nominal speed", ""),
 )
+#: the checks of an arm without the UR closed form: ``ik`` by LM alone, and one generic
+#: singularity check in place of the UR det-J factors
+GENERIC_CHECKS = tuple(
+    ("ik", "via-points solved (LM, one continuous self-motion)", "count")
+    if row[0] == "ik"
+    else ("singularity", "least singular value of the 6×n tool Jacobian", "")
+    if row[0] == "shoulder"
+    else row
+    for row in CHECKS
+    if row[0] not in ("wrist", "elbow")
+)
 #: checks that decide the exit code (the rest are reported)
 GATING = (
     "ik",
@@ -69,6 +86,18 @@ GATING = (
     "shoulder",
     "paint_speed",
 )
+#: the gating checks of :data:`GENERIC_CHECKS`
+GENERIC_GATING = tuple(
+    "singularity" if n == "shoulder" else n for n in GATING if n not in ("wrist", "elbow")
+)
+
+
+def checks_for(robot: Robot) -> tuple[tuple, tuple]:
+    """``(checks, gating)`` of ``robot``: :data:`CHECKS`, :data:`GATING` for the UR family
+    (``robot.family == "ur"``), :data:`GENERIC_CHECKS`, :data:`GENERIC_GATING` otherwise."""
+    if robot.family == "ur":
+        return CHECKS, GATING
+    return GENERIC_CHECKS, GENERIC_GATING
 
 
 def _check(value, limit, margin, passed):
@@ -119,7 +148,8 @@ def limit_checks(scene: Scene, robots: Robot, m: dict) -> dict:
     dtype = robot.dtype
     q, qd, qdd, qddd, tau = (m[k] for k in ("q", "qd", "qdd", "qddd", "tau"))
     limits = dict(
-        qdd_max=jnp.full(6, scene.qdd_max, dtype), qddd_max=jnp.full(6, scene.qddd_max, dtype)
+        qdd_max=jnp.full(robot.n_joints, scene.qdd_max, dtype),
+        qddd_max=jnp.full(robot.n_joints, scene.qddd_max, dtype),
     )
     lm = limit_margins(robot, q, qd, qdd, tau, qddd=qddd, q_margin=scene.q_margin, axis=0, **limits)
     lm["torque_rated"] = limit_margins(robot_rated, q, qd, tau=m["tau_rated"], axis=0)["torque"]
@@ -151,7 +181,12 @@ def clearance_checks(scene: Scene, m: dict) -> dict:
 
 
 def singularity_checks(scene: Scene, m: dict) -> dict:
-    """``wrist``, ``elbow``, ``shoulder``: the smallest factor of det J vs its threshold."""
+    """UR family (``m`` has the factors): ``wrist``, ``elbow``, ``shoulder``, the smallest
+    factor of det J vs its threshold; other arms (``m["sigma_min"]``): ``singularity``, the
+    smallest least singular value of the tool Jacobian along the motion vs ``sigma_min``."""
+    if "sigma_min" in m:
+        lo, lim = jnp.min(m["sigma_min"]), scene.sigma_min
+        return dict(singularity=_check(lo, lim, lo - lim, lo >= lim))
     checks = {}
     for name, lim in (
         ("wrist", scene.wrist_min),
@@ -178,7 +213,8 @@ def evaluate(scene: Scene, robots: Robot, m: dict, valid: jax.Array) -> dict:
         m: the sampled motion (:func:`jaxkin.painting.planner.sample_motion`).
         valid: ``(N,)`` the via-points' IK validity on the chosen branch.
     Returns:
-        A dict name → ``{value, limit, margin, passed}`` (margin ≥ 0 ⇔ pass).
+        A dict name → ``{value, limit, margin, passed}`` (margin ≥ 0 ⇔ pass), in the order
+        of :func:`checks_for`.
     """
     return {
         **ik_check(valid, robots[0].dtype),
@@ -190,15 +226,21 @@ def evaluate(scene: Scene, robots: Robot, m: dict, valid: jax.Array) -> dict:
     }
 
 
-def failing_checks(checks: dict, gating=GATING) -> list[str]:
+def failing_checks(checks: dict, gating=None) -> list[str]:
     """Names of the gating checks that fail (concrete ``checks`` from
-    :func:`jaxkin.painting.planner.verify`)."""
+    :func:`jaxkin.painting.planner.verify`); ``gating`` default: :data:`GATING` for a UR
+    check set, :data:`GENERIC_GATING` for another arm's (it has ``singularity``)."""
+    if gating is None:
+        gating = GENERIC_GATING if "singularity" in checks else GATING
     return [name for name in gating if not bool(np.asarray(checks[name]["passed"]))]
 
 
 __all__ = [
     "CHECKS",
     "GATING",
+    "GENERIC_CHECKS",
+    "GENERIC_GATING",
+    "checks_for",
     "clearance_checks",
     "evaluate",
     "failing_checks",

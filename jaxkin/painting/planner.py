@@ -50,6 +50,7 @@ from jaxkin.painting import task
 from jaxkin.painting.checks import CHECKS as CHECKS
 from jaxkin.painting.checks import GATING as GATING
 from jaxkin.painting.checks import _spray_max
+from jaxkin.painting.checks import checks_for as checks_for
 from jaxkin.painting.checks import evaluate as evaluate_checks
 from jaxkin.painting.checks import failing_checks as failing_checks
 from jaxkin.painting.scene import Scene
@@ -71,18 +72,22 @@ class Plan:
 
     Attributes:
         t_via: ``(N,)`` via-point times [s] (``N = T/dt + 1``).
-        q_via: ``(N, 6)`` joint angles at the via-points [rad].
+        q_via: ``(N, n)`` joint angles at the via-points [rad].
         traj: the whole joint trajectory as one :class:`jaxkin.trajectory.PPoly` on
             ``[−lead, T + lead]``: quintic lead-in, the clamped cubic spline through the
             via-points, quintic lead-out.
         valid: ``(N,)`` the via-point's IK solution is valid on the chosen branch and LM
             converged there.
-        branch: ``()`` int, index into :data:`jaxkin.inverse.BRANCH_LABELS`.
+        branch: ``()`` int, index into :data:`jaxkin.inverse.BRANCH_LABELS` (−1: an arm
+            without the closed form, solved by LM alone).
         ik_pos_err, ik_rot_err: ``(N,)`` LM's tool position [m] and rotation [rad] errors at
             the via-points (rotation: of the tool axis when the spin is held).
         ik_iterations: ``(N,)`` int32 LM iterations.
         closed_form_gap: ``()`` largest ``|q_LM − q_closed_form|`` over via-points and joints
-            [rad] where both are valid — LM and the closed form agree to this.
+            [rad] where both are valid — LM and the closed form agree to this; NaN for an arm
+            without the closed form (nothing to compare).
+        max_step: ``()`` largest ``|q[k+1] − q[k]|`` between neighbouring via-points over
+            joints [rad] (a jump here is a branch or self-motion switch).
         targets: ``(N, 4, 4)`` the via-point tool targets in the world.
         lead: static lead duration [s]; T: static spray time [s].
     """
@@ -97,6 +102,7 @@ class Plan:
     ik_rot_err: jax.Array
     ik_iterations: jax.Array
     closed_form_gap: jax.Array
+    max_step: jax.Array
     lead: float = dataclasses.field(default=1.0, metadata=dict(static=True))
     T: float = dataclasses.field(default=3.0, metadata=dict(static=True))
 
@@ -216,17 +222,134 @@ def refine_via_points(robot: Robot, targets, T_world_base, q_seed, hold_spin: bo
     )
 
 
+#: seeds of the first via-point of an arm without the closed form: the comfortable
+#: configuration and 15 fixed offsets from it (uniform in ±1, NumPy generator seed 0, times a
+#: quarter of each joint's range, at most π/2; drawn for up to 16 joints)
+N_SEEDS = 16
+_SEED_OFFSETS = np.concatenate(
+    [np.zeros((1, 16)), np.random.default_rng(0).uniform(-1.0, 1.0, (N_SEEDS - 1, 16))]
+)
+#: LM settings of an arm without the closed form: the first via-point from cold seeds, then
+#: the continuation rounds (each via-point from a solved neighbour)
+FIRST_IK = IKConfig(max_iters=100)
+PATH_IK = IKConfig(max_iters=60)
+#: continuation rounds after the first: each re-seeds the via-points still unsolved from
+#: their nearest solved neighbour
+CONTINUATION_ROUNDS = 4
+
+
+def comfort_configuration(robot: Robot) -> jax.Array:
+    """``(n,)`` the middle of each joint's limits, clipped to ``[−π, π]`` [rad or m]: the
+    configuration the first via-point of an arm without the closed form is solved near."""
+    return jnp.clip(0.5 * (robot.q_min + robot.q_max), -jnp.pi, jnp.pi)
+
+
+def first_via_seeds(robot: Robot) -> jax.Array:
+    """``(N_SEEDS, n)`` deterministic in-limit seeds around :func:`comfort_configuration`."""
+    mid = comfort_configuration(robot)
+    width = jnp.minimum(0.25 * (robot.q_max - robot.q_min), 0.5 * jnp.pi)
+    offsets = jnp.asarray(_SEED_OFFSETS[:, : robot.n_joints], robot.dtype)
+    return jnp.clip(mid + offsets * width, robot.q_min, robot.q_max)
+
+
+def nearest_solved(solved: jax.Array) -> jax.Array:
+    """``(N,)`` int: for each via-point the index of the nearest solved one (itself when
+    solved; the earlier on a tie; itself when none is solved); ``solved (N,)`` bool."""
+    n = solved.shape[0]
+    k = jnp.arange(n)
+    prev = jax.lax.cummax(jnp.where(solved, k, -1))
+    nxt = jax.lax.cummin(jnp.where(solved, k, n), reverse=True)
+    use_prev = (prev >= 0) & ((nxt >= n) | (k - prev <= nxt - k))
+    return jnp.where(use_prev, prev, jnp.where(nxt < n, nxt, k))
+
+
+def solve_via_points_lm(robot: Robot, targets: jax.Array, T_world_base: jax.Array) -> dict:
+    """IK of every via-point by Levenberg–Marquardt alone (an arm without the closed form).
+
+    Axis mode (nozzle position and axis; the spin about the nozzle and any other redundancy
+    free, resolved towards ``q_ref``). The first via-point is solved from
+    :func:`first_via_seeds` with ``q_ref`` the comfortable configuration (the converged seed
+    closest to it is kept). Then every via-point in one batched :func:`jaxkin.ik` call, seeded
+    by that solution with ``q_ref`` = it, so the free motions stay on the one self-motion
+    nearest the start; :data:`CONTINUATION_ROUNDS` more batched calls re-seed the via-points
+    still unsolved from their nearest solved neighbour (:func:`nearest_solved`), ``q_ref`` =
+    that neighbour's solution, so the path continues from solved via-points.
+
+    Args:
+        robot: any arm. targets: ``(N, 4, 4)`` tool targets in the world.
+        T_world_base: ``(4, 4)`` base pose.
+    Returns:
+        dict of ``q (N, n)``, ``converged (N,)`` (the via-point's validity), ``pos_err`` [m],
+        ``rot_err`` [rad] (nozzle axis), ``iterations`` (summed over the rounds), each ``(N,)``.
+    """
+    first = ik(
+        robot,
+        targets[0],
+        first_via_seeds(robot),
+        T_world_base=T_world_base,
+        mode="axis",
+        q_ref=comfort_configuration(robot),
+        config=FIRST_IK,
+    )
+    q_seed = jnp.broadcast_to(first.q, targets.shape[:-2] + first.q.shape)
+    n = targets.shape[0]
+    state = dict(
+        q=q_seed,
+        converged=jnp.zeros(n, bool),
+        pos_err=jnp.full(n, jnp.inf, q_seed.dtype),
+        rot_err=jnp.full(n, jnp.inf, q_seed.dtype),
+        iterations=jnp.zeros(n, jnp.int32),
+    )
+
+    def round_(_, st):
+        j = nearest_solved(st["converged"])
+        seed = jnp.where(jnp.any(st["converged"]), st["q"][j], q_seed)
+        res = ik(
+            robot,
+            targets,
+            seed,
+            T_world_base=T_world_base,
+            mode="axis",
+            q_ref=seed,
+            config=PATH_IK,
+        )
+        keep = st["converged"]
+        pick = lambda a, b: jnp.where(keep.reshape(keep.shape + (1,) * (a.ndim - 1)), a, b)  # noqa: E731
+        return dict(
+            q=pick(st["q"], res.q),
+            converged=keep | res.converged,
+            pos_err=pick(st["pos_err"], res.pos_err),
+            rot_err=pick(st["rot_err"], res.rot_err),
+            iterations=st["iterations"] + jnp.where(keep, 0, res.iterations),
+        )
+
+    return jax.lax.fori_loop(0, 1 + CONTINUATION_ROUNDS, round_, state)
+
+
 def plan_from_targets(
     scene: Scene, robot: Robot, targets: jax.Array, hold_spin: bool = False
 ) -> Plan:
-    """Plan through given via-point targets ``(N, 4, 4)`` (see :func:`plan`); vmappable."""
+    """Plan through given via-point targets ``(N, 4, 4)`` (see :func:`plan`); vmappable.
+
+    A UR-family arm (``robot.family == "ur"``) is seeded by the closed form
+    (:func:`solve_via_points`, :func:`refine_via_points`); any other arm is solved by LM
+    alone (:func:`solve_via_points_lm`; ``hold_spin`` is then moot: the spin is always free).
+    """
     t_via = task.via_times(scene).astype(robot.dtype)
     T_world_base = task.base_pose(scene).astype(robot.dtype)
-    q_cf, valid_cf, branch = solve_via_points(scene, robot, targets, T_world_base, hold_spin)
-    lm = refine_via_points(robot, targets, T_world_base, q_cf, hold_spin)
-    q_via = lm.q
-    valid = valid_cf & lm.converged
-    gap = jnp.max(jnp.where(valid[:, None], jnp.abs(q_via - q_cf), 0.0))
+    if robot.family == "ur":
+        q_cf, valid_cf, branch = solve_via_points(scene, robot, targets, T_world_base, hold_spin)
+        lm = refine_via_points(robot, targets, T_world_base, q_cf, hold_spin)
+        sol = dict(pos_err=lm.pos_err, rot_err=lm.rot_err, iterations=lm.iterations)
+        q_via = lm.q
+        valid = valid_cf & lm.converged
+        gap = jnp.max(jnp.where(valid[:, None], jnp.abs(q_via - q_cf), 0.0))
+    else:
+        sol = solve_via_points_lm(robot, targets, T_world_base)
+        q_via, valid = sol["q"], sol["converged"]
+        branch = jnp.asarray(-1, jnp.int32)
+        gap = jnp.asarray(jnp.nan, robot.dtype)
+    max_step = jnp.max(jnp.abs(jnp.diff(q_via, axis=0)))
     h = scene.dt
     d0 = _one_sided_slope(q_via, h)
     d1 = -_one_sided_slope(q_via[::-1], h)
@@ -247,10 +370,11 @@ def plan_from_targets(
         valid=valid,
         branch=branch,
         targets=targets,
-        ik_pos_err=lm.pos_err,
-        ik_rot_err=lm.rot_err,
-        ik_iterations=lm.iterations,
+        ik_pos_err=sol["pos_err"],
+        ik_rot_err=sol["rot_err"],
+        ik_iterations=sol["iterations"],
         closed_form_gap=gap,
+        max_step=max_step,
         lead=D,
         T=scene.T,
     )
@@ -279,7 +403,7 @@ def joint_state(p: Plan, t: jax.Array):
     """Joint position, velocity, acceleration and jerk of the plan at times ``t (T,)`` [s].
 
     Before ``−lead`` and after ``T + lead`` the arm is at rest at the segment's end.
-    Returns four ``(T, 6)`` arrays [rad, rad/s, rad/s², rad/s³].
+    Returns four ``(T, n)`` arrays [rad, rad/s, rad/s², rad/s³].
     """
     lo, hi = -p.lead, p.T + p.lead
     tc = jnp.clip(t, lo, hi)
@@ -340,8 +464,17 @@ def sample_motion(scene: Scene, p: Plan, robots: Robot, *, law: str | None = Non
 
     clear = capsule_plane_clearance(chain, scene.link_radii, task.obstacle_planes(scene, dtype))
     door_clear, floor_clear = clear[..., 0], clear[..., 1]  # (T, 7) each
-    wrist, elbow, shoulder = singularity_factors(robot, q)
-    family_dist = singularity.family_distances(robot, q)  # (T, 3) joint-space distances [rad]
+    if robot.family == "ur":
+        wrist, elbow, shoulder = singularity_factors(robot, q)
+        family_dist = singularity.family_distances(robot, q)  # (T, 3) joint-space dist. [rad]
+        sing = dict(
+            wrist=wrist,
+            elbow=elbow,
+            shoulder=shoulder,
+            family_dist_min=jnp.min(family_dist, axis=0),
+        )
+    else:  # no closed-form factors: the least singular value of the tool Jacobian
+        sing = dict(sigma_min=jnp.linalg.svd(J, compute_uv=False)[..., -1])
 
     nominal = task.nominal_speed(scene)
     in_band = spray & (jnp.abs(speed - nominal) <= scene.speed_band * nominal)
@@ -366,12 +499,9 @@ def sample_motion(scene: Scene, p: Plan, robots: Robot, *, law: str | None = Non
         speed=speed,
         door_clear=door_clear,
         floor_clear=floor_clear,
-        wrist=wrist,
-        elbow=elbow,
-        shoulder=shoulder,
-        chain=chain,  # frame origins 0..6 and the nozzle
+        **sing,
+        chain=chain,  # frame origins 0..n and the nozzle
         static_peak=jnp.max(jnp.abs(tau_static), axis=0),
-        family_dist_min=jnp.min(family_dist, axis=0),
         path_error_max=_spray_max(spray, path_dist),
         speed_share=share,
         nominal_speed=jnp.asarray(nominal, dtype),
@@ -392,11 +522,13 @@ def verify(scene: Scene, p: Plan, robots: Robot, *, law: str | None = None, p_id
         (``q``, ``qd``, ``qdd``, ``qddd``, ``tau``, ``tau_rated``, ``tau_static``,
         ``p_nozzle``, ``p_ideal``, ``err`` [m], ``standoff`` [m], ``angle`` [rad],
         ``speed`` [m/s] door-relative, ``door_clear``/``floor_clear`` ``(T, 7)`` [m],
-        ``chain`` ``(T, 8, 3)`` the frame origins 0..6 and the nozzle [m],
-        singularity factors ``wrist``/``elbow``/``shoulder``, ``spray`` bool; ``tau_static``
+        ``chain`` ``(T, n + 2, 3)`` the frame origins 0..n and the nozzle [m],
+        UR family: singularity factors ``wrist``/``elbow``/``shoulder`` and
+        ``family_dist_min``; other arms: ``sigma_min`` ``(T,)`` the least singular value of
+        the tool Jacobian; ``spray`` bool; ``tau_static``
         and ``t_via`` at the via-points); ``checks`` a dict name →
-        ``{value, limit, margin, passed}`` of scalars (margin > 0 ⇔ pass), in :data:`CHECKS`
-        order.
+        ``{value, limit, margin, passed}`` of scalars (margin > 0 ⇔ pass), in the order of
+        :func:`jaxkin.painting.checks.checks_for`.
     """
     m = sample_motion(scene, p, robots, law=law, p_ideal=p_ideal)
     return m, evaluate_checks(scene, robots, m, p.valid)

@@ -25,7 +25,13 @@ from typing import Any
 import jax
 import numpy as np
 
-_PRESETS = ("ur3e", "ur5e", "ur10e", "ur16e")
+#: UR presets (standard DH, the UR closed form and det-J factors) of :mod:`jaxkin.models.ur`
+UR_PRESETS = ("ur3e", "ur5e", "ur10e", "ur16e")
+#: shipped URDF arms of :mod:`jaxkin.models` (generic chain: LM only, no closed form)
+URDF_ARMS = ("panda", "xarm7", "ur5", "kinova_j2s6s200")
+_PRESETS = UR_PRESETS + URDF_ARMS
+#: keys that the defaults leave unset (a URDF file instead of a preset, and its chain ends)
+OPTIONAL = ("robot.urdf", "robot.base_link", "robot.tip_link")
 
 
 class SceneError(ValueError):
@@ -34,11 +40,11 @@ class SceneError(ValueError):
 
 @dataclasses.dataclass(frozen=True)
 class _Spec:
-    kind: str  # "float", "str", "vec"
+    kind: str  # "float", "str" (one of choices), "text" (non-empty), "vec", "arms" (name: vec)
     lo: float | None = None
     hi: float | None = None
     unit: str = ""
-    length: int = 0  # for "vec"
+    length: int = 0  # for "vec" (0: any length of at least 2)
     choices: tuple[str, ...] = ()
     open_lo: bool = False  # lo excluded
 
@@ -54,6 +60,9 @@ def _v(n, lo, hi, unit=""):
 #: the schema: "section.key" -> type and allowed range (bounds inclusive unless open_lo)
 SCHEMA: dict[str, _Spec] = {
     "robot.preset": _Spec("str", choices=_PRESETS),
+    "robot.urdf": _Spec("text"),
+    "robot.base_link": _Spec("text"),
+    "robot.tip_link": _Spec("text"),
     "robot.payload_kg": _f(0.0, 50.0, "kg"),
     "robot.payload_com_m": _v(3, -0.5, 0.5, "m"),
     "robot.rated_payload_kg": _f(0.0, 50.0, "kg"),
@@ -77,9 +86,11 @@ SCHEMA: dict[str, _Spec] = {
     "standoff.nominal_m": _f(0.0, 0.5, "m"),
     "environment.floor_z_m": _f(-5.0, 0.0, "m"),
     "environment.margin_m": _f(0.0, 0.5, "m"),
-    "environment.link_radii_m": _v(7, 0.0, 0.5, "m"),
+    "environment.link_radii_m": _v(0, 0.0, 0.5, "m"),
+    "environment.generic_link_radius_m": _f(0.0, 0.5, "m"),
     "base.xyz_m": _v(3, -5.0, 5.0, "m"),
     "base.yaw_deg": _f(-360.0, 360.0, "deg"),
+    "base.arm_xyz_m": _Spec("arms", -5.0, 5.0, "m", length=3),
     "checks.tracking_mm": _f(0.0, 100.0, "mm", open_lo=True),
     "checks.nozzle_angle_deg": _f(0.0, 90.0, "deg", open_lo=True),
     "checks.speed_band": _f(0.0, 1.0, "", open_lo=True),
@@ -87,6 +98,7 @@ SCHEMA: dict[str, _Spec] = {
     "checks.wrist_min": _f(0.0, 1.0),
     "checks.elbow_min": _f(0.0, 1.0),
     "checks.shoulder_min_m": _f(0.0, 1.0, "m"),
+    "checks.sigma_min": _f(0.0, 10.0),
     "checks.q_margin_rad": _f(0.0, 1.0, "rad"),
     "checks.qdd_max_radps2": _f(0.0, 1e4, "rad/s²", open_lo=True),
     "checks.qddd_max_radps3": _f(0.0, 1e6, "rad/s³", open_lo=True),
@@ -103,13 +115,18 @@ class Scene:
         conveyor_speed [m/s], x0 [m], door_y [m], door_height, door_width [m],
         side [m], bottom_centre ``(2,)`` door-local (x, z) [m], corner_blend [s],
         standoff_min, standoff_max, standoff_nominal [m], floor_z [m], margin [m],
-        link_radii ``(7,)`` [m], base_xyz ``(3,)`` [m], base_yaw [rad],
+        link_radii ``(n + 1,)`` [m] (the robot's ``n`` links, then the sprayer body),
+        base_xyz ``(3,)`` [m], base_yaw [rad],
         tracking_tol [m], nozzle_angle_tol [rad], speed_band, min_speed_share,
-        wrist_min, elbow_min, shoulder_min [m], q_margin [rad], qdd_max [rad/s²],
-        qddd_max [rad/s³].
+        wrist_min, elbow_min, shoulder_min [m] (UR family), sigma_min (other arms: least
+        singular value of the tool Jacobian, m/rad and rad/rad), q_margin [rad],
+        qdd_max [rad/s²], qddd_max [rad/s³].
     Static:
-        robot (preset name), direction (+1 / −1 along world x), T [s], dt [s],
-        n_intervals (``T / dt``), law ("corner" | "constant"), lead [s], verify_hz [Hz].
+        robot (preset name, or the URDF's robot name), robot_urdf (absolute path of the URDF
+        file, None for a preset), robot_base_link / robot_tip_link (the chain's ends of that
+        file, None for the file's defaults), n_joints, direction (+1 / −1 along world x),
+        T [s], dt [s], n_intervals (``T / dt``), law ("corner" | "constant"), lead [s],
+        verify_hz [Hz].
     """
 
     payload_kg: Any
@@ -139,10 +156,15 @@ class Scene:
     wrist_min: Any
     elbow_min: Any
     shoulder_min: Any
+    sigma_min: Any
     q_margin: Any
     qdd_max: Any
     qddd_max: Any
     robot: str = dataclasses.field(default="ur5e", metadata=dict(static=True))
+    robot_urdf: str | None = dataclasses.field(default=None, metadata=dict(static=True))
+    robot_base_link: str | None = dataclasses.field(default=None, metadata=dict(static=True))
+    robot_tip_link: str | None = dataclasses.field(default=None, metadata=dict(static=True))
+    n_joints: int = dataclasses.field(default=6, metadata=dict(static=True))
     direction: int = dataclasses.field(default=1, metadata=dict(static=True))
     T: float = dataclasses.field(default=3.0, metadata=dict(static=True))
     dt: float = dataclasses.field(default=0.01, metadata=dict(static=True))
@@ -197,6 +219,18 @@ def _number(key: str, value, spec: _Spec) -> float:
 
 
 def _check_value(key: str, value, spec: _Spec):
+    if spec.kind == "arms":  # a table: shipped arm name -> vector
+        if not isinstance(value, dict) or not set(value) <= set(URDF_ARMS):
+            raise SceneError(
+                f"scene key '{key}' must be a table with keys among {list(URDF_ARMS)}, "
+                f"got {_show(value)}"
+            )
+        vec = dataclasses.replace(spec, kind="vec")
+        return {k: _check_value(f"{key}.{k}", x, vec) for k, x in value.items()}
+    if spec.kind == "text":
+        if not isinstance(value, str) or not value.strip():
+            raise SceneError(f"scene key '{key}' must be a non-empty string, got {_show(value)}")
+        return value
     if spec.kind == "str":
         if not isinstance(value, str) or value not in spec.choices:
             allowed = list(spec.choices)
@@ -204,9 +238,11 @@ def _check_value(key: str, value, spec: _Spec):
         return value
     if spec.kind == "float":
         return _number(key, value, spec)
-    if not isinstance(value, list | tuple) or len(value) != spec.length:
+    is_list = isinstance(value, list | tuple)
+    if not is_list or not (len(value) == spec.length if spec.length else len(value) >= 2):
+        count = spec.length or "at least 2"
         raise SceneError(
-            f"scene key '{key}' must be a list of {spec.length} numbers, each in "
+            f"scene key '{key}' must be a list of {count} numbers, each in "
             f"{_range_text(spec)}, got {_show(value)}"
         )
     return np.array([_number(f"{key}[{i}]", v, spec) for i, v in enumerate(value)])
@@ -243,20 +279,106 @@ def _flatten(cfg: dict, where: str) -> dict[str, Any]:
     return flat
 
 
-def scene_from_dict(overrides: dict | None = None) -> Scene:
+def _resolve_robot(v: dict, user: dict, base_dir) -> tuple:
+    """The scene's arm: ``(name, urdf path or None, base link, tip link, n_joints)``.
+
+    A URDF (``robot.urdf``, relative to ``base_dir``) is parsed here, so a missing file or
+    link fails with the scene key named, before anything is computed.
+    """
+    import os
+
+    urdf = v.get("robot.urdf")
+    ends = [k for k in ("robot.base_link", "robot.tip_link") if k in v]
+    if urdf is None:
+        if ends:
+            raise SceneError(f"scene key '{ends[0]}' needs 'robot.urdf' (the file it names)")
+        name = v["robot.preset"]
+        if name in UR_PRESETS:
+            return name, None, None, None, 6
+        from jaxkin.models import ARMS, urdf_path
+
+        path, base, tip = urdf_path(name), ARMS[name].base_link, ARMS[name].tip_link
+        key = "robot.preset"
+    else:
+        if "robot.preset" in user:
+            raise SceneError(
+                "scene keys 'robot.preset' and 'robot.urdf' exclude each other: set one"
+            )
+        path = os.path.abspath(os.path.join(base_dir or os.getcwd(), os.path.expanduser(urdf)))
+        if not os.path.isfile(path):
+            raise SceneError(f"scene key 'robot.urdf': no such file {path!r}")
+        base, tip = v.get("robot.base_link"), v.get("robot.tip_link")
+        name, key = None, "robot.urdf"
+    from jaxkin.urdf import parse_urdf
+
+    try:
+        spec = parse_urdf(path, base, tip)
+    except ImportError as exc:
+        raise SceneError(f"scene key '{key}' needs the URDF parser: {exc}") from None
+    except ValueError as exc:
+        raise SceneError(f"scene key '{key}': {exc}") from None
+    return (
+        name or spec.name,
+        None if urdf is None else path,
+        base,
+        tip,
+        len(spec.joint_types),
+    )
+
+
+def _link_radii(v: dict, user: dict, robot: str, n: int) -> np.ndarray:
+    """``(n + 1,)`` capsule radii: the scene's list where it fits the arm, else (an arm other
+    than a UR preset, list not given) ``generic_link_radius_m`` per link + the sprayer's."""
+    radii = v["environment.link_radii_m"]
+    given = "environment.link_radii_m" in user
+    if given or robot in UR_PRESETS:
+        if radii.shape[0] != n + 1:
+            raise SceneError(
+                f"scene key 'environment.link_radii_m' must list {n + 1} radii for the "
+                f"{n}-joint {robot} (one per link, then the sprayer body), got {radii.shape[0]}"
+            )
+        return radii
+    return np.concatenate([np.full(n, v["environment.generic_link_radius_m"]), radii[-1:]])
+
+
+def _base_xyz(v: dict, user: dict, robot: str) -> np.ndarray:
+    """``(3,)`` base position: ``base.xyz_m`` when the config sets it, else the arm's entry of
+    ``base.arm_xyz_m`` if it has one (see ``scene_default.toml`` for why), else ``base.xyz_m``."""
+    if "base.xyz_m" in user or robot not in v["base.arm_xyz_m"]:
+        return v["base.xyz_m"]
+    return v["base.arm_xyz_m"][robot]
+
+
+def scene_from_dict(overrides: dict | None = None, *, base_dir=None, robot=None) -> Scene:
     """Validate ``overrides`` (nested ``{section: {key: value}}``) on top of the defaults.
+
+    Args:
+        overrides: the user's keys.
+        base_dir: folder that a relative ``robot.urdf`` is relative to (default the working
+            directory; :func:`load_scene_file` passes the file's folder).
+        robot: optional preset name that replaces ``robot.preset`` (and drops ``robot.urdf``,
+            ``robot.base_link``, ``robot.tip_link``) — ``jaxkin paint --robot``.
 
     Raises:
         SceneError: naming the offending key and its allowed range or choices, for an
-            unknown key, a wrong type, a value out of range, ``dt`` not dividing ``T``, or an
-            inconsistent stand-off band (``min ≤ nominal ≤ max``).
+            unknown key, a wrong type, a value out of range, ``dt`` not dividing ``T``, an
+            inconsistent stand-off band (``min ≤ nominal ≤ max``), a URDF file or link that
+            does not exist, both ``robot.preset`` and ``robot.urdf``, or a ``link_radii_m`` list
+            that does not fit the arm.
     """
     values = _flatten(default_config(), "defaults")
-    values.update(_flatten(overrides or {}, "config"))
-    missing = sorted(set(SCHEMA) - set(values))
+    user = _flatten(overrides or {}, "config")
+    if robot is not None:
+        if robot not in _PRESETS:
+            raise SceneError(f"robot override must be one of {list(_PRESETS)}, got {_show(robot)}")
+        user = {k: x for k, x in user.items() if k not in OPTIONAL}
+        user["robot.preset"] = robot
+    values.update(user)
+    missing = sorted(set(SCHEMA) - set(values) - set(OPTIONAL))
     if missing:
         raise SceneError(f"scene keys missing from the defaults: {missing}")
-    v = {key: _check_value(key, values[key], spec) for key, spec in SCHEMA.items()}
+    v = {key: _check_value(key, values[key], spec) for key, spec in SCHEMA.items() if key in values}
+    name, urdf, base_link, tip_link, n_joints = _resolve_robot(v, user, base_dir)
 
     T, dt = v["timing.T_s"], v["timing.dt_s"]
     n = round(T / dt)
@@ -306,8 +428,8 @@ def scene_from_dict(overrides: dict | None = None) -> Scene:
         standoff_nominal=nom,
         floor_z=v["environment.floor_z_m"],
         margin=v["environment.margin_m"],
-        link_radii=v["environment.link_radii_m"],
-        base_xyz=v["base.xyz_m"],
+        link_radii=_link_radii(v, user, name, n_joints),
+        base_xyz=_base_xyz(v, user, name),
         base_yaw=math.radians(v["base.yaw_deg"]),
         tracking_tol=v["checks.tracking_mm"] * 1e-3,
         nozzle_angle_tol=math.radians(v["checks.nozzle_angle_deg"]),
@@ -316,10 +438,15 @@ def scene_from_dict(overrides: dict | None = None) -> Scene:
         wrist_min=v["checks.wrist_min"],
         elbow_min=v["checks.elbow_min"],
         shoulder_min=v["checks.shoulder_min_m"],
+        sigma_min=v["checks.sigma_min"],
         q_margin=v["checks.q_margin_rad"],
         qdd_max=v["checks.qdd_max_radps2"],
         qddd_max=v["checks.qddd_max_radps3"],
-        robot=v["robot.preset"],
+        robot=name,
+        robot_urdf=urdf,
+        robot_base_link=base_link,
+        robot_tip_link=tip_link,
+        n_joints=n_joints,
         direction=1 if v["conveyor.direction"] == "+x" else -1,
         T=T,
         dt=dt,
@@ -381,17 +508,20 @@ def _redefinition(text: str, message: str) -> str | None:
     return f"key '{name}' is defined twice (line {n}); each key may appear once"
 
 
-def load_scene(text: str | None = None, *, source: str = "scene config") -> Scene:
+def load_scene(
+    text: str | None = None, *, source: str = "scene config", base_dir=None, robot=None
+) -> Scene:
     """Parse TOML ``text`` (``None``: the defaults) and validate it (see :func:`scene_from_dict`).
 
-    ``source`` names the text in error messages (:func:`load_scene_file` passes the file).
+    ``source`` names the text in error messages (:func:`load_scene_file` passes the file);
+    ``base_dir`` and ``robot`` as for :func:`scene_from_dict`.
 
     Raises:
         SceneError: for malformed TOML (with the parser's message; a key or table defined
             twice is named) or any invalid value.
     """
     if text is None:
-        return scene_from_dict({})
+        return scene_from_dict({}, base_dir=base_dir, robot=robot)
     text = text.removeprefix("\ufeff")
     try:
         cfg = tomllib.loads(text)
@@ -399,11 +529,12 @@ def load_scene(text: str | None = None, *, source: str = "scene config") -> Scen
         message = str(exc)
         named = _redefinition(text, message) if message.startswith(_REDEFINED) else None
         raise SceneError(f"{source} is not valid TOML: {named or message}") from None
-    return scene_from_dict(cfg)
+    return scene_from_dict(cfg, base_dir=base_dir, robot=robot)
 
 
-def load_scene_file(path) -> Scene:
-    """Read a UTF-8 TOML file (a byte-order mark is allowed) and validate it.
+def load_scene_file(path, *, robot=None) -> Scene:
+    """Read a UTF-8 TOML file (a byte-order mark is allowed) and validate it; a relative
+    ``robot.urdf`` is relative to the file's folder, ``robot`` as for :func:`scene_from_dict`.
 
     Raises:
         SceneError: naming the file when it cannot be read (missing, a folder, no permission)
@@ -424,12 +555,15 @@ def load_scene_file(path) -> Scene:
             f"{where} is not UTF-8 text: byte 0x{data[exc.start]:02x} at offset {exc.start} "
             f"(line {line}) cannot be decoded; save the file as UTF-8"
         ) from None
-    return load_scene(text, source=where)
+    import os
+
+    base_dir = os.path.dirname(os.path.abspath(path))
+    return load_scene(text, source=where, base_dir=base_dir, robot=robot)
 
 
-def default_scene() -> Scene:
-    """The shipped defaults (``scene_default.toml``)."""
-    return scene_from_dict({})
+def default_scene(robot: str | None = None) -> Scene:
+    """The shipped defaults (``scene_default.toml``), optionally with another preset ``robot``."""
+    return scene_from_dict({}, robot=robot)
 
 
 def scene_to_dict(scene: Scene) -> dict[str, Any]:
@@ -442,19 +576,45 @@ def scene_to_dict(scene: Scene) -> dict[str, Any]:
 
 
 def robot_for(scene: Scene, payload_kg=None, dtype=None):
-    """The scene's robot preset with its sprayer tool and a payload (default the scene's).
+    """The scene's robot with its sprayer tool and a payload (default the scene's).
 
-    The tool frame is the flange frame translated by ``nozzle_offset_m`` (no rotation): the
-    nozzle axis is the flange z-axis. Returns a :class:`jaxkin.robot.Robot`.
+    A UR preset is the DH model of :mod:`jaxkin.models.ur` (``family == "ur"``: closed form);
+    a shipped arm or ``robot.urdf`` is loaded by :func:`jaxkin.urdf.load_urdf` (a generic chain).
+    The tool frame is the flange (tip link) frame translated by ``nozzle_offset_m`` (no
+    rotation): the nozzle axis is the flange z-axis. Returns a :class:`jaxkin.robot.Robot`.
     """
+    from jaxkin.models import URDF_PRESETS
     from jaxkin.models.ur import PRESETS
 
     T_flange_tool = np.eye(4)
     T_flange_tool[:3, 3] = np.asarray(scene.nozzle_offset_m, float)
     payload = scene.payload_kg if payload_kg is None else payload_kg
-    return PRESETS[scene.robot](
+    kw = dict(
         T_flange_tool=T_flange_tool,
         payload_mass=payload,
         payload_com=np.asarray(scene.payload_com_m, float),
         dtype=dtype,
+    )
+    if scene.robot_urdf is not None:
+        from jaxkin.urdf import load_urdf
+
+        return load_urdf(scene.robot_urdf, scene.robot_base_link, scene.robot_tip_link, **kw)
+    if scene.robot in PRESETS:
+        return PRESETS[scene.robot](**kw)
+    return URDF_PRESETS[scene.robot](**kw)
+
+
+def robot_source(scene: Scene) -> str:
+    """One line saying how the scene's robot is built (for reports)."""
+    if scene.robot_urdf is not None:
+        ends = f"{scene.robot_base_link or 'root'} → {scene.robot_tip_link or 'leaf'}"
+        return f"URDF file {scene.robot_urdf} (chain {ends}, {scene.n_joints} joints)"
+    if scene.robot in UR_PRESETS:
+        return f"UR preset {scene.robot} (standard DH, jaxkin.models.ur; UR closed form)"
+    from jaxkin.models import ARMS
+
+    arm = ARMS[scene.robot]
+    return (
+        f"shipped URDF {arm.file} (jaxkin.models.{scene.robot}, chain {arm.base_link} → "
+        f"{arm.tip_link}, {scene.n_joints} joints; no closed form)"
     )

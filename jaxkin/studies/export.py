@@ -142,15 +142,17 @@ def urscript(
 
 
 def write_trajectory_csv(path, t, q, qd, qdd, spray) -> Path:
-    """Write the joint samples as CSV: ``t`` [s], ``q1..q6`` [rad], ``qd1..qd6`` [rad/s],
-    ``qdd1..qdd6`` [rad/s²] and ``spray`` (0/1), one row per sample ``t (n,)``."""
+    """Write the joint samples as CSV: ``t`` [s], ``q1..qN`` [rad], ``qd1..qdN`` [rad/s],
+    ``qdd1..qddN`` [rad/s²] and ``spray`` (0/1), one row per sample ``t (n,)``; ``q``, ``qd``,
+    ``qdd`` are ``(n, N)`` for an arm of ``N`` joints."""
+    n_joints = np.shape(q)[-1]
     with open(path, "w", newline="") as fh:
         w = csv.writer(fh)
         w.writerow(
             ["t"]
-            + [f"q{i}" for i in range(1, 7)]
-            + [f"qd{i}" for i in range(1, 7)]
-            + [f"qdd{i}" for i in range(1, 7)]
+            + [f"q{i}" for i in range(1, n_joints + 1)]
+            + [f"qd{i}" for i in range(1, n_joints + 1)]
+            + [f"qdd{i}" for i in range(1, n_joints + 1)]
             + ["spray"]
         )
         for k in range(len(t)):

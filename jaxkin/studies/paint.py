@@ -1,4 +1,9 @@
-"""``jaxkin paint``: plan, verify and export the UR5e painting a triangle on a moving door.
+"""``jaxkin paint``: plan, verify and export an arm (default the UR5e) painting a moving door.
+
+The scene's robot (``robot.preset``, ``robot.urdf``, or ``--robot NAME``) is a UR preset —
+via-points by LM seeded by the UR closed form, the det-J factor checks, a URScript program —
+or any other arm: via-points by LM alone, a generic singularity check (least singular value of
+the tool Jacobian), the CSV but no ``paint.script`` (URScript drives only UR controllers).
 
 Computes first (one jitted call of :func:`jaxkin.painting.planner.plan_and_verify` for the plan
 and the seed's baseline), draws the figures and the animation, then publishes the run's files
@@ -53,6 +58,11 @@ def _parser() -> argparse.ArgumentParser:
         description="Plan, verify and export the UR5e painting a triangle on a moving door.",
     )
     p.add_argument("--config", help="scene TOML overriding the shipped defaults")
+    p.add_argument(
+        "--robot",
+        help="robot preset overriding the scene's robot (a UR preset: ur3e, ur5e, ur10e, "
+        "ur16e; a shipped URDF arm: panda, xarm7, ur5, kinova_j2s6s200)",
+    )
     p.add_argument(
         "--out", default="results", help="results folder; the run is published in <out>/paint/"
     )
@@ -126,10 +136,13 @@ def _fmt(x, unit: str) -> str:
     return "[" + ", ".join(f"{v:.3g}" for v in x.ravel()) + f"] {shown}".rstrip()
 
 
-def check_rows(checks: dict) -> list[dict]:
-    """Report rows (name, description, value, limit, worst margin, pass, gating) of a check set."""
-    from jaxkin.painting.planner import CHECKS, GATING
+def check_rows(checks: dict, robot=None) -> list[dict]:
+    """Report rows (name, description, value, limit, worst margin, pass, gating) of a check set
+    (the checks of ``robot``, :func:`jaxkin.painting.checks.checks_for`; default the UR ones)."""
+    from jaxkin.painting.checks import CHECKS, GATING, checks_for
 
+    if robot is not None:
+        CHECKS, GATING = checks_for(robot)  # noqa: N806
     rows = []
     for name, desc, unit in CHECKS:
         c = checks[name]
@@ -169,12 +182,67 @@ def _summary_table(rows_plan, rows_base) -> str:
     return "\n".join(lines)
 
 
+def _ik_text(report: dict) -> str:
+    """The report's IK paragraph: LM seeded by the closed form (UR), or LM alone."""
+    s, ik, plan = report["scene"], report["plan"]["ik"], report["plan"]
+    step = (
+        f"largest joint step between neighbouring via-points {plan['max_joint_step_rad']:.3g} rad"
+    )
+    verified = (
+        f"Verified on {plan['n_fine']} samples at {s['verify_hz']:g} Hz (spray window and leads)."
+    )
+    if ik["closed_form_gap_rad"] is None:
+        return (
+            f"IK: batched Levenberg–Marquardt alone (no closed form for this arm), nozzle "
+            f"position and axis: the first via-point from {ik['seeds']} seeds around the "
+            f"mid-range configuration, then all {ik['via_points']} via-points seeded by it and "
+            f"continued from solved neighbours: {ik['converged']} converged, errors ≤ "
+            f"{ik['pos_err_max_m']:.1e} m / {ik['rot_err_max_rad']:.1e} rad, ≤ "
+            f"{ik['iterations_max']} iterations; {step}; no closed form to compare with. "
+            + verified
+        )
+    return (
+        f"IK: batched Levenberg–Marquardt over all {ik['via_points']} via-points, seeded by the "
+        f"closed form on branch {plan['branch_label']}: {ik['converged']} converged, "
+        f"errors ≤ {ik['pos_err_max_m']:.1e} m / {ik['rot_err_max_rad']:.1e} rad, "
+        f"≤ {ik['iterations_max']} iterations; LM and the closed form agree to "
+        f"{ik['closed_form_gap_rad']:.1e} rad; {step}. " + verified
+    )
+
+
+def _singularity_text(report: dict) -> str:
+    plan = report["plan"]
+    if plan["singularity_joint_distance_rad"] is None:
+        return (
+            "Least singular value of the 6×n tool Jacobian along the motion: "
+            f"{plan['singularity_min']['sigma_min']:.3g} (the UR det-J factors do not apply "
+            "to this arm)."
+        )
+    return (
+        "Closest joint-space approach to each singularity family along the path "
+        "(jaxkin.singularity.family_distances): "
+        + ", ".join(f"{k} {v:.3f} rad" for k, v in plan["singularity_joint_distance_rad"].items())
+        + "."
+    )
+
+
 def _markdown(report: dict, table: str) -> str:
     s = report["scene"]
     t = report["timing"]
-    ik = report["plan"]["ik"]
+    robot = report["robot"]
+    if report["feasible"] and robot["program"]:
+        program = "Robot program: `paint.script` (one `servoj` per row of `paint_trajectory.csv`)."
+    elif report["feasible"]:
+        program = (
+            "No robot program was written: URScript drives only UR controllers; "
+            "`paint_trajectory.csv` holds the joint trajectory."
+        )
+    else:
+        program = "No robot program was written: the plan fails a gating check."
     lines = [
         "# jaxkin paint — report",
+        "",
+        f"Robot: {robot['name']} ({robot['n_joints']} joints) — {robot['source']}.",
         "",
         f"Scene: {s['robot']} at base {s['base_xyz']} m (yaw {np.degrees(s['base_yaw']):.1f}°), "
         f"door plane y = {s['door_y']} m moving {s['conveyor_speed']} m/s "
@@ -189,25 +257,15 @@ def _markdown(report: dict, table: str) -> str:
         + ("FEASIBLE — every gating check passes**" if report["feasible"] else "INFEASIBLE**")
         + ("" if report["feasible"] else f" (failing: {', '.join(report['failing'])})"),
         "",
-        (
-            "Robot program: `paint.script` (one `servoj` per row of `paint_trajectory.csv`)."
-            if report["feasible"]
-            else "No robot program was written: the plan fails a gating check."
-        )
-        + f" Run `{report['run_id']}`; `manifest.json` lists this run's files with their "
+        program + f" Run `{report['run_id']}`; `manifest.json` lists this run's files with their "
         "SHA-256.",
         "",
-        f"IK: batched Levenberg–Marquardt over all {ik['via_points']} via-points, seeded by the "
-        f"closed form on branch {report['plan']['branch_label']}: {ik['converged']} converged, "
-        f"errors ≤ {ik['pos_err_max_m']:.1e} m / {ik['rot_err_max_rad']:.1e} rad, "
-        f"≤ {ik['iterations_max']} iterations; LM and the closed form agree to "
-        f"{ik['closed_form_gap_rad']:.1e} rad. Verified on "
-        f"{report['plan']['n_fine']} samples at {s['verify_hz']:g} Hz (spray window and leads).",
+        _ik_text(report),
         "",
         table,
         "",
         "Margins are limit minus value (worst joint / link); positive passes. "
-        "Torques are recursive Newton–Euler with the published UR5e inertias and the payload; "
+        f"Torques are recursive Newton–Euler with {robot['inertias']} and the payload; "
         "the seed checked only static gravity torques: peak "
         f"{report['plan']['static_gravity_peak_Nm']} N·m (plan path).",
         "",
@@ -216,12 +274,7 @@ def _markdown(report: dict, table: str) -> str:
         f"±{100 * s['speed_band']:.0f} % (seed timing: "
         f"{100 * report['baseline']['speed_share']:.1f} %). "
         f"Largest geometric distance of the nozzle from the triangle: "
-        f"{1e3 * report['plan']['path_error_max_m']:.4g} mm. Closest joint-space approach to "
-        "each singularity family along the path (jaxkin.singularity.family_distances): "
-        + ", ".join(
-            f"{k} {v:.3f} rad" for k, v in report["plan"]["singularity_joint_distance_rad"].items()
-        )
-        + ".",
+        f"{1e3 * report['plan']['path_error_max_m']:.4g} mm. " + _singularity_text(report),
         "",
         "## Timing",
         "",
@@ -315,9 +368,19 @@ def _main(argv: list[str] | None, clock) -> int:
     log = _Log(args.quiet, _common.Stopwatch())
     os.environ.setdefault("JAX_PLATFORMS", "cpu")
     # the input and every output folder are checked before anything is computed
-    from jaxkin.painting.scene import default_scene, load_scene_file, robot_for, scene_to_dict
+    from jaxkin.painting.scene import (
+        default_scene,
+        load_scene_file,
+        robot_for,
+        robot_source,
+        scene_to_dict,
+    )
 
-    scene = load_scene_file(args.config) if args.config else default_scene()
+    robot_arg = args.robot
+    if args.config:
+        scene = load_scene_file(args.config, robot=robot_arg)
+    else:
+        scene = default_scene(robot_arg)
     out_dir = _io.check_run_folder(args.out, RUN_NAME, "--out")
     fig_dir = None if args.no_figures else _io.check_folder(args.figures, "--figures")
     cache_path = _cache_folder(args)
@@ -356,11 +419,12 @@ def _main(argv: list[str] | None, clock) -> int:
     q, qd, qdd = (np.asarray(extras[k]) for k in ("q_csv", "qd_csv", "qdd_csv"))
     spray = (t_csv >= -1e-12) & (t_csv <= scene.T + 1e-12)
 
-    rows = {key: check_rows(out[key][2]) for key in ("plan", "baseline")}
+    rows = {key: check_rows(out[key][2], robot) for key in ("plan", "baseline")}
     failing = planner.failing_checks(out["plan"][2])
     feasible = not failing
+    is_ur = robot.family == "ur"
     script = None
-    if feasible:  # a robot program only for a plan that passed every gating check
+    if feasible and is_ur:  # a robot program only for a UR plan that passed every check
         try:
             script = urscript(robot, t_csv, q, spray, dt=dt, qdd_max=float(scene.qdd_max))
         except ValueError as exc:
@@ -368,19 +432,42 @@ def _main(argv: list[str] | None, clock) -> int:
 
     def summary(key):
         p, m, _ = out[key]
+        branch = int(p.branch)
+        ik = dict(
+            method="Levenberg–Marquardt (jaxkin.ik), all via-points in one batched call, "
+            "seeded by the UR closed form on the chosen branch",
+            converged=int(np.sum(np.asarray(p.valid))),
+            via_points=int(np.asarray(p.valid).shape[0]),
+            pos_err_max_m=float(np.max(p.ik_pos_err)),
+            rot_err_max_rad=float(np.max(p.ik_rot_err)),
+            iterations_max=int(np.max(p.ik_iterations)),
+            closed_form_gap_rad=float(p.closed_form_gap),
+        )
+        if not is_ur:
+            ik.update(
+                method="Levenberg–Marquardt (jaxkin.ik) alone, axis mode: the first via-point "
+                "from fixed seeds around the mid-range configuration, then every via-point "
+                f"seeded by it and {planner.CONTINUATION_ROUNDS} continuation rounds from "
+                "solved neighbours (no closed form for this arm)",
+                seeds=planner.N_SEEDS,
+                closed_form_gap_rad=None,
+            )
+        if is_ur:
+            sing_min = dict(
+                wrist=float(np.min(m["wrist"])),
+                elbow=float(np.min(m["elbow"])),
+                shoulder_m=float(np.min(m["shoulder"])),
+            )
+            sing_dist = dict(
+                zip(("wrist", "elbow", "shoulder"), _to_py(m["family_dist_min"]), strict=True)
+            )
+        else:
+            sing_min, sing_dist = dict(sigma_min=float(np.min(m["sigma_min"]))), None
         return dict(
-            branch=int(p.branch),
-            branch_label=BRANCH_LABELS[int(p.branch)],
-            ik=dict(
-                method="Levenberg–Marquardt (jaxkin.ik), all via-points in one batched call, "
-                "seeded by the UR closed form on the chosen branch",
-                converged=int(np.sum(np.asarray(p.valid))),
-                via_points=int(np.asarray(p.valid).shape[0]),
-                pos_err_max_m=float(np.max(p.ik_pos_err)),
-                rot_err_max_rad=float(np.max(p.ik_rot_err)),
-                iterations_max=int(np.max(p.ik_iterations)),
-                closed_form_gap_rad=float(p.closed_form_gap),
-            ),
+            branch=branch,
+            branch_label=BRANCH_LABELS[branch] if branch >= 0 else "none",
+            ik=ik,
+            max_joint_step_rad=float(p.max_step),
             n_fine=int(np.asarray(m["t"]).shape[0]),
             checks=rows[key],
             failing=planner.failing_checks(out[key][2]),
@@ -395,19 +482,26 @@ def _main(argv: list[str] | None, clock) -> int:
             path_error_max_m=float(m["path_error_max"]),
             speed_share=float(m["speed_share"]),
             nominal_speed_mps=float(m["nominal_speed"]),
-            singularity_min=dict(
-                wrist=float(np.min(m["wrist"])),
-                elbow=float(np.min(m["elbow"])),
-                shoulder_m=float(np.min(m["shoulder"])),
-            ),
-            singularity_joint_distance_rad=dict(
-                zip(("wrist", "elbow", "shoulder"), _to_py(m["family_dist_min"]), strict=True)
-            ),
+            singularity_min=sing_min,
+            singularity_joint_distance_rad=sing_dist,
         )
 
     report = dict(
         feasible=feasible,
         failing=failing,
+        robot=dict(
+            name=robot.name,
+            family=robot.family,
+            n_joints=robot.n_joints,
+            joint_names=list(robot.joint_names),
+            source=robot_source(scene),
+            closed_form=is_ur,
+            inertias="the published UR inertias" if is_ur else "the URDF's link inertials",
+            program="paint.script" if is_ur else None,
+            program_note=None
+            if is_ur
+            else "no paint.script: URScript drives only UR controllers (CSV written)",
+        ),
         scene=scene_to_dict(scene),
         plan=summary("plan"),
         baseline=summary("baseline"),
@@ -433,9 +527,10 @@ def _main(argv: list[str] | None, clock) -> int:
         from jaxkin.painting.workspace import reachable_solutions
         from jaxkin.studies import paint_figures as viz
 
-        X, Z = np.meshgrid(WORKSPACE_X, WORKSPACE_Z)
-        count = jax.device_get(jax.jit(reachable_solutions)(scene, robot, X, Z))
-        extras.update(ws_x=X, ws_z=Z, ws_count=count)
+        if is_ur:  # the solution-count map needs the closed form
+            X, Z = np.meshgrid(WORKSPACE_X, WORKSPACE_Z)
+            count = jax.device_get(jax.jit(reachable_solutions)(scene, robot, X, Z))
+            extras.update(ws_x=X, ws_z=Z, ws_count=count)
         written = viz.paint_figures(
             scene, robot, out, extras, fig_dir, gif=not args.no_gif, task=task
         )
@@ -479,9 +574,12 @@ def _main(argv: list[str] | None, clock) -> int:
         f"({1e3 * cpu_s:.2f} ms CPU); load average {load[0] if load else 'n/a'}"
     )
     if feasible:
-        print(
-            f"result: FEASIBLE — every gating check passes; robot program {run.link}/paint.script"
+        program = (
+            f"robot program {run.link}/paint.script"
+            if script is not None
+            else f"no URScript for a non-UR arm; trajectory {run.link}/paint_trajectory.csv"
         )
+        print(f"result: FEASIBLE — every gating check passes; {program}")
         return exit_code
     worst = {r["name"]: r for r in rows["plan"]}
     details = "; ".join(

@@ -184,17 +184,23 @@ def fig_workspace(scene, grid_x, grid_z, n_solutions, m) -> Figure:
     return fig
 
 
-def fig_joints(scene, m, mb, q_max) -> Figure:
-    """Joint positions vs time with the position limits."""
+def _color(j: int) -> str:
+    return _COLORS[j] if j < len(_COLORS) else f"C{j % 10}"
+
+
+def fig_joints(scene, m, mb, q_max, names=JOINT_NAMES, ur_elbow=True) -> Figure:
+    """Joint positions vs time (``names``: one per joint) with the UR elbow limit ±π when
+    ``ur_elbow``."""
     fig = new_figure(8, 4.5)
     ax = fig.add_subplot()
     _spray_shade(ax, scene.T)
     t = np.asarray(m["t"])
-    for j in range(6):
-        ax.plot(t, np.asarray(m["q"])[:, j], color=_COLORS[j], label=JOINT_NAMES[j])
-        ax.plot(t, np.asarray(mb["q"])[:, j], color=_COLORS[j], ls=":", lw=1)
-    ax.axhline(np.pi, color="k", ls="--", lw=1, label="elbow limit ±π")
-    ax.axhline(-np.pi, color="k", ls="--", lw=1)
+    for j in range(len(names)):
+        ax.plot(t, np.asarray(m["q"])[:, j], color=_color(j), label=names[j])
+        ax.plot(t, np.asarray(mb["q"])[:, j], color=_color(j), ls=":", lw=1)
+    if ur_elbow:
+        ax.axhline(np.pi, color="k", ls="--", lw=1, label="elbow limit ±π")
+        ax.axhline(-np.pi, color="k", ls="--", lw=1)
     ax.set_xlabel("time [s] (0 = spray opens)")
     ax.set_ylabel("joint angle [rad]")
     ax.set_title("Joint positions (solid: plan, dotted: seed timing)")
@@ -202,16 +208,17 @@ def fig_joints(scene, m, mb, q_max) -> Figure:
     return fig
 
 
-def fig_velocities(scene, m, mb, qd_max) -> Figure:
+def fig_velocities(scene, m, mb, qd_max, names=JOINT_NAMES) -> Figure:
     """Joint velocities vs time against the limits, plan and seed timing."""
     fig = new_figure(10, 4.2)
     for k, (mm, title) in enumerate(((m, "plan (corner-aware timing)"), (mb, "seed timing"))):
         ax = fig.add_subplot(1, 2, k + 1)
         _spray_shade(ax, scene.T)
         t = np.asarray(mm["t"])
-        for j in range(6):
-            ax.plot(t, np.asarray(mm["qd"])[:, j], color=_COLORS[j], label=JOINT_NAMES[j])
-        limit_lines(ax, float(np.max(qd_max)), label="limit ±π rad/s")
+        for j in range(len(names)):
+            ax.plot(t, np.asarray(mm["qd"])[:, j], color=_color(j), label=names[j])
+        top = float(np.max(qd_max))
+        limit_lines(ax, top, label="limit ±π rad/s" if names is JOINT_NAMES else "largest limit")
         ax.set_xlabel("time [s]")
         ax.set_ylabel("joint velocity [rad/s]")
         ax.set_title(title)
@@ -220,13 +227,14 @@ def fig_velocities(scene, m, mb, qd_max) -> Figure:
     return fig
 
 
-def fig_torques(scene, m, mb, tau_max) -> Figure:
+def fig_torques(scene, m, mb, tau_max, names=JOINT_NAMES) -> Figure:
     """RNEA torques (payload and rated payload) and static gravity torques vs the limits."""
-    fig = new_figure(11, 7.5)
+    cols = (len(names) + 1) // 2
+    fig = new_figure(11 * cols / 3, 7.5)
     t = np.asarray(m["t"])
     tau_max = np.asarray(tau_max)
-    for j in range(6):
-        ax = fig.add_subplot(2, 3, j + 1)
+    for j in range(len(names)):
+        ax = fig.add_subplot(2, cols, j + 1)
         _spray_shade(ax, scene.T)
         ax.plot(t, np.asarray(mb["tau"])[:, j], color="C3", lw=1, label="seed timing (RNEA)")
         ax.plot(t, np.asarray(m["tau_rated"])[:, j], color="C1", lw=1, label="plan, rated payload")
@@ -242,7 +250,7 @@ def fig_torques(scene, m, mb, tau_max) -> Figure:
         limit_lines(ax, float(tau_max[j]), color="k")
         lim = 1.3 * tau_max[j]
         ax.set_ylim(-lim, lim)
-        ax.set_title(f"{JOINT_NAMES[j]} (limit ±{tau_max[j]:.0f} N·m)", fontsize=9)
+        ax.set_title(f"{names[j]} (limit ±{tau_max[j]:.0f} N·m)", fontsize=9)
         ax.set_xlabel("time [s]")
         ax.set_ylabel("torque [N·m]")
         if j == 0:
@@ -282,7 +290,9 @@ def fig_nozzle_door(scene, m, vertices, door_origin) -> Figure:
     return fig
 
 
-def fig_robot_snapshots(scene, chain, times, door_origin) -> Figure:
+def fig_robot_snapshots(
+    scene, chain, times, door_origin, label="UR5e (frames 0–6, nozzle)"
+) -> Figure:
     """The robot at start / middle / end of the spray window with the door."""
     fig = new_figure(12, 4.4)
     doors = [_door_corners(scene, float(door_origin(tt)[0])) for tt in times]
@@ -293,7 +303,7 @@ def fig_robot_snapshots(scene, chain, times, door_origin) -> Figure:
         ax = fig.add_subplot(1, 3, k + 1, projection="3d")
         d = doors[k]
         ax.plot(d[:, 0], d[:, 1], d[:, 2], color="C1", lw=1.5, label="door")
-        draw_robot(ax, pts, label="UR5e (frames 0–6, nozzle)")
+        draw_robot(ax, pts, label=label)
         ax.plot(*pts[-1], "r*", ms=8, label="nozzle")
         fz = float(scene.floor_z)
         ax.plot([-0.6, 0.6, 0.6, -0.6, -0.6], [-0.4, -0.4, 0.6, 0.6, -0.4], [fz] * 5, "0.6", lw=1)
@@ -359,8 +369,11 @@ def paint_figures(
     """Draw every figure of the painting study into ``fig_dir``; returns the written paths.
 
     ``out`` is :func:`jaxkin.painting.planner.plan_and_verify`'s result and ``extras`` the study's
-    figure arrays (``ws_x``, ``ws_z``, ``ws_count`` reachable-workspace grid; ``chain``
-    ``(F, 8, 3)`` robot points at ``chain_t``, the first 3 the snapshots), as host arrays.
+    figure arrays (``ws_x``, ``ws_z``, ``ws_count`` reachable-workspace grid, UR only;
+    ``chain`` ``(F, n + 2, 3)`` robot points at ``chain_t``, the first 3 the snapshots), as
+    host arrays. For an arm without the UR closed form the placement figure (drawn from the
+    UR reach and wrist keep-out) and the workspace figure (closed-form solution counts) are
+    not drawn; the others show its ``n`` joints by their names.
     """
     fig_dir = Path(fig_dir)
     _, m, _ = out["plan"]
@@ -370,27 +383,38 @@ def paint_figures(
         return np.asarray(task.door_origin(scene, np.asarray(t, float)))
 
     written = []
-    reach = float(-robot.a[1] - robot.a[2] + robot.d[5])
-    written.append(
-        save(fig_placement(scene, m, reach, float(robot.d[3])), fig_dir / "paint_placement.png")
-    )
+    ur = robot.family == "ur"
+    names = JOINT_NAMES if ur else tuple(robot.joint_names)
+    if ur:
+        reach = float(-robot.a[1] - robot.a[2] + robot.d[5])
+        written.append(
+            save(fig_placement(scene, m, reach, float(robot.d[3])), fig_dir / "paint_placement.png")
+        )
     written.append(save(fig_path(scene, m, door_origin), fig_dir / "paint_path3d.png"))
+    if "ws_count" in extras:
+        written.append(
+            save(
+                fig_workspace(scene, extras["ws_x"], extras["ws_z"], extras["ws_count"], m),
+                fig_dir / "paint_workspace.png",
+            )
+        )
     written.append(
         save(
-            fig_workspace(scene, extras["ws_x"], extras["ws_z"], extras["ws_count"], m),
-            fig_dir / "paint_workspace.png",
+            fig_joints(scene, m, mb, np.asarray(robot.q_max), names, ur_elbow=ur),
+            fig_dir / "paint_joints.png",
         )
     )
     written.append(
-        save(fig_joints(scene, m, mb, np.asarray(robot.q_max)), fig_dir / "paint_joints.png")
-    )
-    written.append(
         save(
-            fig_velocities(scene, m, mb, np.asarray(robot.qd_max)), fig_dir / "paint_velocities.png"
+            fig_velocities(scene, m, mb, np.asarray(robot.qd_max), names),
+            fig_dir / "paint_velocities.png",
         )
     )
     written.append(
-        save(fig_torques(scene, m, mb, np.asarray(robot.tau_max)), fig_dir / "paint_torques.png")
+        save(
+            fig_torques(scene, m, mb, np.asarray(robot.tau_max), names),
+            fig_dir / "paint_torques.png",
+        )
     )
     written.append(
         save(
@@ -401,7 +425,13 @@ def paint_figures(
     chain, chain_t = np.asarray(extras["chain"]), np.asarray(extras["chain_t"])
     written.append(
         save(
-            fig_robot_snapshots(scene, chain[:3], chain_t[:3], door_origin),
+            fig_robot_snapshots(
+                scene,
+                chain[:3],
+                chain_t[:3],
+                door_origin,
+                *(() if ur else (f"{robot.name} (frames 0–{robot.n_joints}, nozzle)",)),
+            ),
             fig_dir / "paint_robot.png",
         )
     )
