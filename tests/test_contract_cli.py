@@ -23,6 +23,7 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from jaxkin import cli
+from jaxkin.models import urdf_path
 from jaxkin.studies import _io
 from jaxkin.studies import paint as paint_study
 from jaxkin.studies import place as place_study
@@ -74,6 +75,26 @@ PAINT_CASES = {
     "value out of range": (
         lambda d: ["--config", str(_write(d / "s.toml", "[timing]\nT_s = -1\n"))],
         r"'timing.T_s' must be in \(0, 60\] s, got -1",
+    ),
+    "robot unknown": (
+        lambda d: ["--robot", "kuka"],
+        r"robot override must be one of \[.*'panda'.*got 'kuka'",
+    ),
+    "urdf missing": (
+        lambda d: ["--config", str(_write(d / "s.toml", '[robot]\nurdf = "arm.urdf"\n'))],
+        r"scene key 'robot.urdf': no such file '.*arm.urdf'",
+    ),
+    "urdf link missing": (
+        lambda d: [
+            "--config",
+            str(
+                _write(
+                    d / "s.toml",
+                    f'[robot]\nurdf = "{urdf_path("panda")}"\ntip_link = "no_link"\n',
+                )
+            ),
+        ],
+        r"scene key 'robot.urdf'.*no_link",
     ),
     "repeats 0": (lambda d: ["--repeats", "0"], r"--repeats must be at least 1, got 0"),
     "repeats not a number": (lambda d: ["--repeats", "x"], r"argument --repeats: invalid int"),
