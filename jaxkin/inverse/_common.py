@@ -9,7 +9,7 @@ import jax.numpy as jnp
 import numpy as np
 
 from jaxkin import lie
-from jaxkin.robot import N_JOINTS, Robot, validate_robot
+from jaxkin.robot import Robot, validate_robot
 
 # XLA:CPU compile options for the solver's jits: LLVM's expensive passes cost seconds of compile
 # time on these large fused elementwise graphs and buy no measurable run time here
@@ -82,13 +82,9 @@ def _is_concrete(x) -> bool:
     return x is not None and not isinstance(x, jax.core.Tracer)
 
 
-def _rigid_tol(dtype) -> float:
-    """Tolerance of the rigid-transform test: 1e-6 in float64, 1e-4 in float32."""
-    return 1e-6 if dtype == jnp.float64 else 1e-4
-
-
 def _rigidity_errors(T: jax.Array):
-    """``(|R·Rᵀ − I|_max, |det R − 1|, |last row − (0, 0, 0, 1)|_max)``, each ``(...)``."""
+    """``(|R·Rᵀ − I|_max, |det R − 1|, |last row − (0, 0, 0, 1)|_max)``, each ``(...)``: the
+    traced (jnp) form of :func:`jaxkin.lie.rigid_errors`."""
     R = T[..., :3, :3]
     err_orth = jnp.max(
         jnp.abs(_mm(R, jnp.swapaxes(R, -1, -2)) - jnp.eye(3, dtype=T.dtype)), (-2, -1)
@@ -103,42 +99,37 @@ def _rigidity_errors(T: jax.Array):
 
 
 def _rigid(T: jax.Array) -> jax.Array:
-    """``(...)`` bool: the block is finite and a rigid transform within :func:`_rigid_tol` (the
-    traced form of the check :func:`_check_target` makes on concrete input)."""
-    atol = _rigid_tol(T.dtype)
+    """``(...)`` bool: the block is finite and a rigid transform within
+    :func:`jaxkin.lie.rigid_atol` — the traced form of :func:`jaxkin.lie.check_rigid` (the
+    check :func:`_check_target` makes on concrete input)."""
+    atol = lie.rigid_atol(T.dtype)
     e1, e2, e3 = _rigidity_errors(T)
     return (e1 <= atol) & (e2 <= atol) & (e3 <= atol) & jnp.all(jnp.isfinite(T), axis=(-2, -1))
 
 
 def _check_target(T, name: str = "T_target") -> jax.Array:
-    """Dtype and shape checks always; for concrete input, every finite block must be a rigid
-    transform (NaN blocks are allowed: they are reported through the failure flags). Traced
-    input is checked by :func:`_rigid` inside the solvers instead."""
+    """Dtype and shape checks always; for concrete input :func:`jaxkin.lie.check_rigid` (every
+    finite block a rigid transform; NaN blocks are allowed: they are reported through the
+    failure flags). Traced input is checked by :func:`_rigid` inside the solvers instead."""
     T = _as_float(T, name)
     if T.ndim < 2 or T.shape[-2:] != (4, 4):
         raise ValueError(f"{name} must have shape (..., 4, 4), got {tuple(T.shape)}")
-    if _is_concrete(T) and T.size:
-        errs = [np.asarray(e).reshape(-1) for e in _rigidity_errors(T)]
-        finite = np.all(np.isfinite(np.asarray(T)), axis=(-2, -1)).reshape(-1)
-        atol = _rigid_tol(T.dtype)
-        bad = finite & ((errs[0] > atol) | (errs[1] > atol) | (errs[2] > atol))
-        if np.any(bad):
-            k = int(np.flatnonzero(bad)[0])
-            raise ValueError(
-                f"{name} must hold rigid transforms (orthonormal rotation block with det +1, "
-                f"last row 0 0 0 1); block {k} of {int(bad.size)} is not "
-                f"(|RRᵀ−I| = {errs[0][k]:.2e}, |det R − 1| = {errs[1][k]:.2e}, "
-                f"|last row − (0,0,0,1)| = {errs[2][k]:.2e}; tolerance {atol:g})"
-            )
+    if _is_concrete(T):
+        lie.check_rigid(T, name, skip_non_finite=True)
     return T
 
 
-def _check_q_like(x, name: str, dtype, *, finite: bool = True) -> jax.Array:
-    """A ``(..., 6)`` joint-space argument cast to ``dtype``; concrete values must be finite
+def _n_joints(robot: Robot) -> int:
+    """The number of joints ``n`` of the arm (static)."""
+    return int(robot.q_min.shape[-1])
+
+
+def _check_q_like(x, name: str, dtype, n: int, *, finite: bool = True) -> jax.Array:
+    """A ``(..., n)`` joint-space argument cast to ``dtype``; concrete values must be finite
     when ``finite`` (traced ones are flagged by the solvers)."""
     x = _as_float(x, name)
-    if x.ndim < 1 or x.shape[-1] != N_JOINTS:
-        raise ValueError(f"{name} must have shape (..., {N_JOINTS}), got {tuple(x.shape)}")
+    if x.ndim < 1 or x.shape[-1] != n:
+        raise ValueError(f"{name} must have shape (..., {n}), got {tuple(x.shape)}")
     if finite and _is_concrete(x) and not bool(jnp.all(jnp.isfinite(x))):
         k = int(np.flatnonzero(~np.all(np.isfinite(np.asarray(x)), axis=-1).reshape(-1))[0])
         raise ValueError(f"{name} must be finite; row {k} (flattened) holds NaN or inf")

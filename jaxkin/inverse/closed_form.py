@@ -320,7 +320,7 @@ def _prepare_analytic(robot, T_target, T_world_base, q_near, tol, what):
         T_world_base = _check_target(T_world_base, "T_world_base").astype(dtype)
         shapes["T_world_base"] = T_world_base.shape[:-2]
     if q_near is not None:
-        q_near = _check_q_like(q_near, "q_near", dtype)
+        q_near = _check_q_like(q_near, "q_near", dtype, N_JOINTS)
         shapes["q_near"] = q_near.shape[:-1]
     _broadcast_batches(shapes)
     if tol is None:
@@ -389,7 +389,7 @@ def branch_index(robot: Robot, q) -> jax.Array:
     _check_robot(robot)
     _require_ur(robot, "branch_index")
     q = _as_float(q, "q")
-    q = _check_q_like(q, "q", q.dtype)
+    q = _check_q_like(q, "q", q.dtype, N_JOINTS)
     robot = robot.astype(q.dtype) if robot.dtype != q.dtype else robot
     finite = jnp.all(jnp.isfinite(q), axis=-1)
     q = jnp.where(finite[..., None], q, 0.0)

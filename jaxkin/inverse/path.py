@@ -9,10 +9,10 @@ import jax.numpy as jnp
 import numpy as np
 
 from jaxkin.angles import unwrap
-from jaxkin.inverse._common import _check_q_like, _check_robot, _check_target, _jit
+from jaxkin.inverse._common import _check_q_like, _check_robot, _check_target, _jit, _n_joints
 from jaxkin.inverse.closed_form import BRANCH_LABELS, _analytic_core
 from jaxkin.inverse.lm import _MODES, IKConfig, _check_spin_weight, _ik_jit
-from jaxkin.robot import N_JOINTS, Robot
+from jaxkin.robot import Robot
 
 # ---------------------------------------------------------------------------------------
 # paths
@@ -25,7 +25,8 @@ class PathResult:
     """Output of :func:`ik_path` (a pytree).
 
     Attributes:
-        q: ``(N, 6)`` joint path [rad], one arm branch, unwrapped (no 2π jumps), in limits.
+        q: ``(N, n)`` joint path [rad or m], one arm branch (UR family), unwrapped (no 2π
+            jumps), in limits.
         converged: ``(N,)`` bool per via-point.
         pos_err: ``(N,)`` [m]; rot_err: ``(N,)`` [rad] (axis mode: angle between tool axes).
         max_step: ``()`` largest ``|q[k+1] − q[k]|`` over joints and via-points [rad] (0 for
@@ -72,8 +73,8 @@ def ik_path(
     largest joint step reported. Other robots: every via-point is seeded with ``q_start``.
 
     In axis mode the spin about the tool axis is free: with ``q_ref=None`` each via-point stays
-    at the configuration nearest its seed (the target's own spin); pass ``q_ref`` (``(6,)`` or
-    ``(N, 6)``, e.g. a comfortable configuration) and/or ``spin_weight`` to use the freedom (see
+    at the configuration nearest its seed (the target's own spin); pass ``q_ref`` (``(n,)`` or
+    ``(N, n)``, e.g. a comfortable configuration) and/or ``spin_weight`` to use the freedom (see
     :func:`ik`).
 
     Args:
@@ -81,7 +82,7 @@ def ik_path(
         T_targets: ``(N, 4, 4)`` tool poses in the world, in path order.
         T_world_base: optional ``(4, 4)`` base pose.
         mode: ``"axis"`` (default: position + tool axis) or ``"pose"``.
-        q_start: optional ``(6,)`` configuration the path should start near (required for a
+        q_start: optional ``(n,)`` configuration the path should start near (required for a
             non-UR robot).
         config, q_ref, spin_weight: passed to :func:`ik`.
         branch: force a branch index (0..7) instead of choosing one.
@@ -89,8 +90,8 @@ def ik_path(
         :class:`PathResult`. Differentiable like :func:`ik` (the branch choice is discrete).
     Raises:
         ValueError: as :func:`ik`; also zero targets (one is a valid path), a ``branch``
-            outside 0..7, ``T_world_base`` other than ``(4, 4)``, ``q_ref`` other than ``(6,)``
-            or ``(N, 6)``.
+            outside 0..7, ``T_world_base`` other than ``(4, 4)``, ``q_ref`` other than ``(n,)``
+            or ``(N, n)``.
     """
     _check_robot(robot)
     if mode not in _MODES:
@@ -103,12 +104,13 @@ def ik_path(
     if T_targets.shape[0] == 0:
         raise ValueError("T_targets must hold at least one pose, got shape (0, 4, 4)")
     n = T_targets.shape[0]
+    n_joints = _n_joints(robot)
     dtype = T_targets.dtype
     robot = robot.astype(dtype) if robot.dtype != dtype else robot
     if q_start is not None:
-        q_start = _check_q_like(q_start, "q_start", dtype)
-        if q_start.shape != (N_JOINTS,):
-            raise ValueError(f"q_start must have shape ({N_JOINTS},), got {q_start.shape}")
+        q_start = _check_q_like(q_start, "q_start", dtype, n_joints)
+        if q_start.shape != (n_joints,):
+            raise ValueError(f"q_start must have shape ({n_joints},), got {q_start.shape}")
     if branch is not None and (
         isinstance(branch, bool) or not isinstance(branch, int | np.integer) or not 0 <= branch < 8
     ):
@@ -120,10 +122,10 @@ def ik_path(
         if T_world_base.shape != (4, 4):
             raise ValueError(f"T_world_base must have shape (4, 4), got {T_world_base.shape}")
     if q_ref is not None:
-        q_ref = _check_q_like(q_ref, "q_ref", dtype)
-        if q_ref.shape not in ((N_JOINTS,), (n, N_JOINTS)):
+        q_ref = _check_q_like(q_ref, "q_ref", dtype, n_joints)
+        if q_ref.shape not in ((n_joints,), (n, n_joints)):
             raise ValueError(
-                f"q_ref must have shape ({N_JOINTS},) or ({n}, {N_JOINTS}) for {n} targets, "
+                f"q_ref must have shape ({n_joints},) or ({n}, {n_joints}) for {n} targets, "
                 f"got {q_ref.shape}"
             )
     return _ik_path_jit(
@@ -160,9 +162,11 @@ def _ik_path_jit(robot, T_targets, T_world_base, q_start, config, q_ref, spin_we
             k = jnp.argmin(score).astype(jnp.int32)
         seed = paths[k]
     else:
-        seed = jnp.broadcast_to(q_start, T_targets.shape[:-2] + (N_JOINTS,))
+        seed = jnp.broadcast_to(q_start, T_targets.shape[:-2] + q_start.shape[-1:])
         k = jnp.asarray(-1, jnp.int32)
-    res = _ik_jit(robot, T_targets, seed, T_world_base, config, q_ref, spin_weight, mode, False)
+    res = _ik_jit(
+        robot, T_targets, seed, T_world_base, config, q_ref, spin_weight, None, mode, False, 0
+    )
     # ik stays next to its seeds; the unwrapping only matters for the joint-step report
     max_step = jnp.max(jnp.abs(jnp.diff(res.q, axis=0)), initial=0.0)
     return PathResult(
