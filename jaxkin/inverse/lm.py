@@ -1,5 +1,10 @@
 """Batched Levenberg–Marquardt IK for any serial arm: hard limits, redundancy resolved towards
-``q_ref``, random restarts of the failing targets, axis mode and implicit gradients."""
+``q_ref``, random restarts of the failing targets, axis mode and implicit gradients.
+
+Why one module of over 1000 lines: the residuals and steps, the work-queue solve with its
+restarts, and the implicit-derivative rule share the per-mode constraint definitions and the
+solve's state; the sections below (settings and result · residuals and steps · the solve ·
+implicit differentiation · the public solver) are the seams along which it is to be split."""
 
 from __future__ import annotations
 
