@@ -5,6 +5,11 @@ actuated joints between two links; :func:`load_urdf` builds the :class:`~jaxkin.
 Reading needs the optional parser ``yourdfpy`` (``pip install 'jaxkin[urdf]'``); meshes are never
 loaded. :func:`write_urdf` needs only the standard library. The conventions (canonical joint
 frames, folded fixed joints and inertials) and the errors are described in ``docs/robots.md``.
+
+Why one module of about 700 lines: reading is one concern in four steps — the XML checks that
+make every error name its element (yourdfpy recovers broken XML silently and defaults missing
+inertia entries), the link tree, the chain geometry and the folded inertials — and writing is
+its inverse, sharing the rigid-body helpers and the conventions.
 """
 
 from __future__ import annotations
