@@ -1,5 +1,8 @@
 """The robot model: a frozen JAX pytree of arrays, built and validated once.
 
+(About 570 lines: the model, its validation and its three constructors — any chain, a DH table
+standard or modified, and the structural pattern of the links — are one concern.)
+
 Conventions (used throughout jaxkin):
 
 * Standard Denavit–Hartenberg: ``T_{i-1,i} = Rz(θ_i + θ_off_i) · Tz(d_i) · Tx(a_i) · Rx(α_i)``.

@@ -29,7 +29,9 @@ included) and returns every metric as arrays plus a table of checks (value, limi
 pass). Everything is jittable: :func:`plan_and_verify` runs both laws — the corner-aware one
 and the seed's constant-speed baseline — as one batched computation.
 
-The checks and their limits are :mod:`jaxkin.painting.checks`.
+The checks and their limits are :mod:`jaxkin.painting.checks`. (About 560 lines: the plan and
+its via-point IK for the UR family and for any other arm; the via-point IK is the seam along
+which it is to be split.)
 """
 
 from __future__ import annotations

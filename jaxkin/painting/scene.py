@@ -1,5 +1,8 @@
 """The painting scene: one validated configuration for robot, tool, conveyor, door and checks.
 
+(About 600 lines because the schema, its TOML reading and its validation are one concern: each
+key's type, range and error message stand next to the others.)
+
 The defaults live in ``scene_default.toml`` (shipped with the package, the task's documented
 defaults); a user file overrides any subset of its keys. :func:`load_scene_file` reads a UTF-8
 file, :func:`load_scene` parses TOML text, :func:`scene_from_dict` validates a nested mapping:

@@ -14,6 +14,9 @@ Exit code 0 when every gating check passes, 1 when the plan is infeasible (the f
 are named with their margins; the report is written, no robot program), 2 for a bad command
 line, configuration or output folder (checked before the computation; nothing is written), 3
 for an internal error.
+
+(About 600 lines: the command's options, the run, and the report it writes — its JSON fields and
+its Markdown — belong together; the figures and the exports are their own modules.)
 """
 
 from __future__ import annotations
