@@ -18,6 +18,7 @@ from jaxkin.studies import bench_chain, tables
 @pytest.fixture(scope="module")
 def tiny_record(tmp_path_factory):
     """A tiny run through the command line (pinned child): the fast path and the Panda."""
+    pytest.importorskip("pytorch_kinematics", reason="the peers come with the bench extra")
     out = tmp_path_factory.mktemp("bench_chain")
     argv = ["--quick", "--n", "80", "--arms", "ur5e_dh", "panda", "--out", str(out)]
     assert bench_chain.main(argv) == 0
