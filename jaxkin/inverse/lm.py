@@ -31,7 +31,7 @@ from jaxkin.inverse._common import (
     _rigid,
 )
 from jaxkin.inverse.closed_form import _analytic_core
-from jaxkin.kinematics import fk, fk_and_jacobian
+from jaxkin.kinematics import fk, fk_and_jacobian, fk_reference
 from jaxkin.robot import Robot
 
 # ---------------------------------------------------------------------------------------
@@ -633,35 +633,13 @@ def _finish(mode, robot, q, T_t, q_ref, spin_w, dtype):
 # ---------------------------------------------------------------------------------------
 
 
-def _fk_single(robot: Robot, q, T_wb):
-    """Tool pose of one configuration ``(n,)`` as a chain of 4×4 products: a small graph (fast
-    to compile under nested ``jacfwd``/``grad``), used only in the implicit-gradient rule."""
-    theta = q + robot.theta_offset
-    c, s = jnp.cos(theta), jnp.sin(theta)
-    ca, sa = jnp.cos(robot.alpha), jnp.sin(robot.alpha)
-    zero, one = jnp.zeros_like(c), jnp.ones_like(c)
-    A = jnp.stack(
-        [
-            jnp.stack([c, -s * ca, s * sa, robot.a * c], -1),
-            jnp.stack([s, c * ca, -c * sa, robot.a * s], -1),
-            jnp.stack([zero, sa + zero, ca + zero, robot.d + zero], -1),
-            jnp.stack([zero, zero, zero, one], -1),
-        ],
-        -2,
-    )  # (n, 4, 4)
-    T = T_wb
-    for i in range(q.shape[-1]):
-        T = T @ A[i]
-    return T @ robot.T_flange_tool
-
-
 def _constraints_single(mode, q, robot, T_t, T_wb, q_ref, spin_w):
     """Per element: (the constraints — pose: the 6 residuals, axis: the 5 of position and tool
     axis —, the objective ``½|q − q_ref|²`` + in axis mode ``½·spin_w·|(x_tᵀx − 1, y_tᵀx)|²``,
     i.e. ``spin_w·(1 − cos σ)`` on the constraint manifold). World frame, full chain (base,
     joints, tool), so every parameter is differentiable; ``spin_w`` enters linearly (no square
     root, whose derivative at 0 is infinite)."""
-    T = _fk_single(robot, q, T_wb)
+    T = fk_reference(robot, q, T_wb)
     p, R = T[:3, 3], T[:3, :3]
     dp = p - T_t[:3, 3]
     R_t = T_t[:3, :3]
