@@ -274,8 +274,10 @@ def solve_via_points_lm(robot: Robot, targets: jax.Array, T_world_base: jax.Arra
     closest to it is kept). Then every via-point in one batched :func:`jaxkin.ik` call, seeded
     by that solution with ``q_ref`` = it, so the free motions stay on the one self-motion
     nearest the start; :data:`CONTINUATION_ROUNDS` more batched calls re-seed the via-points
-    still unsolved from their nearest solved neighbour (:func:`nearest_solved`), ``q_ref`` =
-    that neighbour's solution, so the path continues from solved via-points.
+    still unsolved from their nearest solved neighbour (:func:`nearest_solved`), so the path
+    continues from solved via-points. Every via-point's ``q_ref`` is the first one's solution:
+    the path is the configuration nearest it at each via-point (a function of the targets, the
+    one :func:`jaxkin.painting.placement.solve_path_lm` tracks).
 
     Args:
         robot: any arm. targets: ``(N, 4, 4)`` tool targets in the world.
@@ -312,7 +314,7 @@ def solve_via_points_lm(robot: Robot, targets: jax.Array, T_world_base: jax.Arra
             seed,
             T_world_base=T_world_base,
             mode="axis",
-            q_ref=seed,
+            q_ref=first.q,
             config=PATH_IK,
         )
         keep = st["converged"]
