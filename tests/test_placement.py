@@ -49,6 +49,9 @@ def evaluator(setup):
     return evaluate
 
 
+# a feasible placement of the Panda (from a short optimiser run; no joint at a limit)
+Z_PANDA = np.array([0.0, 0.013, -0.295, 2.134, -0.521, 0.0985, 0.0])
+
 # a placement far from the door (base y at the lower bound): most via-points out of reach
 Z_FAR = np.array([0.0, -0.8, 0.0, 0.0, -0.15, 0.10, 0.0])
 
@@ -155,8 +158,17 @@ def test_optimiser_decreases_objective_and_beats_the_small_grid(setup, evaluator
     assert np.isfinite(obj[k]), "no feasible grid cell"
     starts = np.stack([pl.seed_variables(scene), Z_GOOD, Z[k], 0.5 * (lo + hi)])
     starts[3, 3:] = Z_GOOD[3:]
-    run = po.make_optimiser(robot, scene, BRANCH, free=pl.EFFECTIVE, steps=30, learning_rate=0.05)
-    res = run(starts)
+    # the pipeline's optimiser (LM warm-started every step) and the UR closed form's
+    kw = dict(free=pl.EFFECTIVE, steps=30, learning_rate=0.05)
+    res = po.make_optimiser(robot, scene, BRANCH, solver="lm", **kw)(starts)
+    cf = po.make_optimiser(robot, scene, BRANCH, solver="closed_form", **kw)(starts)
+    # the same optimum: LM's path equals the closed form's to its 1e-12 tolerances. Per start
+    # to 1e-5 only: the seed start sits on the mirror plane x = 0, where its x-gradient is
+    # ~1e-10 and Adam's normalised step turns rounding-level differences into ~1e-6 moves
+    assert abs(res["objective"].min() - cf["objective"].min()) < 1e-6, (res, cf)
+    assert np.abs(res["objective"] - cf["objective"]).max() < 1e-5, (res["objective"], cf)
+    assert np.abs(res["z"] - cf["z"]).max() < 1e-3, res["z"] - cf["z"]
+    assert np.asarray(res["converged"]).all() and np.asarray(res["step_converged"]).all()
     hist = np.asarray(res["history"])  # (steps, S)
     assert np.all(np.asarray(res["objective"]) < hist[0] - 1e-6), (res["objective"], hist[0])
     best = np.asarray(res["z"])
@@ -223,3 +235,95 @@ def test_sharded_optimiser_equals_unsharded_on_4_cpu_devices():
     res = _run_on_4_devices("optimiser")
     # equal up to floating-point reassociation (other batch shapes vectorise differently)
     assert res["n_opt"] == 5 and res["diff_opt"] <= 1e-9, res
+
+
+# --------------------------------------------------------------------------------------------
+# the path by LM: any arm
+# --------------------------------------------------------------------------------------------
+
+
+@pytest.fixture(scope="module")
+def panda_setup():
+    scene = sc.default_scene("panda")
+    return scene, sc.robot_for(scene)
+
+
+def test_lm_path_and_metrics_equal_the_closed_forms(setup):
+    """UR5e: LM from the closed form's path at a moved placement converges back onto the closed
+    form's branch (to its 1e-12 tolerances), with the same metrics and the same implicit
+    gradient; an unreachable placement converges nowhere and is infeasible."""
+    scene, robot = setup
+    z = jnp.asarray(Z_GOOD)
+    z_moved = z + jnp.asarray([0.01, -0.01, 0.01, 0.05, -0.01, 0.005, 0.02])
+
+    @jax.jit
+    def both(z_moved, z_far):  # one compilation for every quantity of the test
+        q_warm = pl.initial_path(robot, scene, z)
+        q_cf = pl.solve_path(robot, scene, z_moved, BRANCH)[0]
+        q_lm, conv = pl.solve_path_lm(robot, scene, z_moved, q_warm)
+        m_cf = pl.metrics(robot, scene, z_moved, BRANCH)
+        m_lm = pl.metrics_lm(robot, scene, z_moved, q_warm)
+        g_cf = jax.grad(lambda z: pl.objective(robot, scene, z, BRANCH))(z_moved)
+        g_lm = jax.grad(lambda z: pl.objective_lm(robot, scene, z, q_warm)[0])(z_moved)
+        m_far = pl.metrics_lm(robot, scene, z_far, q_warm)
+        return q_cf, q_lm, conv, m_cf, m_lm, g_cf, g_lm, m_far
+
+    q_cf, q_lm, conv, m_cf, m_lm, g_cf, g_lm, m_far = jax.tree_util.tree_map(
+        np.asarray, both(z_moved, jnp.asarray(Z_FAR))
+    )
+    assert conv.all()
+    assert np.abs(q_lm - q_cf).max() < 1e-10
+    for key in ("manipulability", "peak_velocity", "yoshikawa", "ik_residual"):
+        assert abs(float(m_cf[key]) - float(m_lm[key])) < 1e-9, key
+    keep = [i for i, name in enumerate(pl.MARGINS) if name != "reach"]  # LM: +1 / −1
+    np.testing.assert_allclose(m_cf["margins"][keep], m_lm["margins"][keep], atol=1e-9)
+    assert m_lm["margins"][0] == 1.0 and m_lm["feasible"] and m_cf["feasible"]
+    rel = np.abs(g_lm - g_cf).max() / np.abs(g_cf).max()
+    assert rel < 1e-8, (rel, g_cf, g_lm)
+    # out of reach: the via-points do not converge from the good path; reach margin −1
+    assert not m_far["converged"] and not m_far["feasible"] and m_far["margins"][0] == -1.0
+
+
+def test_lm_objective_gradient_of_a_7_joint_arm(panda_setup):
+    """Panda (7 joints, axis mode: two free motions): the warm-started objective's implicit
+    gradient (reverse mode, what the optimiser uses) against central differences of the
+    re-solved path, at a placement where no joint is near a limit."""
+    scene, robot = panda_setup
+    z = jnp.asarray(Z_PANDA)
+    q_star = jax.jit(lambda z: pl.initial_path(robot, scene, z))(z)  # converged at z
+    # each via-point nearest its warm start: at z the solution is q_star itself, so the
+    # derivative of the re-solved objective there is the implicit one
+    f = lambda z: pl.objective_lm(robot, scene, z, q_star)  # noqa: E731
+    vg = jax.jit(jax.value_and_grad(f, has_aux=True))
+    (f0, (q0, conv)), g = vg(z)
+    assert bool(conv) and np.abs(np.asarray(q0 - q_star)).max() < 1e-9
+    lim = np.minimum(np.asarray(q0 - robot.q_min), np.asarray(robot.q_max - q0)).min()
+    assert lim > 0.05, lim  # no joint at a limit (the held-joint rule would kink the objective)
+    g = np.asarray(g)
+    h = 1e-6
+    for i in np.flatnonzero(pl.PLACEMENT):
+        e = h * jnp.eye(7)[i]
+        fd = (float(vg(z + e)[0][0]) - float(vg(z - e)[0][0])) / (2 * h)
+        assert abs(fd - g[i]) <= 1e-4 * max(1.0, abs(g[i])), (pl.VARIABLES[i], fd, g[i])
+    assert np.abs(g[pl.PLACEMENT]).max() > 1e-3, g  # not trivially zero
+    assert abs(g[6]) < 1e-6, g  # axis mode: the spin of the targets does not matter
+
+
+def test_solver_choice_and_placement_application(setup, panda_setup):
+    scene, robot = setup
+    p_scene, panda = panda_setup
+    with pytest.raises(ValueError, match="solver must be one of"):
+        po.make_optimiser(robot, scene, BRANCH, solver="newton")
+    with pytest.raises(ValueError, match="needs a UR-family arm"):
+        po.make_optimiser(panda, p_scene, BRANCH, solver="closed_form")
+    with pytest.raises(ValueError, match="needs a UR-family arm"):
+        po.make_evaluator(panda, p_scene, BRANCH, solver="closed_form")
+    # apply: the placement's values land in the scene, and read back as the same variables
+    z = Z_GOOD.copy()
+    moved = pl.apply(scene, z)
+    np.testing.assert_array_equal(pl.seed_variables(moved)[:6], z[:6])
+    np.testing.assert_array_equal(moved.base_xyz, z[:3])
+    with pytest.raises(ValueError, match="outside the scene's band"):
+        pl.apply(scene, np.r_[z[:5], 0.3, 0.0])
+    with pytest.raises(ValueError, match="7 finite numbers"):
+        pl.apply(scene, np.r_[z[:6], np.nan])

@@ -7,8 +7,10 @@
 * :func:`make_optimiser` — optax Adam with a cosine-decay schedule on the normalised variables
   ``u = (z − lo)/(hi − lo) ∈ [0, 1]`` (projection by clipping after each step) for several
   starts at once (``vmap``), the loop one ``lax.scan``; it returns the best iterate per start.
-  The gradient is :func:`jaxkin.painting.placement.objective`'s (implicit-function gradients
-  through the IK).
+  The path of each step is solved by Levenberg–Marquardt warm-started from the previous step's
+  path (:func:`jaxkin.painting.placement.objective_lm`, any arm) or, for a UR-family arm, by
+  the closed form on one branch (:func:`jaxkin.painting.placement.objective`); either way the
+  gradient through the IK is the implicit-function theorem's.
 """
 
 from __future__ import annotations
@@ -21,13 +23,17 @@ import optax
 from jaxkin.painting.placement import (
     BASE_ONLY,
     N_VARS,
+    PATH_IK,
     VARIABLES,
     Weights,
     _check_variables,
     bounds,
     exact_objective,
+    initial_path,
     metrics,
+    metrics_lm,
     objective,
+    objective_lm,
     seed_variables,
 )
 from jaxkin.painting.scene import Scene
@@ -35,6 +41,19 @@ from jaxkin.robot import Robot
 from jaxkin.sharding import sharded_map
 
 _DEFAULT_WEIGHTS = Weights()  # frozen: safe as a shared default
+#: the path solvers of :func:`make_evaluator` and :func:`make_optimiser`
+SOLVERS = ("lm", "closed_form")
+
+
+def _check_solver(robot: Robot, solver: str) -> None:
+    """Reject an unknown solver, or the closed form for an arm outside the UR family."""
+    if solver not in SOLVERS:
+        raise ValueError(f"solver must be one of {SOLVERS}, got {solver!r}")
+    if solver == "closed_form" and robot.family != "ur":
+        raise ValueError(
+            f"solver='closed_form' needs a UR-family arm, got {robot.name!r}; use solver='lm'"
+        )
+
 
 # ---------------------------------------------------------------------------------------
 # sweeps (exact metrics of many candidates, sharded over the local devices)
@@ -44,17 +63,32 @@ _DEFAULT_WEIGHTS = Weights()  # frozen: safe as a shared default
 SWEEP_FIELDS = ("objective", "manipulability", "peak_velocity", "margins", "feasible")
 
 
-def make_evaluator(robot: Robot, scene: Scene, branch: int, weights: Weights = _DEFAULT_WEIGHTS):
+def make_evaluator(
+    robot: Robot,
+    scene: Scene,
+    branch: int,
+    weights: Weights = _DEFAULT_WEIGHTS,
+    *,
+    solver: str = "closed_form",
+):
     """A batched function ``Z (B, 7) → dict`` of the exact metrics of ``B`` candidates.
 
     Outputs (leading axis ``B``): ``objective`` (exact objective), ``manipulability``,
-    ``peak_velocity``, ``margins (B, 6)``, ``feasible``. No gradients through the IK (the
-    sweep's fast path). Build it once and reuse it: :func:`sweep` then compiles once per chunk
-    shape.
+    ``peak_velocity``, ``margins (B, 6)``, ``feasible``. No gradients through the IK. The path
+    of each candidate: ``solver="closed_form"`` (UR family; the sweep's fast path) the closed
+    form on ``branch`` (:func:`~jaxkin.painting.placement.metrics`); ``solver="lm"`` (any arm)
+    Levenberg–Marquardt from :func:`~jaxkin.painting.placement.initial_path` with
+    :data:`~jaxkin.painting.placement.PATH_IK` (:func:`~jaxkin.painting.placement.metrics_lm`).
+    Build it once and reuse it: :func:`sweep` then compiles once per chunk shape.
     """
+    _check_solver(robot, solver)
 
     def one(z):
-        m = metrics(robot, scene, z, branch, implicit=False)
+        if solver == "lm":
+            q0 = initial_path(robot, scene, z, branch)
+            m = metrics_lm(robot, scene, z, q0, config=PATH_IK)
+        else:
+            m = metrics(robot, scene, z, branch, implicit=False)
         out = {k: m[k] for k in SWEEP_FIELDS if k != "objective"}
         out["objective"] = exact_objective(m, weights)
         return out
@@ -128,6 +162,7 @@ def make_optimiser(
     scene: Scene,
     branch: int,
     *,
+    solver: str = "lm",
     free=BASE_ONLY,
     steps: int = 200,
     learning_rate: float = 0.02,
@@ -139,12 +174,19 @@ def make_optimiser(
     """Build ``run(z_starts (S, 7), weights) -> dict``: projected Adam from ``S`` starts at once.
 
     The variables are normalised, ``u = (z − lo)/(hi − lo)``; each step takes the gradient of
-    :func:`~jaxkin.painting.placement.objective` (implicit-function gradients through the IK),
-    an optax Adam update with a cosine-decay schedule (``learning_rate`` → 5 % of it over
-    ``steps``, in units of the box width), and clips ``u`` back into ``[0, 1]`` (projection
-    onto the bounds); the variables not ``free`` keep their start values. Non-finite gradients
-    are zeroed. The loop is a ``lax.scan``; the starts are vmapped and the whole run is one
-    jitted function.
+    the smooth objective (implicit-function gradients through the IK), an optax Adam update
+    with a cosine-decay schedule (``learning_rate`` → 5 % of it over ``steps``, in units of the
+    box width), and clips ``u`` back into ``[0, 1]`` (projection onto the bounds); the
+    variables not ``free`` keep their start values. Non-finite gradients are zeroed. The loop
+    is a ``lax.scan``; the starts are vmapped and the whole run is one jitted function.
+
+    ``solver="lm"`` (any arm): each step's path is solved by Levenberg–Marquardt seeded by the
+    previous step's path (:func:`~jaxkin.painting.placement.objective_lm`, at most
+    :data:`~jaxkin.painting.placement.WARM_IK` iterations); the first from
+    :func:`~jaxkin.painting.placement.initial_path` (the closed form on ``branch`` for a UR,
+    the planner's LM-alone solve for any other arm). A step whose path did not converge at
+    every via-point is never the best iterate. ``solver="closed_form"`` (UR family): the
+    closed form on ``branch`` every step (:func:`~jaxkin.painting.placement.objective`).
 
     ``weights`` is a :class:`~jaxkin.painting.placement.Weights` whose leaves are scalars or
     ``(S,)`` arrays (one weight set per start, e.g. for a Pareto sweep). The starts are sharded
@@ -158,8 +200,17 @@ def make_optimiser(
     Returns (from ``run``):
         ``z (S, 7)`` the best iterate of each start (lowest smooth objective), ``objective
         (S,)`` its smooth objective, ``history (steps, S)`` the smooth objective per step,
-        ``path (steps, S, 7)`` the iterates.
+        ``path (steps, S, 7)`` the iterates; with ``solver="lm"`` also ``q (S, N, n)`` the
+        best iterate's joint path, ``converged (S,)`` whether it converged (False only when
+        no iterate of that start did) and ``step_converged (steps, S)`` whether each step's
+        path converged at every via-point (a step that did not is taken back halfway towards the
+        last iterate that did, without an Adam update, and the next warm start is that
+        iterate's path).
+    Raises:
+        ValueError: an unknown ``solver``, the closed form for an arm outside the UR family, a
+            ``free`` mask of the wrong shape, ``steps < 1``.
     """
+    _check_solver(robot, solver)
     blo, bhi = bounds(scene)
     lo = jnp.asarray(blo if lo is None else lo)
     hi = jnp.asarray(bhi if hi is None else hi)
@@ -171,21 +222,25 @@ def make_optimiser(
     span = hi - lo
     schedule = optax.cosine_decay_schedule(learning_rate, int(steps), alpha=0.05)
     opt = optax.adam(schedule)
+    lm = solver == "lm"
 
     def to_z(u, z_fix):
         return jnp.where(free, lo + span * jnp.clip(u, 0.0, 1.0), z_fix)
 
-    def loss(u, z_fix, w):
-        return objective(robot, scene, to_z(u, z_fix), branch, w)
+    def loss(u, q, z_fix, w):  # -> (f, (q_next, converged))
+        z = to_z(u, z_fix)
+        if lm:
+            return objective_lm(robot, scene, z, q, w)
+        return objective(robot, scene, z, branch, w), (q, jnp.asarray(True))
 
-    value_and_grad = jax.value_and_grad(loss)
+    value_and_grad = jax.value_and_grad(loss, has_aux=True)
 
-    def one_start(z0, w):
+    def one_start(z0, q0, w):
         u0 = jnp.clip((z0 - lo) / span, 0.0, 1.0)
 
         def step(carry, i):
-            u, state, best_u, best_f = carry
-            f, g = value_and_grad(u, z0, w)
+            u, q, state, u_ok, best_u, best_q, best_f = carry
+            (f, (q_new, conv)), g = value_and_grad(u, q, z0, w)
             if progress is not None:
                 jax.lax.cond(
                     i % int(progress_every) == 0,
@@ -193,23 +248,37 @@ def make_optimiser(
                     lambda: None,
                 )
             g = jnp.where(jnp.isfinite(g) & free, g, 0.0)
-            better = jnp.isfinite(f) & (f < best_f)
+            better = jnp.isfinite(f) & conv & (f < best_f)
             best_u = jnp.where(better, u, best_u)
+            best_q = jnp.where(better, q_new, best_q)
             best_f = jnp.where(better, f, best_f)
-            upd, state = opt.update(g, state, u)
-            u = jnp.clip(optax.apply_updates(u, upd), 0.0, 1.0)
-            return (u, state, best_u, best_f), (f, to_z(u, z0))
+            upd, state_new = opt.update(g, state, u)
+            u_new = jnp.clip(optax.apply_updates(u, upd), 0.0, 1.0)
+            # a step whose path did not converge is taken back halfway towards the last
+            # iterate that did (no Adam update), and the warm start stays that iterate's path
+            state = jax.tree_util.tree_map(lambda a, b: jnp.where(conv, a, b), state_new, state)
+            u_next = jnp.where(conv, u_new, 0.5 * (u + u_ok))
+            u_ok = jnp.where(conv, u, u_ok)
+            q_next = jnp.where(conv, q_new, q)
+            carry = (u_next, q_next, state, u_ok, best_u, best_q, best_f)
+            return carry, (f, to_z(u_next, z0), conv)
 
-        init = (u0, opt.init(u0), u0, jnp.asarray(jnp.inf, u0.dtype))
+        inf = jnp.asarray(jnp.inf, u0.dtype)
+        init = (u0, q0, opt.init(u0), u0, u0, q0, inf)
         steps_ = jnp.arange(int(steps))
-        (u, _, best_u, best_f), (hist, path) = jax.lax.scan(step, init, steps_)
-        f_last = loss(u, z0, w)  # the final iterate may be the best
-        better = jnp.isfinite(f_last) & (f_last < best_f)
+        (u, q, _, _, best_u, best_q, best_f), (hist, path, ok) = jax.lax.scan(step, init, steps_)
+        f_last, (q_last, conv) = loss(u, q, z0, w)  # the final iterate may be the best
+        better = jnp.isfinite(f_last) & conv & (f_last < best_f)
         best_u = jnp.where(better, u, best_u)
+        best_q = jnp.where(better, q_last, best_q)
         best_f = jnp.where(better, f_last, best_f)
-        return dict(z=to_z(best_u, z0), objective=best_f, history=hist, path=path)
+        out = dict(z=to_z(best_u, z0), objective=best_f, history=hist, path=path)
+        if lm:
+            out.update(q=best_q, converged=jnp.isfinite(best_f), step_converged=ok)
+        return out
 
     batched = jax.jit(jax.vmap(one_start))
+    start_paths = jax.jit(jax.vmap(lambda z: initial_path(robot, scene, z, branch)))
 
     def run(z_starts, weights: Weights = _DEFAULT_WEIGHTS, *, devices=None):
         z_starts = _check_variables(z_starts, "z_starts")
@@ -219,17 +288,26 @@ def make_optimiser(
         w = jax.tree_util.tree_map(
             lambda x: np.broadcast_to(np.asarray(x, z_starts.dtype), (S,)), weights
         )
+        # the first paths (LM: the warm start of the first step; closed form: a placeholder)
+        if lm:
+            q0 = np.asarray(start_paths(z_starts))
+        else:
+            q0 = np.zeros((S, scene.n_samples, robot.n_joints), z_starts.dtype)
         # the starts are independent: shard them over every local device
-        out = sharded_map(batched, np.asarray(z_starts), w, devices=devices)
+        out = sharded_map(batched, np.asarray(z_starts), q0, w, devices=devices)
         out["history"] = np.swapaxes(out["history"], 0, 1)
         out["path"] = np.swapaxes(out["path"], 0, 1)
+        if lm:
+            out["step_converged"] = np.swapaxes(out["step_converged"], 0, 1)
         return out
 
     run.batched = batched
+    run.start_paths = start_paths
     return run
 
 
 __all__ = [
+    "SOLVERS",
     "SWEEP_FIELDS",
     "grid",
     "make_evaluator",

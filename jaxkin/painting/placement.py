@@ -84,10 +84,11 @@ import numpy as np
 from jaxkin import lie
 from jaxkin.angles import unwrap
 from jaxkin.clearance import capsule_plane_clearance, chain_points
-from jaxkin.inverse import ik_analytic_branch
-from jaxkin.kinematics import fk, fk_frames, jacobian
+from jaxkin.inverse import IKConfig, ik, ik_analytic_branch
+from jaxkin.kinematics import fk, fk_frames, jacobian, manipulability
 from jaxkin.limits import limit_margins
 from jaxkin.painting import task
+from jaxkin.painting.planner import comfort_configuration, solve_via_points_lm
 from jaxkin.painting.scene import Scene
 from jaxkin.robot import Robot
 from jaxkin.singularity import singularity_factors
@@ -102,6 +103,10 @@ ALL_FREE = np.ones(N_VARS, dtype=bool)
 #: base x, y, z and the stand-off: the variables that matter for a UR (yaw and spin are pure
 #: joint-1 / joint-6 offsets, and only base x − door offset x0 matters along the conveyor)
 EFFECTIVE = np.array([True, True, True, False, False, True, False])
+#: what the studies optimise: the base placement (y, z, yaw) and the door offset x0 (the
+#: trigger time, which a cell can retune per job), with the base x held where it is bolted
+#: (along the conveyor only x − x0 matters, so x0 spans the same motions), and the stand-off
+PLACEMENT = np.array([False, True, True, True, True, True, False])
 #: the closed-form branch the studies use (:data:`jaxkin.inverse.BRANCH_LABELS`): shoulder+,
 #: wrist−, elbow− (the best of the eight in a random screen of the default scene)
 DEFAULT_BRANCH = 3
@@ -165,6 +170,27 @@ def seed_variables(scene: Scene, spin: float = 0.0) -> np.ndarray:
     xyz = np.asarray(scene.base_xyz, float)
     return np.array(
         [*xyz, float(scene.base_yaw), float(scene.x0), float(scene.standoff_nominal), spin]
+    )
+
+
+def apply(scene: Scene, z) -> Scene:
+    """The scene with placement ``z (7,)`` applied: base position ``z[:3]`` [m], yaw ``z[3]``
+    [rad], door offset ``x0 = z[4]`` [m] and nominal stand-off ``z[5]`` [m] (the spin ``z[6]``
+    is no scene value: the plan holds the spin of an axisymmetric nozzle itself).
+
+    Raises:
+        ValueError: ``z`` not 7 finite numbers, or a stand-off outside the scene's band.
+    """
+    z = np.asarray(z, float)
+    if z.shape != (N_VARS,) or not np.all(np.isfinite(z)):
+        raise ValueError(f"z must be {N_VARS} finite numbers {VARIABLES}, got {z.tolist()}")
+    if not scene.standoff_min <= z[5] <= scene.standoff_max:
+        raise ValueError(
+            f"z's stand-off {z[5]:.4f} m is outside the scene's band "
+            f"[{scene.standoff_min}, {scene.standoff_max}] m"
+        )
+    return scene.replace(
+        base_xyz=z[:3].copy(), base_yaw=float(z[3]), x0=float(z[4]), standoff_nominal=float(z[5])
     )
 
 
@@ -233,6 +259,72 @@ def solve_path(robot: Robot, scene: Scene, z: jax.Array, branch: int, *, implici
     return q_star + dq, reach
 
 
+#: LM settings of the optimiser's warm-started path solve: the previous step's path is a small
+#: step from the new one, so a few iterations (a UR: 1–3; a redundant arm's constrained steps:
+#: 5–12 for a step of 0.1–3 % of the box) reach tolerances (1e-12 m / rad) that leave a UR's
+#: path within rounding of the closed form
+WARM_IK = IKConfig(max_iters=20, pos_tol=1e-12, rot_tol=1e-12)
+#: LM settings of a path solved once (a sweep candidate, the final evaluation of an optimum)
+PATH_IK = IKConfig(max_iters=60, pos_tol=1e-12, rot_tol=1e-12)
+
+
+def solve_path_lm(
+    robot: Robot, scene: Scene, z: jax.Array, q_warm: jax.Array, *, config=WARM_IK, follow=False
+):
+    """Joint path of one placement by batched Levenberg–Marquardt, seeded by ``q_warm``.
+
+    All via-points in one :func:`jaxkin.ik` call, each seeded by its row of ``q_warm`` (the
+    previous optimiser step's path, or :func:`initial_path`). A UR-family arm is solved in
+    pose mode (the targets' spin, like :func:`solve_path`'s closed form, which it then equals
+    to the tolerances). Any other arm in axis mode (nozzle position and axis), its free motions
+    (the spin about the nozzle, a 7th joint's self-motion) resolved towards a reference:
+
+    * ``follow=False`` — the planner's law (:func:`jaxkin.painting.planner.solve_via_points_lm`):
+      the first via-point nearest the comfortable configuration
+      (:func:`jaxkin.painting.planner.comfort_configuration`), every via-point nearest that
+      first solution — a function of the targets, what ``jaxkin paint`` plans;
+    * ``follow=True`` — every via-point nearest its own warm start (the least joint motion
+      from the previous step: the optimiser's continuation of the self-motion; the
+      constrained steps converge in a few iterations because the reference is near).
+
+    Gradients with respect to ``z`` are :func:`jaxkin.ik`'s implicit-function ones (none flow
+    into ``q_warm``); via-points that did not converge get none.
+
+    Args:
+        robot: any arm (the scene's robot, :func:`jaxkin.painting.scene.robot_for`).
+        scene: the painting scene.
+        z: ``(7,)`` placement variables.
+        q_warm: ``(N, n)`` seeds [rad or m], one per via-point.
+        config: :class:`jaxkin.IKConfig` (default :data:`WARM_IK`).
+        follow: static, see above (no effect on a UR-family arm).
+    Returns:
+        ``(q (N, n), converged (N,) bool)``.
+    """
+    Tb = _T_world_base(scene, z)
+    T = _T_world_tool(scene, z)
+    q_warm = jax.lax.stop_gradient(q_warm)
+    if robot.family == "ur":
+        res = ik(robot, T, q_warm, T_world_base=Tb, config=config)
+        return res.q, res.converged
+    mode = "axis"
+    if follow:
+        res = ik(robot, T, q_warm, T_world_base=Tb, mode=mode, q_ref=q_warm, config=config)
+        return res.q, res.converged
+    ref = comfort_configuration(robot)
+    first = ik(robot, T[0], q_warm[0], T_world_base=Tb, mode=mode, q_ref=ref, config=config)
+    res = ik(robot, T, q_warm, T_world_base=Tb, mode=mode, q_ref=first.q, config=config)
+    return res.q, res.converged & first.converged
+
+
+def initial_path(robot: Robot, scene: Scene, z: jax.Array, branch: int = DEFAULT_BRANCH):
+    """A first joint path ``(N, n)`` [rad or m] of one placement, to seed :func:`solve_path_lm`:
+    the closed form on ``branch`` for a UR-family arm (:func:`solve_path`), the planner's
+    LM-alone solve (:func:`jaxkin.painting.planner.solve_via_points_lm`) for any other."""
+    if robot.family == "ur":
+        return solve_path(robot, scene, z, branch, implicit=False)[0]
+    return solve_via_points_lm(robot, _T_world_tool(scene, z), _T_world_base(scene, z))["q"]
+
+
 # ---------------------------------------------------------------------------------------
 # metrics
 # ---------------------------------------------------------------------------------------
@@ -248,23 +340,30 @@ def _smooth_max(x: jax.Array, tau: float) -> jax.Array:
     return tau * jax.nn.logsumexp(x.ravel() / tau)
 
 
-def _path_quantities(robot: Robot, scene: Scene, z, branch: int, implicit: bool):
-    """The raw per-via-point arrays behind every metric of one placement."""
-    Tb = _T_world_base(scene, z)
-    q, reach = solve_path(robot, scene, z, branch, implicit=implicit)
-    qd, qdd = natural_spline_derivatives(q, scene.dt)
+def _manipulability_factors(robot: Robot, q: jax.Array, Tb: jax.Array) -> jax.Array:
+    """``(N, k)`` factors whose minimum is the manipulability margin: the UR family's three
+    normalised det-J factors (wrist, elbow, shoulder), any other arm's least singular value of
+    the tool Jacobian (``k = 1``; the quantity of the plan's ``singularity`` check)."""
+    if robot.family != "ur":
+        return manipulability(robot, q, Tb, measure="min_singular")[:, None]
     wrist, elbow, shoulder = singularity_factors(robot, q)
     a2, a3, d5 = jnp.abs(robot.a[1]), jnp.abs(robot.a[2]), jnp.abs(robot.d[4])
-    factors = jnp.stack([jnp.abs(wrist), jnp.abs(elbow), jnp.abs(shoulder) / (a2 + a3 + d5)], -1)
+    return jnp.stack([jnp.abs(wrist), jnp.abs(elbow), jnp.abs(shoulder) / (a2 + a3 + d5)], -1)
+
+
+def _path_quantities(robot: Robot, scene: Scene, z, q, reach_m):
+    """The raw per-via-point arrays behind every metric of one placement with path ``q``."""
+    Tb = _T_world_base(scene, z)
+    qd, qdd = natural_spline_derivatives(q, scene.dt)
+    factors = _manipulability_factors(robot, q, Tb)
     limits = limit_margins(
         robot, q, qd, qdd, T_world_base=Tb, q_margin=scene.q_margin, axis=()
     )  # per via-point; torques by inverse dynamics with the spline's q̇, q̈
-    # link capsules (DH frame origins, then flange → nozzle) to the door plane and the floor
-    chain = chain_points(fk_frames(robot, q, Tb), robot.T_flange_tool)  # (N, 8, 3)
+    # link capsules (frame origins, then flange → nozzle) to the door plane and the floor
+    chain = chain_points(fk_frames(robot, q, Tb), robot.T_flange_tool)  # (N, n + 2, 3)
     radii = jnp.asarray(scene.link_radii, q.dtype)
     planes = task.obstacle_planes(scene, q.dtype)
-    clear = capsule_plane_clearance(chain, radii, planes) - scene.margin  # (N, 7, 2)
-    reach_m = 1.0 - jnp.abs(reach)
+    clear = capsule_plane_clearance(chain, radii, planes) - scene.margin  # (N, n + 1, 2)
     stand = jnp.stack([z[5] - scene.standoff_min, scene.standoff_max - z[5]])
     return dict(
         q=q, Tb=Tb, factors=factors, vel=limits["velocity"]["ratio"],
@@ -273,30 +372,17 @@ def _path_quantities(robot: Robot, scene: Scene, z, branch: int, implicit: bool)
     )  # fmt: skip
 
 
-def metrics(robot: Robot, scene: Scene, z, branch: int, *, implicit: bool = True) -> dict:
-    """Every metric of one placement, exact and smooth.
+def _yoshikawa(robot: Robot, P: dict) -> jax.Array:
+    """Least normalised Yoshikawa measure along the path (UR: the product of the three
+    factors; any other arm: ``sqrt(det(J·Jᵀ))``, unnormalised)."""
+    if robot.family == "ur":
+        return jnp.min(jnp.prod(P["factors"], axis=-1))
+    return jnp.min(manipulability(robot, P["q"], P["Tb"]))
 
-    Args:
-        robot: a UR-family arm with the scene's tool and payload
-            (:func:`jaxkin.painting.scene.robot_for`).
-        scene: the painting scene.
-        z: ``(7,)`` placement variables (:data:`VARIABLES`).
-        branch: static closed-form branch ``0..7``.
-        implicit: implicit-function gradients through the IK (needed for ``grad``).
-    Returns:
-        A dict of scalars: ``manipulability`` (exact margin, dimensionless),
-        ``manipulability_smooth``, ``yoshikawa`` (min over the path of ``|det J|`` normalised
-        by ``|a2·a3|·(|a2|+|a3|+d5)``), ``peak_velocity`` (ratio), ``peak_velocity_smooth``,
-        ``margins`` / ``margins_smooth`` ``(6,)`` in :data:`MARGINS` order (units 1, rad, 1, 1,
-        m, m), ``feasible`` (bool: every exact margin ≥ 0), ``ik_residual`` [m] (max position
-        error of the path vs its targets).
-    """
+
+def _metrics_of(robot: Robot, scene: Scene, z, P: dict) -> dict:
+    """:func:`metrics`' dict from :func:`_path_quantities`' arrays."""
     t = TEMPERATURES
-    P = _path_quantities(robot, scene, z, branch, implicit)
-    manip = jnp.min(P["factors"])
-    manip_s = _smooth_min(P["factors"], t["manipulability"])
-    f = P["factors"]
-    yosh = jnp.min(f[:, 0] * f[:, 1] * f[:, 2])
     peak = jnp.max(P["vel"])
     peak_s = _smooth_max(P["vel"], t["velocity"])
     exact = jnp.stack(
@@ -322,9 +408,9 @@ def metrics(robot: Robot, scene: Scene, z, branch: int, *, implicit: bool = True
     T_target = _T_world_tool(scene, z)
     res = jnp.max(jnp.linalg.norm(P["nozzle"] - T_target[..., :3, 3], axis=-1))
     return dict(
-        manipulability=manip,
-        manipulability_smooth=manip_s,
-        yoshikawa=yosh,
+        manipulability=jnp.min(P["factors"]),
+        manipulability_smooth=_smooth_min(P["factors"], t["manipulability"]),
+        yoshikawa=_yoshikawa(robot, P),
         peak_velocity=peak,
         peak_velocity_smooth=peak_s,
         margins=exact,
@@ -332,6 +418,57 @@ def metrics(robot: Robot, scene: Scene, z, branch: int, *, implicit: bool = True
         feasible=jnp.all(exact >= 0.0) & (res <= scene.tracking_tol),
         ik_residual=res,
     )
+
+
+def metrics(robot: Robot, scene: Scene, z, branch: int, *, implicit: bool = True) -> dict:
+    """Every metric of one placement, exact and smooth, its path by the UR closed form.
+
+    Args:
+        robot: a UR-family arm with the scene's tool and payload
+            (:func:`jaxkin.painting.scene.robot_for`).
+        scene: the painting scene.
+        z: ``(7,)`` placement variables (:data:`VARIABLES`).
+        branch: static closed-form branch ``0..7``.
+        implicit: implicit-function gradients through the IK (needed for ``grad``).
+    Returns:
+        A dict of scalars: ``manipulability`` (exact margin, dimensionless),
+        ``manipulability_smooth``, ``yoshikawa`` (min over the path of ``|det J|`` normalised
+        by ``|a2·a3|·(|a2|+|a3|+d5)``), ``peak_velocity`` (ratio), ``peak_velocity_smooth``,
+        ``margins`` / ``margins_smooth`` ``(6,)`` in :data:`MARGINS` order (units 1, rad, 1, 1,
+        m, m), ``feasible`` (bool: every exact margin ≥ 0), ``ik_residual`` [m] (max position
+        error of the path vs its targets).
+    """
+    q, reach = solve_path(robot, scene, z, branch, implicit=implicit)
+    P = _path_quantities(robot, scene, z, q, 1.0 - jnp.abs(reach))
+    return _metrics_of(robot, scene, z, P)
+
+
+def metrics_lm(robot: Robot, scene: Scene, z, q_warm, *, config=WARM_IK, follow=False) -> dict:
+    """Every metric of one placement, its path by LM (:func:`solve_path_lm`) from ``q_warm``.
+
+    Any arm. The keys of :func:`metrics`, and ``q (N, n)`` (the path, the next call's warm
+    start) and ``converged`` (bool: every via-point converged; ``feasible`` requires it).
+    Differences from the closed-form metrics: the ``reach`` margin is ``+1`` where a
+    via-point converged and ``−1`` where it did not (no gradient; there are no existence
+    arguments without the closed form); for an arm outside the UR family ``manipulability`` is
+    the least singular value of the tool Jacobian along the path (the plan's ``singularity``
+    check) and ``yoshikawa`` the least ``sqrt(det(J·Jᵀ))``.
+
+    Args:
+        robot: any arm with the scene's tool and payload.
+        scene: the painting scene.
+        z: ``(7,)`` placement variables.
+        q_warm: ``(N, n)`` seeds of the path (:func:`initial_path`, or the previous step's
+            ``q``).
+        config: :class:`jaxkin.IKConfig` of the solve (default :data:`WARM_IK`).
+        follow: static; the redundancy law of :func:`solve_path_lm`.
+    """
+    q, conv = solve_path_lm(robot, scene, z, q_warm, config=config, follow=follow)
+    reach = jnp.where(conv, 1.0, -1.0).astype(q.dtype)[:, None]
+    P = _path_quantities(robot, scene, z, q, reach)
+    m = _metrics_of(robot, scene, z, P)
+    ok = jnp.all(conv)
+    return {**m, "feasible": m["feasible"] & ok, "converged": ok, "q": q}
 
 
 def _combine(m, v, margins, w: Weights):
@@ -352,6 +489,19 @@ def objective(robot: Robot, scene: Scene, z, branch: int, weights: Weights = Wei
     return _combine(*smooth, weights)
 
 
+def objective_lm(robot: Robot, scene: Scene, z, q_warm, weights: Weights = Weights()):
+    """:func:`objective` with the path by LM from ``q_warm`` (:func:`metrics_lm`, any arm; the
+    free motions of a redundant arm follow the warm start, ``follow=True``).
+
+    Returns ``(f, (q (N, n), converged))``: the smooth objective (a scalar; ``+ρ·(1/s)²`` per
+    unconverged via-point through the reach margin) and the path with its flag, the warm start
+    of the next step (``jax.value_and_grad(..., has_aux=True)``).
+    """
+    m = metrics_lm(robot, scene, z, q_warm, follow=True)
+    smooth = (m["manipulability_smooth"], m["peak_velocity_smooth"], m["margins_smooth"])
+    return _combine(*smooth, weights), (m["q"], m["converged"])
+
+
 def exact_objective(m: dict, weights: Weights = Weights()):
     """The objective with the exact (min/max) values of a :func:`metrics` dict."""
     return _combine(m["manipulability"], m["peak_velocity"], m["margins"], weights)
@@ -369,9 +519,17 @@ __all__ = [
     "VARIABLES",
     "Weights",
     "bounds",
+    "PATH_IK",
+    "PLACEMENT",
+    "WARM_IK",
+    "apply",
     "exact_objective",
+    "initial_path",
     "metrics",
+    "metrics_lm",
     "objective",
+    "objective_lm",
     "seed_variables",
     "solve_path",
+    "solve_path_lm",
 ]
