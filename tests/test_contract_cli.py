@@ -52,6 +52,12 @@ def no_work(monkeypatch):
     monkeypatch.setattr(sing_study, "joint_study", started)
 
 
+def _report_with(**z) -> dict:
+    """A minimal `jaxkin place` report for the UR5e with the seed's placement, ``z`` changed."""
+    zd = {**dict(x=0.0, y=0.0, z=0.0, yaw=0.0, x0=-0.15, standoff=0.1, spin=0.0), **z}
+    return {"scene": {"robot": "ur5e"}, "optimiser": {"best": {"z": zd}}}
+
+
 def _write(path: Path, data) -> Path:
     path.write_bytes(data if isinstance(data, bytes) else data.encode())
     return path
@@ -95,6 +101,26 @@ PAINT_CASES = {
             ),
         ],
         r"scene key 'robot.urdf'.*no_link",
+    ),
+    "placement missing": (
+        lambda d: ["--placement", str(d / "none.json")],
+        r"--placement '.*none.json' is not a readable `jaxkin place` report: .*No such file",
+    ),
+    "placement not a report": (
+        lambda d: ["--placement", str(_write(d / "p.json", '{"optimiser": {}}'))],
+        r"--placement '.*p.json' is not a readable `jaxkin place` report: KeyError",
+    ),
+    "placement of another robot": (
+        lambda d: ["--robot", "panda", "--placement", "benchmarks/placement.json"],
+        r"--placement 'benchmarks/placement.json' was optimised for 'ur5e', the scene's robot "
+        r"is 'panda' \(pass --robot ur5e\)",
+    ),
+    "placement stand-off out of band": (
+        lambda d: [
+            "--placement",
+            str(_write(d / "p.json", json.dumps(_report_with(standoff=0.5)))),
+        ],
+        r"--placement '.*p.json': z's stand-off 0.5000 m is outside the scene's band",
     ),
     "repeats 0": (lambda d: ["--repeats", "0"], r"--repeats must be at least 1, got 0"),
     "repeats not a number": (lambda d: ["--repeats", "x"], r"argument --repeats: invalid int"),
@@ -149,6 +175,12 @@ def test_paint_unwritable_out_folder(tmp_path, capsys, no_work):
 PLACE_CASES = {
     "steps 0": (lambda d: ["--steps", "0"], r"--steps must be at least 1, got 0"),
     "branch 9": (lambda d: ["--branch", "9"], r"--branch must be in 0..7, got 9"),
+    "closed form for a panda": (
+        lambda d: ["--robot", "panda", "--solver", "closed-form"],
+        r"--solver closed-form needs a UR arm, got 'panda'",
+    ),
+    "solver unknown": (lambda d: ["--solver", "newton"], r"argument --solver: invalid choice"),
+    "robot unknown": (lambda d: ["--robot", "kuka"], r"robot override must be one of"),
     "lr nan": (lambda d: ["--lr", "nan"], r"--lr must be a positive number, got nan"),
     "grid 0": (lambda d: ["--grid", "2", "0", "2", "2"], r"--grid must be 4 counts"),
     "speeds negative": (lambda d: ["--speeds", "-0.1"], r"--speeds must be in \[0, 2\] m/s"),

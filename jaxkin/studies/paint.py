@@ -67,6 +67,11 @@ def _parser() -> argparse.ArgumentParser:
         "ur16e; a shipped URDF arm: panda, xarm7, ur5, kinova_j2s6s200)",
     )
     p.add_argument(
+        "--placement",
+        help="a `jaxkin place` report (JSON): plan at its optimised base placement, door offset "
+        "and stand-off",
+    )
+    p.add_argument(
         "--out", default="results", help="results folder; the run is published in <out>/paint/"
     )
     p.add_argument("--figures", default="figures", help="figure folder")
@@ -113,6 +118,35 @@ def _enable_cache(path: Path | None):
     jax.config.update("jax_persistent_cache_min_compile_time_secs", 0.0)
     jax.config.update("jax_persistent_cache_min_entry_size_bytes", -1)
     return path
+
+
+def _with_placement(scene, path):
+    """``scene`` at the optimised placement of a ``jaxkin place`` report (:class:`CliError`
+    for an unreadable report or one optimised for another robot)."""
+    import json
+
+    from jaxkin.painting import placement as pl
+    from jaxkin.studies._io import CliError
+
+    try:
+        with open(path, encoding="utf-8") as fh:
+            rep = json.load(fh)
+        rep = rep.get("data", rep)  # a committed record wraps the report
+        z = [rep["optimiser"]["best"]["z"][k] for k in pl.VARIABLES]
+        robot = rep["scene"]["robot"]
+    except (OSError, ValueError, KeyError, TypeError, AttributeError) as exc:
+        raise CliError(
+            f"--placement {path!r} is not a readable `jaxkin place` report: {exc!r}"
+        ) from None
+    if robot != scene.robot:
+        raise CliError(
+            f"--placement {path!r} was optimised for {robot!r}, the scene's robot is "
+            f"{scene.robot!r} (pass --robot {robot})"
+        )
+    try:
+        return pl.apply(scene, z)
+    except ValueError as exc:
+        raise CliError(f"--placement {path!r}: {exc}") from None
 
 
 def _to_py(x):
@@ -384,6 +418,8 @@ def _main(argv: list[str] | None, clock) -> int:
         scene = load_scene_file(args.config, robot=robot_arg)
     else:
         scene = default_scene(robot_arg)
+    if args.placement:
+        scene = _with_placement(scene, args.placement)
     out_dir = _io.check_run_folder(args.out, RUN_NAME, "--out")
     fig_dir = None if args.no_figures else _io.check_folder(args.figures, "--figures")
     cache_path = _cache_folder(args)

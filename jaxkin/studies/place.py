@@ -4,15 +4,18 @@ Steps (each result saved before it is plotted):
 
 1. the seed's manual placement (base at the origin, door 0.40 m away, ``x0 = −v·T/2``) and its
    exact metrics;
-2. multi-start projected Adam (:func:`jaxkin.painting.optimiser.make_optimiser`) over base x,
-   y, z and the stand-off (base yaw and tool spin are pure joint-1 / joint-6 offsets for the UR
-   and only ``x − x0`` matters along the conveyor, so those stay at the seed's values): starts =
-   the seed plus the best cells of a small random screen; compile time and run time reported
-   apart;
-3. the exhaustive sweep (:func:`jaxkin.painting.optimiser.sweep`, sharded over all local
-   devices) on a regular grid over base x, y, z and the stand-off (100 000 candidates by
-   default), its time and throughput in via-point IK solves per second, and whether the
-   optimiser matched the best grid cell;
+2. multi-start projected Adam (:func:`jaxkin.painting.optimiser.make_optimiser`) over base y,
+   z, yaw, the door offset x0 and the stand-off (:data:`jaxkin.painting.placement.PLACEMENT`:
+   the base x stays where it is bolted — along the conveyor only ``x − x0`` matters — and the
+   tool spin is free for the axisymmetric spray); each step's path by Levenberg–Marquardt
+   warm-started from the previous step's (``--solver lm``, the default, any arm) or by the UR
+   closed form (``--solver closed-form``); starts = the seed plus the best cells of a small
+   random screen; compile time and run time reported apart. For a UR with LM, the closed-form
+   optimiser runs from the same starts as the cross-check (objective and placement gaps);
+3. the exhaustive sweep (UR family; :func:`jaxkin.painting.optimiser.sweep`, sharded over all
+   local devices, the closed form as the fast path) on a regular grid over base x, y, z and
+   the stand-off (100 000 candidates by default), its time and throughput in via-point IK
+   solves per second, and whether the optimiser matched the best grid cell;
 4. the Pareto front between manipulability margin and peak joint-velocity ratio (weights
    swept, all runs in one vmapped call);
 5. figures (heatmaps with the optimiser's path, convergence, Pareto front;
@@ -58,8 +61,22 @@ def _parser() -> argparse.ArgumentParser:
         help="sweep grid over base x, y, z and stand-off (default 40 25 10 10 = 100 000)",
     )
     p.add_argument("--chunk", type=int, default=1000, help="sweep candidates per device per step")
-    p.add_argument("--branch", type=int, default=None, help="closed-form branch 0..7")
+    p.add_argument("--branch", type=int, default=None, help="closed-form branch 0..7 (UR)")
+    p.add_argument(
+        "--solver",
+        choices=("lm", "closed-form"),
+        default="lm",
+        help="path IK of every optimiser step: LM warm-started from the previous step (any arm; "
+        "default) or the UR closed form",
+    )
+    p.add_argument("--robot", default=None, help="a shipped arm (e.g. panda), instead of the "
+                   "scene's")  # fmt: skip
     p.add_argument("--no-sweep", action="store_true", help="skip the exhaustive sweep")
+    p.add_argument(
+        "--no-check",
+        action="store_true",
+        help="skip the closed-form optimiser run that cross-checks LM (UR family)",
+    )
     p.add_argument("--no-pareto", action="store_true", help="skip the Pareto front")
     p.add_argument(
         "--speeds",
@@ -125,6 +142,16 @@ class _Progress:
         )
 
 
+def _scene(args):
+    """The study's scene: ``--config`` (or the shipped one), its robot overridden by
+    ``--robot``."""
+    from jaxkin.painting import scene as sc
+
+    if args.config:
+        return sc.load_scene_file(args.config, robot=args.robot)
+    return sc.default_scene(args.robot)
+
+
 def compute(args) -> dict:
     """Run the study; returns the raw results (also the arrays the figures need)."""
     import jax
@@ -136,19 +163,23 @@ def compute(args) -> dict:
     from jaxkin.painting import scene as sc
 
     quick = args.quick
-    scene = sc.load_scene_file(args.config) if args.config else sc.default_scene()
+    scene = _scene(args)
     robot = sc.robot_for(scene)
+    ur = robot.family == "ur"
+    solver = args.solver.replace("-", "_")
     branch = pl.DEFAULT_BRANCH if args.branch is None else int(args.branch)
     steps = args.steps or (40 if quick else 150)
     n_starts = args.starts or (4 if quick else 8)
     grid_shape = tuple(args.grid) if args.grid else ((6, 5, 3, 2) if quick else (40, 25, 10, 10))
     lo, hi = pl.bounds(scene)
     names = pl.VARIABLES
-    free = pl.EFFECTIVE
+    free = pl.PLACEMENT
     n_via = scene.n_samples
     res: dict = dict(
         scene=sc.scene_to_dict(scene),
-        branch=dict(index=branch, label=BRANCH_LABELS[branch]),
+        robot=dict(name=robot.name, n_joints=robot.n_joints, source=sc.robot_source(scene)),
+        solver=solver,
+        branch=dict(index=branch, label=BRANCH_LABELS[branch]) if ur else None,
         variables=list(names),
         free=[n for n, f in zip(names, free, strict=True) if f],
         bounds=dict(lo=lo.tolist(), hi=hi.tolist()),
@@ -158,16 +189,42 @@ def compute(args) -> dict:
         environment=_common.environment(),
     )
 
-    evaluator = po.make_evaluator(robot, scene, branch)
+    # candidates (screen, sweep): the closed form for a UR (the fast path), LM for any arm
+    evaluator = po.make_evaluator(robot, scene, branch, solver="closed_form" if ur else "lm")
     eval_jit = jax.jit(evaluator)
 
     def evaluate(Z):
         return _np(eval_jit(jnp.asarray(Z)))
 
+    # the exact metrics of an optimiser's result: its own path (LM), or the closed form
+    def with_objective(m):
+        return {**m, "objective": pl.exact_objective(m)}
+
+    if solver == "lm":
+        at_path = jax.jit(
+            jax.vmap(
+                lambda z, q: with_objective(pl.metrics_lm(robot, scene, z, q, config=pl.PATH_IK))
+            )
+        )
+
+        def final_metrics(out):
+            return _np(at_path(jnp.asarray(out["z"]), jnp.asarray(out["q"])))
+    else:
+        at_branch = jax.jit(jax.vmap(lambda z: with_objective(pl.metrics(robot, scene, z, branch))))
+
+        def final_metrics(out):
+            return _np(at_branch(jnp.asarray(out["z"])))
+
+    def summary(m, k):
+        return _as_metrics({key: v[k] for key, v in m.items()}, pl.MARGINS)
+
     # 1. the seed
     z_seed = pl.seed_variables(scene)
-    m_seed = pl.metrics(robot, scene, jnp.asarray(z_seed), branch)
-    seed = _as_metrics({**_np(m_seed), "objective": pl.exact_objective(m_seed)}, pl.MARGINS)
+    seed_out = dict(z=z_seed[None])
+    if solver == "lm":
+        first_path = jax.jit(lambda z: pl.initial_path(robot, scene, z, branch))
+        seed_out["q"] = np.asarray(first_path(jnp.asarray(z_seed)))[None]
+    seed = summary(final_metrics(seed_out), 0)
     res["seed"] = dict(z=_z_dict(z_seed, names), **seed)
     print(f"seed placement: {seed}")
 
@@ -181,41 +238,47 @@ def compute(args) -> dict:
     t_screen_first, t_screen = screen_first.wall_s, screen_run.wall_s
     order = np.argsort(np.where(s_out["feasible"], s_out["objective"], np.inf))
     starts = np.concatenate([z_seed[None], screen[order[: n_starts - 1]]])
-    progress = _Progress(steps, n_starts)
-    run = po.make_optimiser(
-        robot, scene, branch, free=free, steps=steps, learning_rate=args.lr, progress=progress
-    )
-    print(f"optimiser: {n_starts} starts x {steps} Adam steps (compiling...)")
-    opt, opt_first = _common.call_timed(lambda: _np(run(starts)))
-    t_opt_first = opt_first.wall_s
-    print()
-    progress.quiet = True  # the same compiled run, timed without printing
-    t_opt = _common.best_of(lambda: run(starts)["z"], repeats=2).run_s
-    m_opt = evaluate(opt["z"])
+
+    def optimise(solver_):
+        progress = _Progress(steps, n_starts)
+        run = po.make_optimiser(
+            robot, scene, branch, solver=solver_, free=free, steps=steps,
+            learning_rate=args.lr, progress=progress,
+        )  # fmt: skip
+        print(f"optimiser ({solver_}): {n_starts} starts x {steps} Adam steps (compiling...)")
+        out, first = _common.call_timed(lambda: _np(run(starts)))
+        print()
+        progress.quiet = True  # the same compiled run, timed without printing
+        t_run = _common.best_of(lambda: run(starts)["z"], repeats=2).run_s
+        return run, out, first.wall_s, t_run
+
+    run, opt, t_opt_first, t_opt = optimise(solver)
+    m_opt = final_metrics(opt)
     k = int(np.argmin(np.where(m_opt["feasible"], m_opt["objective"], np.inf)))
     z_best = opt["z"][k]
-    m_best = pl.metrics(robot, scene, jnp.asarray(z_best), branch)
-    best = _as_metrics({**_np(m_best), "objective": pl.exact_objective(m_best)}, pl.MARGINS)
+    best = summary(m_opt, k)
+    if solver == "lm":
+        smooth_f = pl.objective_lm(robot, scene, jnp.asarray(z_best), jnp.asarray(opt["q"][k]))[0]
+    else:
+        smooth_f = pl.objective(robot, scene, jnp.asarray(z_best), branch)
     gaps = dict(
-        manipulability=float(m_best["manipulability"] - m_best["manipulability_smooth"]),
-        peak_velocity=float(m_best["peak_velocity_smooth"] - m_best["peak_velocity"]),
+        manipulability=float(m_opt["manipulability"][k] - m_opt["manipulability_smooth"][k]),
+        peak_velocity=float(m_opt["peak_velocity_smooth"][k] - m_opt["peak_velocity"][k]),
         margins={
             n: float(a - b)
             for n, a, b in zip(
-                pl.MARGINS,
-                np.asarray(m_best["margins"]),
-                np.asarray(m_best["margins_smooth"]),
-                strict=True,
+                pl.MARGINS, m_opt["margins"][k], m_opt["margins_smooth"][k], strict=True
             )
-        },
-        objective=float(pl.objective(robot, scene, jnp.asarray(z_best), branch))
-        - best["objective"],
+        },  # fmt: skip
+        objective=float(smooth_f) - best["objective"],
     )
     res["optimiser"] = dict(
+        solver=solver,
         steps=steps,
         starts=n_starts,
         learning_rate=args.lr,
         schedule="cosine decay to 5 %",
+        warm_ik_max_iters=pl.WARM_IK.max_iters if solver == "lm" else None,
         screen=dict(candidates=n_screen, seconds=t_screen, first_call_seconds=t_screen_first),
         compile_and_first_run_seconds=t_opt_first,
         run_seconds=t_opt,
@@ -238,8 +301,32 @@ def compute(args) -> dict:
     print(f"optimum (start {k}): {best}")
     print(f"optimisation: {t_opt:.2f} s after compilation (+ screen {t_screen:.2f} s)")
 
-    # 3. the sweep
-    if not args.no_sweep:
+    # the UR closed form from the same starts: the cross-check of the LM optimiser
+    if ur and solver == "lm" and not args.no_check:
+        _, cf, t_cf_first, t_cf = optimise("closed_form")
+        f_lm, f_cf = opt["objective"], cf["objective"]
+        q_cf = np.asarray(jax.jit(jax.vmap(lambda z: pl.solve_path(robot, scene, z, branch)[0]))(
+            jnp.asarray(opt["z"])))  # fmt: skip
+        res["closed_form_check"] = dict(
+            run_seconds=t_cf,
+            compile_and_first_run_seconds=t_cf_first,
+            objective_lm=f_lm.tolist(),
+            objective_closed_form=f_cf.tolist(),
+            optimum_objective_gap=float(abs(np.min(f_lm) - np.min(f_cf))),
+            max_objective_gap=float(np.max(np.abs(f_lm - f_cf))),
+            max_z_gap=float(np.max(np.abs(opt["z"] - cf["z"]))),
+            max_path_gap_rad=float(np.max(np.abs(opt["q"] - q_cf))),
+        )
+        print(
+            f"closed-form optimiser from the same starts: optimum objective gap "
+            f"{res['closed_form_check']['optimum_objective_gap']:.1e} (per start ≤ "
+            f"{res['closed_form_check']['max_objective_gap']:.1e}), placement gap "
+            f"{res['closed_form_check']['max_z_gap']:.1e}, path gap (LM vs closed form at the "
+            f"LM optimum) {res['closed_form_check']['max_path_gap_rad']:.1e} rad"
+        )
+
+    # 3. the sweep (the closed form: UR family only)
+    if ur and not args.no_sweep:
         Z = po.grid(scene, grid_shape)
         n = len(Z)
         chunk = max(1, min(args.chunk, math.ceil(n / jax.local_device_count())))
@@ -323,18 +410,20 @@ def _markdown(res: dict) -> str:
     lines = [
         "# Placement study (`jaxkin place`)",
         "",
-        f"Branch: {res['branch']['label']}; free variables: {', '.join(res['free'])}.",
+        f"Robot: {res['robot']['name']}; path IK: {res['solver']}"
+        + (f", closed-form branch {res['branch']['label']}" if res["branch"] else "")
+        + f"; free variables: {', '.join(res['free'])}.",
         "",
-        "| | base x [m] | base y [m] | base z [m] | stand-off [m] | manipulability margin "
-        "| peak q̇/q̇max | objective | feasible |",
-        "| --- | --- | --- | --- | --- | --- | --- | --- | --- |",
+        "| | base x [m] | base y [m] | base z [m] | yaw [rad] | door x0 [m] | stand-off [m] "
+        "| manipulability margin | peak q̇/q̇max | objective | feasible |",
+        "| --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- |",
     ]
     for name, r in (("seed (manual)", s), ("optimised", b)):
         z = r["z"]
         lines.append(
-            f"| {name} | {z['x']:+.3f} | {z['y']:+.3f} | {z['z']:+.3f} | {z['standoff']:.3f} "
-            f"| {r['manipulability']:.3f} | {r['peak_velocity']:.3f} | {r['objective']:+.4f} "
-            f"| {r['feasible']} |"
+            f"| {name} | {z['x']:+.3f} | {z['y']:+.3f} | {z['z']:+.3f} | {z['yaw']:+.3f} "
+            f"| {z['x0']:+.3f} | {z['standoff']:.3f} | {r['manipulability']:.3f} "
+            f"| {r['peak_velocity']:.3f} | {r['objective']:+.4f} | {r['feasible']} |"
         )
     lines += [
         "",
@@ -425,10 +514,12 @@ def _main(argv) -> int:
     args = _parser().parse_args(argv)
     _check_args(args)
     _common.enable_x64()
-    if args.config:  # a bad scene fails here, before the computation
-        from jaxkin.painting.scene import load_scene_file
+    scene = _scene(args)  # a bad scene or robot fails here, before the computation
+    if args.solver == "closed-form":
+        from jaxkin.painting.scene import robot_for
 
-        load_scene_file(args.config)
+        if robot_for(scene).family != "ur":
+            raise _io.CliError(f"--solver closed-form needs a UR arm, got {scene.robot!r}")
     suffix = "_quick" if args.quick else ""
     run_name = f"placement{suffix}"
     if args.speeds or args.times:

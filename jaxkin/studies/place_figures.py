@@ -52,6 +52,11 @@ def placement_figures(res: dict, fig_dir: str) -> list[str]:
         kb = int(np.argmin(np.abs(zs - best["z"])))
         k_z = sorted({max(kb - 2, 0), kb, min(kb + 2, len(zs) - 1)})
         path = res["_path"][:, res["optimiser"]["best_start"], :]  # (steps, 7)
+        # along the conveyor only x − x0 matters: the optimiser moves the door offset x0 with
+        # the base x held, drawn as the equivalent base x at the sweep's (the seed's) x0
+        x0_seed = res["seed"]["z"]["x0"]
+        x_eff = path[:, 0] - (path[:, 4] - x0_seed)
+        best_x = best["x"] - (best["x0"] - x0_seed)
         fig, axes = plt.subplots(2, len(k_z), figsize=(3.6 * len(k_z), 6.4), dpi=110,
                                  squeeze=False)  # fmt: skip
         for col, kz in enumerate(k_z):
@@ -62,13 +67,13 @@ def placement_figures(res: dict, fig_dir: str) -> list[str]:
                 d = np.where(feas[:, :, kz, k_s], data[:, :, kz, k_s], np.nan)
                 im = ax.pcolormesh(xs, ys, d.T, cmap=cmap, shading="nearest")
                 fig.colorbar(im, ax=ax, shrink=0.8, label=label)
-                ax.plot(path[:, 0], path[:, 1], "w-", lw=1.2)
-                ax.plot(path[0, 0], path[0, 1], "wo", ms=4)
-                ax.plot(best["x"], best["y"], "r*", ms=10)
+                ax.plot(x_eff, path[:, 1], "w-", lw=1.2)
+                ax.plot(x_eff[0], path[0, 1], "wo", ms=4)
+                ax.plot(best_x, best["y"], "r*", ms=10)
                 ax.plot(res["seed"]["z"]["x"], res["seed"]["z"]["y"], "cs", ms=5)
                 ax.set_title(f"base z = {zs[kz]:+.2f} m, stand-off {Z[0, 0, 0, k_s, 5]:.3f} m",
                              fontsize=8)  # fmt: skip
-                ax.set_xlabel("base x [m]")
+                ax.set_xlabel(f"base x [m] (door offset x0 = {x0_seed:+.3f} m)")
                 ax.set_ylabel("base y [m]")
         fig.suptitle(
             "sweep (blank = infeasible); white: optimiser path of the best start, "

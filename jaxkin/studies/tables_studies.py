@@ -4,6 +4,8 @@ registered in :data:`jaxkin.studies.tables.RENDERERS`)."""
 
 from __future__ import annotations
 
+import math
+
 from jaxkin.studies._markdown import fmt_ns, markdown_table
 
 STUDIES = {  # record name: (report in results/, the command that writes it)
@@ -89,13 +91,14 @@ def placement_table(records: dict) -> str:
     ):
         z, m = r["z"], r["margins"]
         rows.append(
-            [name, _z(z["x"]), _z(z["y"]), _z(z["z"]), f"{z['standoff']:.3f}",
-             f"{r['manipulability']:.3f}", f"{r['peak_velocity']:.3f}", f"{m['torque']:.2f}",
-             f"{100 * m['clearance']:.1f}", f"{r['objective']:+.3f}"]
+            [name, _z(z["x"]), _z(z["y"]), _z(z["z"]), f"{math.degrees(z['yaw']):+.1f}",
+             _z(z["x0"]), f"{z['standoff']:.3f}", f"{r['manipulability']:.3f}",
+             f"{r['peak_velocity']:.3f}", f"{m['torque']:.2f}", f"{100 * m['clearance']:.1f}",
+             f"{r['objective']:+.3f}"]
         )  # fmt: skip
-    head = ["placement", "base x [m]", "base y [m]", "base z [m]", "stand-off [m]",
-            "manipulability margin", "peak q̇/q̇max", "torque margin", "clearance margin [cm]",
-            "objective"]  # fmt: skip
+    head = ["placement", "base x [m]", "base y [m]", "base z [m]", "yaw [°]", "door x0 [m]",
+            "stand-off [m]", "manipulability margin", "peak q̇/q̇max", "torque margin",
+            "clearance margin [cm]", "objective"]  # fmt: skip
     return markdown_table(head, rows)
 
 
@@ -104,8 +107,10 @@ def placement_summary(records: dict) -> str:
     s, b, o = d["seed"], d["optimiser"]["best"], d["optimiser"]
     dist = d["scene"]["door_y"] - b["z"]["y"]
     gap = o["smooth_gap"]
+    shift = b["z"]["x0"] - s["z"]["x0"]
     return (
-        f"The optimum stands the base {dist:.2f} m from the door and {b['z']['z']:+.2f} m high: "
+        f"The optimum stands the base {dist:.2f} m from the door and {b['z']['z']:+.2f} m high, "
+        f"and opens the spray with the door {shift:+.3f} m further along the conveyor: "
         f"the manipulability margin goes from {s['manipulability']:.3f} to "
         f"{b['manipulability']:.3f} (×{b['manipulability'] / s['manipulability']:.1f}) and the "
         f"peak joint-velocity ratio from {s['peak_velocity']:.3f} to {b['peak_velocity']:.3f} "
@@ -117,24 +122,35 @@ def placement_summary(records: dict) -> str:
 
 def placement_timing(records: dict) -> str:
     d = records["placement"]["data"]
-    o, w = d["optimiser"], d.get("sweep")
+    o, w, c = d["optimiser"], d.get("sweep"), d.get("closed_form_check")
+    solver = {"lm": "Levenberg–Marquardt warm-started from the previous step's path",
+              "closed_form": "the UR closed form"}[o.get("solver", "closed_form")]  # fmt: skip
     out = (
-        f"The optimisation, {o['starts']} starts × {o['steps']} Adam steps plus the "
-        f"{o['screen']['candidates']}-candidate screen, takes "
-        f"**{o['total_seconds_after_compile']:.1f} s** after compilation (compile + first run "
+        f"The optimisation, {o['starts']} starts × {o['steps']} Adam steps with every step's "
+        f"path by {solver}, takes **{o['run_seconds']:.1f} s** after compilation (target ≤ 10 s: "
+        f"{'met' if o['run_seconds'] <= 10 else 'missed'}; plus {o['screen']['seconds']:.1f} s "
+        f"for the {o['screen']['candidates']}-candidate screen of starts; compile + first run "
         f"{o['compile_and_first_run_seconds']:.0f} s)."
     )
+    if c:
+        out += (
+            f" The closed-form optimiser from the same starts takes {c['run_seconds']:.1f} s and "
+            f"reaches the same optimum: objective within **{c['optimum_objective_gap']:.1e}** "
+            f"(target ≤ 1e-6: {'met' if c['optimum_objective_gap'] <= 1e-6 else 'missed'}; "
+            f"each start's within {c['max_objective_gap']:.1e}), placements within "
+            f"{c['max_z_gap']:.1e}, LM's path at the optimum within "
+            f"{c['max_path_gap_rad']:.1e} rad of the closed form's."
+        )
     if w:
+        total = o["run_seconds"] + o["screen"]["seconds"]
         out += (
             f" The sweep of **{w['candidates']:,} candidates × {w['via_points']} via-points** "
-            f"takes **{w['seconds']:.0f} s** = {w['ik_solves_per_second']:,.0f} via-point IK "
-            f"solves/s (with every metric; {100 * w['feasible_share']:.1f} % of the cells are "
-            f"feasible). Its best cell scores {w['best']['objective']:+.3f}; the optimiser "
-            f"reaches {o['best']['objective']:+.3f} (at least as good: "
-            f"{w['optimiser_at_least_as_good']}) in "
-            f"{100 * o['total_seconds_after_compile'] / w['seconds']:.0f} % of the sweep's time."
-            f" Targets: ≤ 10 s ({'met' if o['total_seconds_after_compile'] <= 10 else 'missed'})"
-            f" and ≤ 60 s ({'met' if w['seconds'] <= 60 else 'missed'})."
+            f"(the closed form) takes **{w['seconds']:.0f} s** = {w['ik_solves_per_second']:,.0f} "
+            f"via-point IK solves/s (with every metric; {100 * w['feasible_share']:.1f} % of the "
+            f"cells are feasible). Its best cell scores {w['best']['objective']:+.3f}; the "
+            f"optimiser reaches {o['best']['objective']:+.3f} (at least as good: "
+            f"{w['optimiser_at_least_as_good']}) in {100 * total / w['seconds']:.0f} % of the "
+            f"sweep's time. Sweep target ≤ 60 s: {'met' if w['seconds'] <= 60 else 'missed'}."
         )
     return out
 
