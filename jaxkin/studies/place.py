@@ -7,7 +7,8 @@ Steps (each result saved before it is plotted):
 2. multi-start projected Adam (:func:`jaxkin.painting.optimiser.make_optimiser`) over base y,
    z, yaw, the door offset x0 and the stand-off (:data:`jaxkin.painting.placement.PLACEMENT`:
    the base x stays where it is bolted — along the conveyor only ``x − x0`` matters — and the
-   tool spin is free for the axisymmetric spray); each step's path by Levenberg–Marquardt
+   tool spin is free for the axisymmetric spray; for a UR the yaw is held too, a pure joint-1
+   offset); each step's path by Levenberg–Marquardt
    warm-started from the previous step's (``--solver lm``, the default, any arm) or by the UR
    closed form (``--solver closed-form``); starts = the seed plus the best cells of a small
    random screen; compile time and run time reported apart. For a UR with LM, the closed-form
@@ -173,7 +174,9 @@ def compute(args) -> dict:
     grid_shape = tuple(args.grid) if args.grid else ((6, 5, 3, 2) if quick else (40, 25, 10, 10))
     lo, hi = pl.bounds(scene)
     names = pl.VARIABLES
-    free = pl.PLACEMENT
+    free = pl.PLACEMENT.copy()
+    # base yaw is a pure joint-1 offset for a UR, whose ±360° joint 1 it never limits: held
+    free[pl.VARIABLES.index("yaw")] = not ur
     n_via = scene.n_samples
     res: dict = dict(
         scene=sc.scene_to_dict(scene),

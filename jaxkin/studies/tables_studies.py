@@ -108,9 +108,15 @@ def placement_summary(records: dict) -> str:
     dist = d["scene"]["door_y"] - b["z"]["y"]
     gap = o["smooth_gap"]
     shift = b["z"]["x0"] - s["z"]["x0"]
+    trigger = (
+        f"opens the spray with the door {shift:+.3f} m further along the conveyor"
+        if abs(shift) >= 5e-4
+        else f"keeps the door offset x0 = {b['z']['x0']:+.3f} m (the door centred on the base "
+        "when the spray opens)"
+    )
     return (
         f"The optimum stands the base {dist:.2f} m from the door and {b['z']['z']:+.2f} m high, "
-        f"and opens the spray with the door {shift:+.3f} m further along the conveyor: "
+        f"and {trigger}: "
         f"the manipulability margin goes from {s['manipulability']:.3f} to "
         f"{b['manipulability']:.3f} (×{b['manipulability'] / s['manipulability']:.1f}) and the "
         f"peak joint-velocity ratio from {s['peak_velocity']:.3f} to {b['peak_velocity']:.3f} "
