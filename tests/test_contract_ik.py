@@ -181,7 +181,9 @@ def test_derivatives_match_central_differences(kind, seed, w):
     args = derivative_case(seed, kind, w)
     q, (conv, sing, _), J_fwd, J_rev = jacobians_fn(kind, jnp.float64)(*cast(args, jnp.float64))
     assert bool(jnp.all(conv)) and not bool(jnp.any(sing)), (conv, sing)
-    J_fd = np.asarray(central_differences_fn(kind)(*cast(args, jnp.float64), 1e-4))
+    # h = 1e-5: the 4th-order stencil's truncation error is ∝ h⁴ with a large constant on some
+    # paths (measured 6e-5 relative at h = 1e-4, 6e-9 at 1e-5), its rounding error ~1e-10
+    J_fd = np.asarray(central_differences_fn(kind)(*cast(args, jnp.float64), 1e-5))
     scale = np.abs(J_fd).max()
     assert scale > 0.1  # not trivially zero
     for name, J in (("forward", J_fwd), ("reverse", J_rev)):
