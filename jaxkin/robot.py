@@ -19,17 +19,19 @@ from __future__ import annotations
 
 import dataclasses
 import math
-from collections.abc import Callable
 
 import jax
 import jax.numpy as jnp
 import numpy as np
 
-N_JOINTS = 6
+N_JOINTS = 6  # joints of a DH table in the UR family (and of the UR presets)
+MAX_JOINTS = 16
 
 #: the floating dtypes jaxkin computes in (float16/bfloat16 are too coarse for its closed forms
 #: and unsupported by the linear algebra it uses)
 FLOAT_DTYPES = (np.dtype(np.float32), np.dtype(np.float64))
+
+JOINT_TYPES = ("revolute", "prismatic")
 
 
 def check_float_dtype(dtype, what: str) -> np.dtype:
@@ -44,56 +46,77 @@ def check_float_dtype(dtype, what: str) -> np.dtype:
     return dt
 
 
-# field name -> expected shape (without batch dimensions)
-_FIELD_SHAPES: dict[str, tuple[int, ...]] = {
-    "d": (N_JOINTS,),
-    "a": (N_JOINTS,),
-    "alpha": (N_JOINTS,),
-    "theta_offset": (N_JOINTS,),
-    "q_min": (N_JOINTS,),
-    "q_max": (N_JOINTS,),
-    "qd_max": (N_JOINTS,),
-    "tau_max": (N_JOINTS,),
-    "link_mass": (N_JOINTS,),
-    "link_com": (N_JOINTS, 3),
-    "link_inertia": (N_JOINTS, 3, 3),
-    "T_flange_tool": (4, 4),
-    "payload_mass": (),
-    "payload_com": (3,),
-}
+def _field_shapes(n: int) -> dict[str, tuple[int, ...]]:
+    """Field name -> expected shape for an ``n``-joint chain."""
+    return {
+        "T_links": (n + 1, 4, 4),
+        "q_min": (n,),
+        "q_max": (n,),
+        "qd_max": (n,),
+        "tau_max": (n,),
+        "link_mass": (n,),
+        "link_com": (n, 3),
+        "link_inertia": (n, 3, 3),
+        "T_flange_tool": (4, 4),
+        "payload_mass": (),
+        "payload_com": (3,),
+    }
 
 
 @jax.tree_util.register_dataclass
 @dataclasses.dataclass(frozen=True)
-class Robot:
-    """A six-joint serial arm described by standard DH parameters.
-
-    Build one with :func:`make_robot` (which validates) or a preset such as :func:`ur5e`.
-    All array fields are leaves of the pytree; ``name`` is static metadata.
-
-    Attributes:
-        d, a, alpha, theta_offset: ``(6,)`` DH parameters [m, m, rad, rad].
-        q_min, q_max: ``(6,)`` joint position limits [rad].
-        qd_max: ``(6,)`` joint speed limits [rad/s].
-        tau_max: ``(6,)`` joint torque limits [N·m].
-        link_mass: ``(6,)`` link masses [kg].
-        link_com: ``(6, 3)`` centre of mass of link i in DH frame i [m].
-        link_inertia: ``(6, 3, 3)`` inertia of link i about its centre of mass,
-            frame-i axes [kg·m²].
-        T_flange_tool: ``(4, 4)`` tool frame in the flange frame.
-        payload_mass: ``()`` payload mass [kg], rigidly attached to the tool.
-        payload_com: ``(3,)`` payload centre of mass in the tool frame [m].
-        name: static label.
-        family: static; ``"ur"`` declares the Universal Robots structure (α = (π/2, 0, 0, π/2,
-            −π/2, 0), a1 = a4 = a5 = a6 = 0, d2 = d3 = 0, and a2, a3, d6 nonzero — the closed
-            forms divide by them; any signs), checked on build, which enables the closed forms
-            (IK, det J, singularity factors); ``"generic"`` otherwise.
-    """
+class DH:
+    """A standard Denavit–Hartenberg table, ``(n,)`` each: ``d``, ``a`` [m], ``alpha``,
+    ``theta_offset`` [rad]; ``T_{i-1,i} = Rz(θ_i + θ_off_i)·Tz(d_i)·Tx(a_i)·Rx(α_i)``."""
 
     d: jax.Array
     a: jax.Array
     alpha: jax.Array
     theta_offset: jax.Array
+
+
+@jax.tree_util.register_dataclass
+@dataclasses.dataclass(frozen=True)
+class Robot:
+    """A serial arm with ``n`` actuated joints (1..16), revolute or prismatic.
+
+    Build one with :func:`make_chain` (any chain), :func:`make_robot` (a DH table),
+    :func:`jaxkin.urdf.load_urdf` or a preset such as :func:`ur5e`; all of them validate.
+    Array fields are leaves of the pytree; ``name``, ``family``, ``joint_types`` and
+    ``joint_names`` are static metadata.
+
+    **Geometry.** Every joint moves about (revolute, ``q`` in rad) or along (prismatic, ``q``
+    in m) the z-axis of its own frame. With ``M_i(q) = Rz(q)`` or ``Tz(q)``, the frames in the
+    robot base are ``frame_0 = T_links[0]`` and ``frame_i = frame_{i-1}·M_i(q_i)·T_links[i]``:
+    ``frame_{i-1}`` carries joint ``i`` (z = its axis, origin on it) and ``frame_n`` is the
+    flange; the tool is ``frame_n·T_flange_tool``. For a standard-DH arm ``T_links[0] = I``
+    and ``T_links[i] = Rz(θ_off_i)·Tz(d_i)·Tx(a_i)·Rx(α_i)``, so ``frame_i`` is DH frame
+    ``i``; the table itself is kept in :attr:`dh` for the UR family's closed forms.
+
+    Attributes:
+        T_links: ``(n+1, 4, 4)`` fixed rigid transforms of the chain (see above) [m].
+        q_min, q_max: ``(n,)`` joint position limits [rad or m].
+        qd_max: ``(n,)`` joint speed limits [rad/s or m/s].
+        tau_max: ``(n,)`` joint torque (force) limits [N·m or N].
+        link_mass: ``(n,)`` link masses [kg]; link ``i`` moves with joint ``i`` and no later one.
+        link_com: ``(n, 3)`` centre of mass of link i in ``frame_i`` [m].
+        link_inertia: ``(n, 3, 3)`` inertia of link i about its centre of mass,
+            ``frame_i`` axes [kg·m²].
+        T_flange_tool: ``(4, 4)`` tool frame in the flange frame.
+        payload_mass: ``()`` payload mass [kg], rigidly attached to the tool.
+        payload_com: ``(3,)`` payload centre of mass in the tool frame [m].
+        dh: the standard-DH table when the robot was built from one (:class:`DH`), else None.
+        name: static label.
+        family: static; ``"ur"`` declares the Universal Robots structure (a DH table with
+            α = (π/2, 0, 0, π/2, −π/2, 0), a1 = a4 = a5 = a6 = 0, d2 = d3 = 0, and a2, a3, d6
+            nonzero — the closed forms divide by them; any signs), checked on build, which
+            enables the UR fast paths (closed-form IK, det J, singularity factors);
+            ``"generic"`` otherwise.
+        joint_types: static, ``n`` entries ``"revolute"`` or ``"prismatic"``.
+        joint_names: static, ``n`` names.
+    """
+
+    T_links: jax.Array
     q_min: jax.Array
     q_max: jax.Array
     qd_max: jax.Array
@@ -104,13 +127,56 @@ class Robot:
     T_flange_tool: jax.Array
     payload_mass: jax.Array
     payload_com: jax.Array
+    dh: DH | None = None
     name: str = dataclasses.field(default="robot", metadata=dict(static=True))
     family: str = dataclasses.field(default="generic", metadata=dict(static=True))
+    joint_types: tuple[str, ...] = dataclasses.field(
+        default=("revolute",) * N_JOINTS, metadata=dict(static=True)
+    )
+    joint_names: tuple[str, ...] = dataclasses.field(default=(), metadata=dict(static=True))
+
+    @property
+    def n_joints(self) -> int:
+        """Number of actuated joints ``n``."""
+        return len(self.joint_types)
 
     @property
     def dtype(self) -> jnp.dtype:
         """Floating dtype of the model's arrays."""
-        return self.d.dtype
+        return self.T_links.dtype
+
+    def _dh_field(self, field: str) -> jax.Array:
+        if self.dh is None:
+            raise ValueError(
+                f"robot {self.name!r} has no DH table (built from a URDF or a general chain); "
+                f"Robot.{field} exists only for robots built with make_robot"
+            )
+        return getattr(self.dh, field)
+
+    @property
+    def d(self) -> jax.Array:
+        """``(n,)`` DH offsets along z [m] (DH-built robots only)."""
+        return self._dh_field("d")
+
+    @property
+    def a(self) -> jax.Array:
+        """``(n,)`` DH link lengths along x [m] (DH-built robots only)."""
+        return self._dh_field("a")
+
+    @property
+    def alpha(self) -> jax.Array:
+        """``(n,)`` DH link twists [rad] (DH-built robots only)."""
+        return self._dh_field("alpha")
+
+    @property
+    def theta_offset(self) -> jax.Array:
+        """``(n,)`` DH joint-angle offsets [rad] (DH-built robots only)."""
+        return self._dh_field("theta_offset")
+
+    @property
+    def revolute(self) -> np.ndarray:
+        """``(n,)`` static bool mask: True for revolute joints."""
+        return np.array([t == "revolute" for t in self.joint_types], bool)
 
     def astype(self, dtype) -> Robot:
         """Return a copy whose arrays are cast to ``dtype`` (float32 or float64)."""
@@ -118,36 +184,73 @@ class Robot:
         return jax.tree_util.tree_map(lambda x: jnp.asarray(x, dtype), self)
 
     def replace(self, **changes) -> Robot:
-        """Return a validated copy with some fields replaced (see :func:`make_robot`)."""
-        fields = {f.name: getattr(self, f.name) for f in dataclasses.fields(self)}
-        fields["dtype"] = self.dtype
+        """Return a validated copy with some fields replaced (see :func:`make_robot` for a
+        DH-built robot — whose ``T_links`` follow its table — and :func:`make_chain` else)."""
+        keep = ("q_min", "q_max", "qd_max", "tau_max", "link_mass", "link_com", "link_inertia")
+        keep += ("T_flange_tool", "payload_mass", "payload_com")
+        fields = {k: getattr(self, k) for k in keep}
+        fields.update(name=self.name, dtype=self.dtype)
+        if self.dh is not None:
+            fields.update({f.name: getattr(self.dh, f.name) for f in dataclasses.fields(DH)})
+            fields["family"] = self.family
+            fields.update(changes)
+            return make_robot(**fields)
+        fields.update(
+            T_links=self.T_links, joint_types=self.joint_types, joint_names=self.joint_names
+        )
         fields.update(changes)
-        return make_robot(**fields)
+        return make_chain(**fields)
 
 
 def _is_concrete(x) -> bool:
     return not isinstance(x, jax.core.Tracer)
 
 
+def _check_rigid_np(T: np.ndarray, what: str) -> None:
+    R = T[..., :3, :3]
+    eye = np.broadcast_to(np.eye(3), R.shape)
+    ok = np.allclose(np.swapaxes(R, -1, -2) @ R, eye, atol=1e-6) and np.allclose(
+        T[..., 3, :], [0, 0, 0, 1]
+    )
+    if not ok:
+        raise ValueError(f"{what} must be a rigid transform (orthonormal R, last row 0 0 0 1)")
+    if np.any(np.abs(np.linalg.det(R) - 1.0) > 1e-6):
+        raise ValueError(f"{what} rotation must have determinant +1")
+
+
 def validate_robot(robot: Robot) -> Robot:
     """Check shapes, dtypes and values of every field; raise ``ValueError`` naming the field.
 
     Shape checks always run; value checks (finite, positive limits, ``q_min < q_max``,
-    symmetric positive semi-definite inertias) run only on concrete (non-traced) arrays.
-    Returns ``robot`` unchanged so it can be used inline.
+    symmetric positive semi-definite inertias, rigid transforms) run only on concrete
+    (non-traced) arrays. Returns ``robot`` unchanged so it can be used inline.
     """
     if not isinstance(robot, Robot):
         raise ValueError(f"expected a jaxkin Robot, got {type(robot).__name__}")
-    for name, shape in _FIELD_SHAPES.items():
-        x = getattr(robot, name)
+    types = robot.joint_types
+    if not isinstance(types, tuple) or not 1 <= len(types) <= MAX_JOINTS:
+        raise ValueError(f"Robot.joint_types must be a tuple of 1..{MAX_JOINTS} joint types")
+    bad = [t for t in types if t not in JOINT_TYPES]
+    if bad:
+        raise ValueError(f"Robot.joint_types entries must be one of {JOINT_TYPES}, got {bad[0]!r}")
+    n = len(types)
+    if robot.joint_names and len(robot.joint_names) != n:
+        raise ValueError(f"Robot.joint_names must have {n} entries, got {len(robot.joint_names)}")
+    shapes = _field_shapes(n)
+    if robot.dh is not None:
+        shapes.update({f"dh.{f.name}": (n,) for f in dataclasses.fields(DH)})
+    leaves = {}
+    for name, shape in shapes.items():
+        x = getattr(robot.dh, name[3:]) if name.startswith("dh.") else getattr(robot, name)
         if not hasattr(x, "shape") or tuple(x.shape) != shape:
             got = tuple(x.shape) if hasattr(x, "shape") else type(x).__name__
             hint = " (a batched Robot? vmap over it instead)" if hasattr(x, "shape") else ""
             raise ValueError(f"Robot.{name} must have shape {shape}, got {got}{hint}")
         check_float_dtype(x.dtype, f"Robot.{name}")
-    if not all(_is_concrete(getattr(robot, n)) for n in _FIELD_SHAPES):
+        leaves[name] = x
+    if not all(_is_concrete(x) for x in leaves.values()):
         return robot
-    values = {n: np.asarray(getattr(robot, n), dtype=np.float64) for n in _FIELD_SHAPES}
+    values = {k: np.asarray(x, dtype=np.float64) for k, x in leaves.items()}
     for name, x in values.items():
         if not np.all(np.isfinite(x)):
             raise ValueError(f"Robot.{name} must be finite, got {x.tolist()}")
@@ -167,31 +270,30 @@ def validate_robot(robot: Robot) -> Robot:
         raise ValueError("Robot.link_inertia must be symmetric")
     if np.min(np.linalg.eigvalsh(inertia)) < -1e-9:
         raise ValueError("Robot.link_inertia must be positive semi-definite")
-    T = values["T_flange_tool"]
-    R = T[:3, :3]
-    if not (np.allclose(R.T @ R, np.eye(3), atol=1e-6) and np.allclose(T[3], [0, 0, 0, 1])):
-        raise ValueError(
-            "Robot.T_flange_tool must be a rigid transform (orthonormal R, last row 0 0 0 1)"
-        )
-    if abs(np.linalg.det(R) - 1.0) > 1e-6:
-        raise ValueError("Robot.T_flange_tool rotation must have determinant +1")
+    _check_rigid_np(values["T_flange_tool"], "Robot.T_flange_tool")
+    _check_rigid_np(values["T_links"], "Robot.T_links")
     if robot.family not in ("ur", "generic"):
         raise ValueError(f"Robot.family must be 'ur' or 'generic', got {robot.family!r}")
     if robot.family == "ur":
+        if robot.dh is None or n != N_JOINTS or not all(t == "revolute" for t in types):
+            raise ValueError(
+                "Robot.family='ur' needs a six-joint revolute DH table (build it with make_robot)"
+            )
+        d, a, alpha = values["dh.d"], values["dh.a"], values["dh.alpha"]
         ok = (
-            np.allclose(values["alpha"], _UR_ALPHA, atol=1e-9)
-            and np.allclose(values["a"][[0, 3, 4, 5]], 0.0, atol=1e-12)
-            and np.allclose(values["d"][[1, 2]], 0.0, atol=1e-12)
+            np.allclose(alpha, _UR_ALPHA, atol=1e-9)
+            and np.allclose(a[[0, 3, 4, 5]], 0.0, atol=1e-12)
+            and np.allclose(d[[1, 2]], 0.0, atol=1e-12)
         )
         if not ok:
             raise ValueError(
                 "Robot.family='ur' needs α = (π/2, 0, 0, π/2, −π/2, 0), a1 = a4 = a5 = a6 = 0 and "
-                f"d2 = d3 = 0; got alpha={values['alpha'].tolist()}, a={values['a'].tolist()}, "
-                f"d={values['d'].tolist()} (use family='generic')"
+                f"d2 = d3 = 0; got alpha={alpha.tolist()}, a={a.tolist()}, "
+                f"d={d.tolist()} (use family='generic')"
             )
         # the closed forms divide by a2·a3 (elbow) and by d6 (wrist angle θ5)
-        for field, i, label in (("a", 1, "a2"), ("a", 2, "a3"), ("d", 5, "d6")):
-            v = float(values[field][i])
+        for field, arr, i, label in (("a", a, 1, "a2"), ("a", a, 2, "a3"), ("d", d, 5, "d6")):
+            v = float(arr[i])
             if abs(v) < _UR_MIN_LENGTH:
                 raise ValueError(
                     f"Robot.family='ur' needs {label} = Robot.{field}[{i}] nonzero "
@@ -199,6 +301,130 @@ def validate_robot(robot: Robot) -> Robot:
                     f"got {v!r} (use family='generic')"
                 )
     return robot
+
+
+def _as_array(key: str, value, dtype) -> jax.Array:
+    if isinstance(value, jax.core.Tracer):
+        return value.astype(dtype)
+    arr = np.asarray(value)
+    if arr.dtype == object or not (
+        np.issubdtype(arr.dtype, np.floating) or np.issubdtype(arr.dtype, np.integer)
+    ):
+        raise ValueError(f"Robot.{key} must be numeric, got {arr.dtype}")
+    return jnp.asarray(arr, dtype=dtype)
+
+
+def _default_dtype(dtype) -> np.dtype:
+    return check_float_dtype(jnp.zeros(()).dtype if dtype is None else dtype, "dtype")
+
+
+def _n_from(name: str, x) -> int:
+    shape = tuple(x.shape) if hasattr(x, "shape") else np.shape(x)
+    if len(shape) != 1 or not 1 <= shape[0] <= MAX_JOINTS:
+        raise ValueError(f"{name} must have shape (n,) with 1 ≤ n ≤ {MAX_JOINTS}, got {shape}")
+    return int(shape[0])
+
+
+def make_chain(
+    T_links,
+    joint_types,
+    q_min,
+    q_max,
+    qd_max,
+    tau_max,
+    link_mass=None,
+    link_com=None,
+    link_inertia=None,
+    *,
+    T_flange_tool=None,
+    payload_mass=0.0,
+    payload_com=None,
+    joint_names=None,
+    name: str = "robot",
+    dtype=None,
+) -> Robot:
+    """Build and validate a :class:`Robot` for any serial chain (see the class for the model).
+
+    Args:
+        T_links: ``(n+1, 4, 4)`` rigid transforms of the chain.
+        joint_types: ``n`` strings, ``"revolute"`` or ``"prismatic"``.
+        q_min, q_max, qd_max, tau_max: ``(n,)`` limits [rad or m, rad/s or m/s, N·m or N].
+        link_mass, link_com, link_inertia: ``(n,)`` [kg], ``(n, 3)`` [m], ``(n, 3, 3)``
+            [kg·m²] inertials in ``frame_i``; default massless links.
+        T_flange_tool: ``(4, 4)`` tool in the flange frame (default identity).
+        payload_mass, payload_com: payload [kg] and its centre of mass in the tool frame [m].
+        joint_names: ``n`` names (default ``joint1`` …).
+        name: label.
+        dtype: float32 or float64 (default JAX's default float dtype).
+    Raises:
+        ValueError: naming the field, for a wrong shape, a non-finite value, a non-rigid
+            transform, ``q_min ≥ q_max``, non-positive speed/torque limits, …
+    """
+    dtype = _default_dtype(dtype)
+    joint_types = tuple(str(t) for t in joint_types)
+    n = len(joint_types)
+    if not 1 <= n <= MAX_JOINTS:
+        raise ValueError(f"joint_types must name 1..{MAX_JOINTS} joints, got {n}")
+    names = tuple(f"joint{i + 1}" for i in range(n)) if joint_names is None else joint_names
+    fields = dict(
+        T_links=T_links,
+        q_min=q_min,
+        q_max=q_max,
+        qd_max=qd_max,
+        tau_max=tau_max,
+        link_mass=np.zeros(n) if link_mass is None else link_mass,
+        link_com=np.zeros((n, 3)) if link_com is None else link_com,
+        link_inertia=np.zeros((n, 3, 3)) if link_inertia is None else link_inertia,
+        T_flange_tool=np.eye(4) if T_flange_tool is None else T_flange_tool,
+        payload_mass=payload_mass,
+        payload_com=np.zeros(3) if payload_com is None else payload_com,
+    )
+    arrays = {k: _as_array(k, v, dtype) for k, v in fields.items()}
+    robot = Robot(
+        **arrays, name=name, joint_types=joint_types, joint_names=tuple(str(s) for s in names)
+    )
+    return validate_robot(robot)
+
+
+def dh_links(d, a, alpha, theta_offset, *, modified: bool = False) -> jax.Array:
+    """``T_links (n+1, 4, 4)`` of a DH table (revolute joints; see :class:`Robot`).
+
+    Standard: ``T_links[0] = I``, ``T_links[i] = Rz(θ_off_i)·Tz(d_i)·Tx(a_i)·Rx(α_i)``.
+    Modified (Craig): ``T_{i-1,i} = Rx(α_{i-1})·Tx(a_{i-1})·Rz(θ_i + θ_off_i)·Tz(d_i)``, so
+    ``T_links[0] = Rx(α_0)·Tx(a_0)·Rz(θ_off_1)``,
+    ``T_links[i] = Tz(d_i)·Rx(α_i)·Tx(a_i)·Rz(θ_off_{i+1})`` and ``T_links[n] = Tz(d_n)``
+    (``α_n``, ``a_n`` of a modified table are not used). Inputs ``(n,)`` [m, rad].
+    """
+    d, a, alpha, off = (jnp.asarray(x) for x in (d, a, alpha, theta_offset))
+    zero, one = jnp.zeros_like(d), jnp.ones_like(d)
+
+    def mat(rows):
+        return jnp.stack([jnp.stack(r, -1) for r in rows], -2)
+
+    co, so, ca, sa = jnp.cos(off), jnp.sin(off), jnp.cos(alpha), jnp.sin(alpha)
+    bottom = [zero, zero, zero, one]
+    if not modified:
+        T = mat(
+            [
+                [co, -so * ca, so * sa, a * co],
+                [so, co * ca, -co * sa, a * so],
+                [zero, sa, ca, d],
+                bottom,
+            ]
+        )
+        return jnp.concatenate([jnp.eye(4, dtype=T.dtype)[None], T], 0)
+    # Rx(α)·Tx(a)·Rz(θ_off) for the step into each joint, then Tz(d) out of it
+    pre = mat(
+        [
+            [co, -so, zero, a],
+            [ca * so, ca * co, -sa, zero],
+            [sa * so, sa * co, ca, zero],
+            bottom,
+        ]
+    )
+    Tz = mat([[one, zero, zero, zero], [zero, one, zero, zero], [zero, zero, one, d], bottom])
+    mid = Tz[:-1] @ pre[1:]
+    return jnp.concatenate([pre[:1], mid, Tz[-1:]], 0)
 
 
 def make_robot(
@@ -219,273 +445,85 @@ def make_robot(
     payload_com=None,
     name: str = "robot",
     family: str = "generic",
+    modified: bool = False,
+    joint_names=None,
     dtype=None,
 ) -> Robot:
-    """Build and validate a :class:`Robot` from array-likes (see the class for shapes/units).
+    """Build and validate a :class:`Robot` (revolute joints) from a Denavit–Hartenberg table.
 
-    ``link_inertia`` defaults to zeros (point masses), ``theta_offset`` to zeros,
-    ``T_flange_tool`` to the identity and ``payload_com`` to the tool origin. ``dtype``
-    defaults to JAX's default float dtype (float64 when ``jax_enable_x64`` is on).
+    Args:
+        d, a, alpha, theta_offset: ``(n,)`` DH parameters [m, m, rad, rad] (``theta_offset``
+            default zeros).
+        q_min, q_max, qd_max, tau_max: ``(n,)`` limits [rad, rad/s, N·m].
+        link_mass, link_com, link_inertia: ``(n,)`` [kg], ``(n, 3)`` [m], ``(n, 3, 3)``
+            [kg·m²] (default zeros: point masses), in DH frame ``i`` of the table's convention.
+        T_flange_tool, payload_mass, payload_com: as for :func:`make_chain`.
+        name: label. family: ``"ur"`` for the UR structure (see :class:`Robot`).
+        modified: ``False`` standard DH (the table is kept in ``robot.dh``: the UR fast paths
+            read it), ``True`` modified (Craig) DH, turned into a general chain (no ``dh``).
+        joint_names: ``n`` names (default ``joint1`` …). dtype: float32/float64.
     """
-    dtype = check_float_dtype(jnp.zeros(()).dtype if dtype is None else dtype, "dtype")
-    fields = dict(
-        d=d,
-        a=a,
-        alpha=alpha,
-        theta_offset=np.zeros(N_JOINTS) if theta_offset is None else theta_offset,
-        q_min=q_min,
-        q_max=q_max,
-        qd_max=qd_max,
-        tau_max=tau_max,
-        link_mass=link_mass,
-        link_com=link_com,
-        link_inertia=np.zeros((N_JOINTS, 3, 3)) if link_inertia is None else link_inertia,
-        T_flange_tool=np.eye(4) if T_flange_tool is None else T_flange_tool,
-        payload_mass=payload_mass,
-        payload_com=np.zeros(3) if payload_com is None else payload_com,
+    dtype = _default_dtype(dtype)
+    n = _n_from("d", d)
+    dh_in = dict(
+        d=d, a=a, alpha=alpha, theta_offset=np.zeros(n) if theta_offset is None else theta_offset
     )
-    arrays = {}
-    for key, value in fields.items():
-        if isinstance(value, jax.core.Tracer):
-            arrays[key] = value.astype(dtype)
-            continue
-        arr = np.asarray(value)
-        if arr.dtype == object or not (
-            np.issubdtype(arr.dtype, np.floating) or np.issubdtype(arr.dtype, np.integer)
-        ):
-            raise ValueError(f"Robot.{key} must be numeric, got {arr.dtype}")
-        arrays[key] = jnp.asarray(arr, dtype=dtype)
-    return validate_robot(Robot(**arrays, name=name, family=family))
-
-
-# ---------------------------------------------------------------------------------------
-# Presets. Sources: Universal Robots, "DH parameters for calculations of kinematics and
-# dynamics" (DH table, masses, centres of mass in DH frames); joint limits and link inertias
-# from Universal Robots' ROS 2 description (config/<model>/joint_limits.yaml and
-# physical_parameters.yaml, whose inertias are given in URDF link frames and are rotated
-# into the DH frames here).
-# ---------------------------------------------------------------------------------------
-
-_UR_MIN_LENGTH = 1e-6  # [m]
-_HALF_PI = math.pi / 2
-_UR_ALPHA = (_HALF_PI, 0.0, 0.0, _HALF_PI, -_HALF_PI, 0.0)
-_TWO_PI = 2 * math.pi
-# the elbow is physically limited to about ±π (the upper arm is in the way); the others ±2π
-_UR_Q_MAX = (_TWO_PI, _TWO_PI, math.pi, _TWO_PI, _TWO_PI, _TWO_PI)
-
-# rotation taking DH-frame coordinates to URDF-link-frame coordinates, per link
-# (UR's description: shoulder and wrist 1 (x, -z, y); wrist 2 (x, z, -y); others identity)
-_R_X_NEG = np.array([[1.0, 0, 0], [0, 0, -1], [0, 1, 0]])  # (x, y, z) -> (x, -z, y)
-_R_X_POS = np.array([[1.0, 0, 0], [0, 0, 1], [0, -1, 0]])  # (x, y, z) -> (x, z, -y)
-_R_DH_TO_URDF = (_R_X_NEG, np.eye(3), np.eye(3), _R_X_NEG, _R_X_POS, np.eye(3))
-
-
-def _inertia(ixx, ixy, ixz, iyy, iyz, izz) -> np.ndarray:
-    return np.array([[ixx, ixy, ixz], [ixy, iyy, iyz], [ixz, iyz, izz]])
-
-
-def _urdf_to_dh_inertia(tensors) -> np.ndarray:
-    return np.stack([R.T @ _inertia(*t) @ R for R, t in zip(_R_DH_TO_URDF, tensors, strict=True)])
-
-
-def _cylinder_inertias(mass, d, a) -> np.ndarray:
-    """Rough inertias (solid cylinders of radius 0.05 m along each link) where UR publishes none."""
-    out = []
-    for m, length in zip(mass, np.maximum(np.abs(a), np.abs(d)), strict=True):
-        r = 0.05
-        ixx = m * r * r / 2
-        iyy = m * (3 * r * r + length * length) / 12
-        out.append(np.diag([ixx, iyy, iyy]))
-    return np.stack(out)
-
-
-_UR_DATA = {
-    "ur3e": dict(
-        d=(0.15185, 0, 0, 0.13105, 0.08535, 0.0921),
-        a=(0, -0.24355, -0.2132, 0, 0, 0),
-        link_mass=(1.98, 3.4445, 1.437, 0.871, 0.805, 0.261),
-        link_com=(
-            (0, -0.02, 0),
-            (0.13, 0, 0.1157),
-            (0.05, 0, 0.0238),
-            (0, 0, 0.01),
-            (0, 0, 0.01),
-            (0, 0, -0.02),
-        ),
-        tensors=(
-            (0.0027657, 0.0000096, -0.0000149, 0.0021501, 0.0001873, 0.0025626),
-            (0.0042623, -0.0000409, -0.0014960, 0.0460284, -0.0000129, 0.0448947),
-            (0.0010511, 0.0, -0.0000331, 0.0113396, 0.0000022, 0.0110895),
-            (0.0008174, -0.0000005, 0.0000021, 0.0006844, 0.0000617, 0.0005497),
-            (0.0006059, -0.0000006, -0.0000006, 0.0005837, -0.0000271, 0.0003831),
-            (0.0001080, -0.0000001, -0.0000001, 0.0001086, -0.0000002, 0.0001371),
-        ),
-        qd_max=(math.pi, math.pi, math.pi, _TWO_PI, _TWO_PI, _TWO_PI),
-        tau_max=(56, 56, 28, 12, 12, 12),
-        payload=3.0,
-    ),
-    "ur5e": dict(
-        d=(0.1625, 0, 0, 0.1333, 0.0997, 0.0996),
-        a=(0, -0.425, -0.3922, 0, 0, 0),
-        link_mass=(3.761, 8.058, 2.846, 1.37, 1.3, 0.365),
-        link_com=(
-            (0, -0.02561, 0.00193),
-            (0.2125, 0, 0.11336),
-            (0.15, 0, 0.0265),
-            (0, -0.0018, 0.01634),
-            (0, 0.0018, 0.01634),
-            (0, 0, -0.001159),
-        ),
-        tensors=(
-            (0.00700210, 0.00000073, -0.00001053, 0.00648091, 0.00049994, 0.00657286),
-            (0.01505885, -0.00005400, 0.00000563, 0.33388086, -0.00000181, 0.33247207),
-            (0.00399632, -0.00001365, 0.00137272, 0.07879254, -0.00000660, 0.07848510),
-            (0.00165491, -0.00000282, -0.00000438, 0.00135962, 0.00010157, 0.00126279),
-            (0.00135617, -0.00000274, 0.00000444, 0.00127827, -0.00005048, 0.00096614),
-            (0.00018694, 0.00000006, -0.00000017, 0.00018908, -0.00000092, 0.00025756),
-        ),
-        qd_max=(math.pi,) * 6,
-        tau_max=(150, 150, 150, 28, 28, 28),
-        payload=5.0,
-    ),
-    "ur10e": dict(
-        d=(0.1807, 0, 0, 0.17415, 0.11985, 0.11655),
-        a=(0, -0.6127, -0.57155, 0, 0, 0),
-        link_mass=(7.369, 13.051, 3.989, 2.1, 1.98, 0.615),
-        link_com=(
-            (0.021, -0.027, 0),
-            (0.38, 0, 0.158),
-            (0.24, 0, 0.068),
-            (0, 0.007, 0.018),
-            (0, 0.007, 0.018),
-            (0, 0, -0.026),
-        ),
-        tensors=None,  # not published in a form we could verify: cylinder approximation
-        qd_max=(2 * math.pi / 3, 2 * math.pi / 3, math.pi, math.pi, math.pi, math.pi),
-        tau_max=(330, 330, 150, 56, 56, 56),
-        payload=12.5,
-    ),
-    "ur16e": dict(
-        d=(0.1807, 0, 0, 0.17415, 0.11985, 0.11655),
-        a=(0, -0.4784, -0.36, 0, 0, 0),
-        link_mass=(7.369, 10.45, 4.321, 2.18, 2.033, 0.907),
-        link_com=(
-            (0, -0.016, 0.030),
-            (0.302, 0, 0.160),
-            (0.194, 0, 0.065),
-            (0, -0.009, 0.011),
-            (0, 0.018, 0.012),
-            (0, 0, -0.044),
-        ),
-        tensors=(
-            (0.03351, 0.00002, -0.00001, 0.03374, 0.00374, 0.02100),
-            (0.02796, -0.00010, -0.00720, 0.47558, 0.00003, 0.47635),
-            (0.01091, 0.00006, 0.01012, 0.12060, 0.00001, 0.11714),
-            (0.00609, -0.00001, 0.0, 0.00245, 0.00083, 0.00579),
-            (0.00389, -0.00001, 0.0, 0.00219, -0.00045, 0.00363),
-            (0.00117, 0.0, 0.0, 0.00118, 0.0, 0.00084),
-        ),
-        qd_max=(2 * math.pi / 3, 2 * math.pi / 3, math.pi, math.pi, math.pi, math.pi),
-        tau_max=(330, 330, 150, 54, 54, 54),
-        payload=16.0,
-    ),
-}
-
-#: rated payload [kg] of each preset, for reports
-RATED_PAYLOAD = {name: data["payload"] for name, data in _UR_DATA.items()}
-
-
-def _ur_preset(name: str, *, T_flange_tool=None, payload_mass=0.0, payload_com=None, dtype=None):
-    data = _UR_DATA[name]
-    inertia = (
-        _urdf_to_dh_inertia(data["tensors"])
-        if data["tensors"] is not None
-        else _cylinder_inertias(
-            np.asarray(data["link_mass"]), np.asarray(data["d"]), np.asarray(data["a"])
+    dh = DH(**{k: _as_array(f"dh.{k}", v, dtype) for k, v in dh_in.items()})
+    shapes = {k: tuple(getattr(dh, k).shape) for k in ("d", "a", "alpha", "theta_offset")}
+    if any(shape != (n,) for shape in shapes.values()):
+        got = ", ".join(f"{k} {v}" for k, v in shapes.items())
+        raise ValueError(f"the DH table must have one entry per joint (shape (n,)), got {got}")
+    for k in shapes:
+        x = getattr(dh, k)
+        if _is_concrete(x) and not np.all(np.isfinite(np.asarray(x))):
+            raise ValueError(f"Robot.dh.{k} must be finite, got {np.asarray(x).tolist()}")
+    links = dh_links(dh.d, dh.a, dh.alpha, dh.theta_offset, modified=modified)
+    inertia = np.zeros((n, 3, 3)) if link_inertia is None else link_inertia
+    com, inertia = link_com, inertia
+    if modified:  # inertials given in the modified-DH frame i = frame_i · P_i⁻¹
+        if family != "generic":
+            raise ValueError("a modified-DH table builds a general chain: use family='generic'")
+        com, inertia = _modified_dh_inertials(
+            links,
+            dh,
+            _as_array("link_com", link_com, dtype),
+            _as_array("link_inertia", inertia, dtype),
         )
-    )
-    return make_robot(
-        d=data["d"],
-        a=data["a"],
-        alpha=_UR_ALPHA,
-        q_min=tuple(-x for x in _UR_Q_MAX),
-        q_max=_UR_Q_MAX,
-        qd_max=data["qd_max"],
-        tau_max=data["tau_max"],
-        link_mass=data["link_mass"],
-        link_com=data["link_com"],
-        link_inertia=inertia,
+    robot = make_chain(
+        links,
+        ("revolute",) * n,
+        q_min,
+        q_max,
+        qd_max,
+        tau_max,
+        link_mass,
+        com,
+        inertia,
         T_flange_tool=T_flange_tool,
         payload_mass=payload_mass,
         payload_com=payload_com,
+        joint_names=joint_names,
         name=name,
-        family="ur",
         dtype=dtype,
     )
+    if modified:
+        return robot
+    return validate_robot(dataclasses.replace(robot, dh=dh, family=family))
 
 
-def _preset_doc(name: str) -> Callable[..., Robot]:
-    def preset(*, T_flange_tool=None, payload_mass=0.0, payload_com=None, dtype=None) -> Robot:
-        return _ur_preset(
-            name,
-            T_flange_tool=T_flange_tool,
-            payload_mass=payload_mass,
-            payload_com=payload_com,
-            dtype=dtype,
-        )
-
-    preset.__name__ = name
-    preset.__qualname__ = name
-    preset.__doc__ = f"""Universal Robots {name.upper()}: published DH table, limits and inertias.
-
-    Args:
-        T_flange_tool: ``(4, 4)`` tool frame in the flange frame (default identity).
-        payload_mass: payload at the tool [kg] (rated: {RATED_PAYLOAD[name]} kg).
-        payload_com: ``(3,)`` payload centre of mass in the tool frame [m] (default origin).
-        dtype: float32 or float64 (default: JAX's default float dtype).
-    Returns:
-        A validated :class:`Robot`.
-    """
-    return preset
+def _modified_dh_inertials(links, dh: DH, com, inertia):
+    """Link inertials from modified-DH frames into ``frame_i`` (``frame_i = MDH_i·P_i`` with
+    ``P_i = Rx(α_i)·Tx(a_i)·Rz(θ_off_{i+1})``, ``P_n = I``)."""
+    # P_i = Tz(d_i)⁻¹ · T_links[i]
+    P = links[1:].at[:, 2, 3].add(-dh.d)
+    Pinv_R = jnp.swapaxes(P[:, :3, :3], -1, -2)
+    Pinv_p = -jnp.einsum("nij,nj->ni", Pinv_R, P[:, :3, 3])
+    com_f = jnp.einsum("nij,nj->ni", Pinv_R, com) + Pinv_p
+    inertia_f = Pinv_R @ inertia @ jnp.swapaxes(Pinv_R, -1, -2)
+    return com_f, inertia_f
 
 
-ur3e = _preset_doc("ur3e")
-ur5e = _preset_doc("ur5e")
-ur10e = _preset_doc("ur10e")
-ur16e = _preset_doc("ur16e")
-
-PRESETS: dict[str, Callable[..., Robot]] = {
-    "ur3e": ur3e,
-    "ur5e": ur5e,
-    "ur10e": ur10e,
-    "ur16e": ur16e,
-}
-
-
-def simplified_mass_model(robot: Robot, link_mass: float | None = None) -> Robot:
-    """The seed's mass model: equal link masses, each centre of mass halfway between joint origins.
-
-    The centre of mass of link ``i`` is the midpoint of the origins of DH frames ``i-1`` and
-    ``i``, which in frame ``i`` is ``½·Rx(α_i)ᵀ·(−a_i, 0, −d_i)`` (independent of θ_i).
-    Inertias become zero (point masses).
-
-    Args:
-        robot: the model whose geometry is kept.
-        link_mass: mass of every link [kg]; default the robot's total link mass / 6.
-    """
-    a = np.asarray(robot.a, np.float64)
-    d = np.asarray(robot.d, np.float64)
-    alpha = np.asarray(robot.alpha, np.float64)
-    m = (
-        float(np.sum(np.asarray(robot.link_mass))) / N_JOINTS
-        if link_mass is None
-        else float(link_mass)
-    )
-    # Rx(α)ᵀ · (−a, 0, −d) = (−a, −d·sin α, −d·cos α)
-    com = 0.5 * np.stack([-a, -d * np.sin(alpha), -d * np.cos(alpha)], axis=-1)
-    return robot.replace(
-        link_mass=np.full(N_JOINTS, m),
-        link_com=com,
-        link_inertia=np.zeros((N_JOINTS, 3, 3)),
-        dtype=robot.dtype,
-    )
+# the UR family's structure (checked by validate_robot)
+_UR_MIN_LENGTH = 1e-6  # [m]
+_HALF_PI = math.pi / 2
+_UR_ALPHA = (_HALF_PI, 0.0, 0.0, _HALF_PI, -_HALF_PI, 0.0)

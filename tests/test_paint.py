@@ -25,7 +25,7 @@ from hypothesis import strategies as st
 
 from jaxkin.painting import planner as paint
 from jaxkin.painting.scene import default_scene, robot_for
-from jaxkin.studies import _io
+from jaxkin.studies import _io, export
 from jaxkin.studies import paint as study
 
 # UR5e, standard DH (UR's published table): T_i = Rz(θ_i)·Tz(d_i)·Tx(a_i)·Rx(α_i)
@@ -322,6 +322,37 @@ def test_ik_tracking_standoff_and_nozzle_angle(default_run, rebuilt):
     _close("nozzle_angle", angle.max(), checks["nozzle_angle"]["value"], 2e-9)
 
 
+def test_via_points_are_solved_by_lm_and_agree_with_the_closed_form(default_run):
+    """The report's IK is LM over all 301 via-points: every one converged to 1e-10 and within
+    1e-10 rad of the closed form it was seeded with."""
+    ik = default_run["report"]["plan"]["ik"]
+    assert ik["converged"] == ik["via_points"] == 301
+    assert ik["pos_err_max_m"] <= 1e-10 and ik["rot_err_max_rad"] <= 1e-10
+    assert 0.0 <= ik["closed_form_gap_rad"] <= 1e-10
+
+
+@pytest.mark.parametrize("hold_spin", [False, True])
+def test_lm_refinement_pulls_a_perturbed_seed_back_onto_the_targets(hold_spin):
+    """Seeded 1e-3 rad away from the closed form, LM returns to it (pose mode: the same
+    configuration; axis mode: the same position and nozzle axis, every via-point converged)."""
+    import jax.numpy as jnp
+
+    from jaxkin.painting import task
+
+    scene = default_scene()
+    robot = robot_for(scene)
+    targets = task.tool_targets(scene, task.via_times(scene))
+    Tb = task.base_pose(scene)
+    q_cf, valid, _ = paint.solve_via_points(scene, robot, targets, Tb, hold_spin)
+    assert bool(jnp.all(valid))
+    seed = q_cf + 1e-3 * np.sin(np.arange(q_cf.size)).reshape(q_cf.shape)
+    res = paint.refine_via_points(robot, targets, Tb, seed, hold_spin)
+    assert bool(jnp.all(res.converged))
+    assert float(jnp.max(res.pos_err)) <= 1e-10 and float(jnp.max(res.rot_err)) <= 1e-10
+    if not hold_spin:
+        np.testing.assert_allclose(res.q, q_cf, atol=1e-8)
+
+
 def test_joint_positions_velocities_accelerations_jerks(default_run, rebuilt):
     """Peaks over the whole motion: positions (1e-9 rad); velocities and accelerations by
     central finite differences of the rebuilt positions at 1 kHz (error ≤ h²/6·max|q⃛| and
@@ -480,34 +511,34 @@ def robot():
 def test_urscript_rejects_parameters_out_of_range(robot, change, pattern):
     t, q, spray = _stream()
     with pytest.raises(ValueError, match=pattern):
-        study.urscript(robot, t, q, spray, **(dict(dt=0.01, qdd_max=60.0) | change))
+        export.urscript(robot, t, q, spray, **(dict(dt=0.01, qdd_max=60.0) | change))
 
 
 def test_urscript_refuses_unsafe_motions(robot):
     t, q, spray = _stream()
-    study.urscript(robot, t, q, spray, dt=0.01, qdd_max=60.0)  # the safe stream is accepted
+    export.urscript(robot, t, q, spray, dt=0.01, qdd_max=60.0)  # the safe stream is accepted
     bad = q.copy()
     bad[5:, 3] += 8.01 - bad[5, 3]  # the 0.10 m nozzle's plan: q4 = 8.01 rad, beyond ±2π
     with pytest.raises(ValueError, match=r"refusing .* q of joint 4 at sample 5 .* 8.01 rad"):
-        study.urscript(robot, t, bad, spray, dt=0.01, qdd_max=1e9)
+        export.urscript(robot, t, bad, spray, dt=0.01, qdd_max=1e9)
     bad = q.copy()
     bad[6:, 0] += 0.04  # a 4 rad/s step
     with pytest.raises(ValueError, match=r"commanded speed \|Δq\|/dt of joint 1 at sample 5"):
-        study.urscript(robot, t, bad, spray, dt=0.01, qdd_max=1e9)
+        export.urscript(robot, t, bad, spray, dt=0.01, qdd_max=1e9)
     bad = q.copy()
     bad[6:, 1] += np.arange(1, 7) * 0.02  # a velocity jump of 2 rad/s within one sample
     with pytest.raises(ValueError, match=r"commanded acceleration .* of joint 2 at sample 4"):
-        study.urscript(robot, t, bad, spray, dt=0.01, qdd_max=60.0)
+        export.urscript(robot, t, bad, spray, dt=0.01, qdd_max=60.0)
     for x, pattern in (
         (np.where(np.arange(12)[:, None] == 3, np.nan, q), "NaN"),
         (q[:, :5], "shapes"),
     ):
         with pytest.raises(ValueError, match=pattern):
-            study.urscript(robot, t, x, spray, dt=0.01, qdd_max=60.0)
+            export.urscript(robot, t, x, spray, dt=0.01, qdd_max=60.0)
     with pytest.raises(ValueError, match="spaced dt"):
-        study.urscript(robot, t * 1.5, q, spray, dt=0.01, qdd_max=60.0)
+        export.urscript(robot, t * 1.5, q, spray, dt=0.01, qdd_max=60.0)
     with pytest.raises(ValueError, match="shapes"):
-        study.urscript(robot, t, q, spray[:-1], dt=0.01, qdd_max=60.0)
+        export.urscript(robot, t, q, spray[:-1], dt=0.01, qdd_max=60.0)
 
 
 @settings(max_examples=60, deadline=None)
@@ -536,9 +567,9 @@ def test_urscript_writes_exactly_the_motions_inside_every_limit(robot, edits, qd
     )
     if not safe:
         with pytest.raises(ValueError, match="refusing to write a robot program"):
-            study.urscript(robot, t, q, spray, dt=dt, qdd_max=qdd_max)
+            export.urscript(robot, t, q, spray, dt=dt, qdd_max=qdd_max)
         return
-    text = study.urscript(robot, t, q, spray, dt=dt, qdd_max=qdd_max)
+    text = export.urscript(robot, t, q, spray, dt=dt, qdd_max=qdd_max)
     lines = text.splitlines()
     got = [[float(v) for v in m.group(1).split(",")] for m in map(_SERVOJ.match, lines) if m]
     assert np.allclose(got, q, atol=1e-6)

@@ -7,12 +7,17 @@ of its own.
   and its shipped defaults ``scene_default.toml``;
 * :mod:`~jaxkin.painting.task` — the task geometry: moving door, triangle path, tool targets;
 * :mod:`~jaxkin.painting.planner` — plan (IK of the via-points, joint trajectory) and verify
-  (every check against its limit);
-* :mod:`~jaxkin.painting.placement` — placement metrics, sweeps and the gradient optimiser of the
-  robot base and the door offset;
+  (the motion sampled on the fine grid, then every check);
+* :mod:`~jaxkin.painting.checks` — the checks of a sampled motion, each against its limit;
+* :mod:`~jaxkin.painting.placement` — the metrics and objective of a robot base placement and
+  door offset (differentiable);
+* :mod:`~jaxkin.painting.optimiser` — the search over placements: sharded sweeps, grids and the
+  gradient optimiser;
 * :mod:`~jaxkin.painting.workspace` — the reachable nozzle positions in the nozzle plane.
 """
 
+from jaxkin.painting import checks as checks
+from jaxkin.painting import optimiser as optimiser
 from jaxkin.painting import placement as placement
 from jaxkin.painting import planner as planner
 from jaxkin.painting import scene as scene
@@ -28,9 +33,11 @@ from jaxkin.painting.scene import robot_for as robot_for
 __all__ = [
     "Scene",
     "SceneError",
+    "checks",
     "default_scene",
     "load_scene",
     "load_scene_file",
+    "optimiser",
     "placement",
     "planner",
     "robot_for",

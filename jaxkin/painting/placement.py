@@ -1,4 +1,4 @@
-r"""Differentiable placement: metrics of a robot base placement and door offset, optax search.
+r"""Differentiable placement: the metrics and objective of a robot base placement and door offset.
 
 Decision variables
 ------------------
@@ -19,14 +19,16 @@ about the base axis and the nozzle axis), so every metric except the joint-limit
 invariant to them, and along the conveyor only ``x − x0`` matters: :data:`EFFECTIVE` (base x,
 y, z and the stand-off) are the variables that change the motion.
 A boolean ``free`` mask chooses which of them an optimiser moves (the others keep the seed's
-values); bounds come from the scene (:func:`bounds`).
+values; :func:`jaxkin.painting.optimiser.make_optimiser`); bounds come from the scene
+(:func:`bounds`).
 
 The path of a placement
 -----------------------
 The 301 tool targets come from :func:`jaxkin.painting.task.tool_targets` (door, triangle,
 timing law);
 the joint path is the UR closed form on one fixed branch (static, see
-:data:`jaxkin.inverse.BRANCH_LABELS`), unwrapped along the path (:func:`jaxkin.angles.unwrap`).
+:data:`jaxkin.inverse.BRANCH_LABELS`; :func:`jaxkin.inverse.ik_analytic_branch`), unwrapped
+along the path (:func:`jaxkin.angles.unwrap`).
 Its dependence on ``z`` is attached by the **implicit function theorem**: with the residual
 ``r(q, z) = pose_error(fk(q; z), T(z))`` and the converged ``q*`` (no gradient),
 ``q(z) = q* + J(q*)⁻¹·r(q*, z)`` with the Jacobian held constant. Its value is ``q*`` (plus one
@@ -49,8 +51,8 @@ Metrics (:func:`metrics`)
 * **peak joint-velocity ratio** ``max_{j,t} |q̇ⱼ(t)| / q̇ⱼ,max`` from the interpolating cubic
   spline of the joint path (natural end conditions, velocities at the via-points:
   :func:`jaxkin.trajectory.natural_spline_derivatives`), not from finite differences.
-* **feasibility margins** (feasible iff all ``≥ 0``): reach (the closed form's ``acos``
-  arguments, ``1 − max|·|``), joint limits [rad], peak velocity ``1 − ratio``, torque
+* **feasibility margins** (feasible iff all ``≥ 0``): reach (the closed form's three
+  existence arguments, ``1 − max|·|``), joint limits [rad], peak velocity ``1 − ratio``, torque
   ``1 − max |τⱼ|/τⱼ,max`` (full inverse dynamics with the spline's q̇, q̈, the scene's
   payload; the three from :func:`jaxkin.limits.limit_margins`), clearance of every link
   capsule to the door plane and the floor minus the scene's margin [m]
@@ -62,15 +64,12 @@ Exact values use ``min``/``max``. The optimiser uses smooth surrogates:
 conservative (``softmin ≤ min``, ``softmax ≥ max``, gap ``≤ τ·log n``), at temperatures
 :data:`TEMPERATURES` in each metric's units; :func:`metrics` returns both.
 
-Objective and optimiser
------------------------
+Objective
+---------
 ``f(z) = −w_m·margin + w_v·peak_ratio + ρ·Σ_c relu(−g_c / s_c)²`` (smooth surrogates, penalty
 on each margin ``g_c`` with scale ``s_c``); the exact objective swaps in the exact values.
-:func:`make_optimiser` runs optax Adam with a cosine-decay schedule on the normalised variables
-``u = (z − lo)/(hi − lo) ∈ [0, 1]`` (projection by clipping after each step) for several starts
-at once (``vmap``), the loop one ``lax.scan``, and returns the best feasible iterate per start.
-:func:`sweep` evaluates the exact metrics for any number of candidates through
-:func:`jaxkin.sharding.sharded_map` (all local devices, in chunks).
+The search over placements (gradient optimiser, grids, sharded sweeps) is
+:mod:`jaxkin.painting.optimiser`.
 """
 
 from __future__ import annotations
@@ -81,17 +80,16 @@ import math
 import jax
 import jax.numpy as jnp
 import numpy as np
-import optax
 
 from jaxkin import lie
 from jaxkin.angles import unwrap
 from jaxkin.clearance import capsule_plane_clearance, chain_points
+from jaxkin.inverse import ik_analytic_branch
 from jaxkin.kinematics import fk, fk_frames, jacobian
 from jaxkin.limits import limit_margins
 from jaxkin.painting import task
 from jaxkin.painting.scene import Scene
 from jaxkin.robot import Robot
-from jaxkin.sharding import sharded_map
 from jaxkin.singularity import singularity_factors
 from jaxkin.trajectory import natural_spline_derivatives
 
@@ -197,73 +195,6 @@ def _T_world_tool(scene: Scene, z: jax.Array) -> jax.Array:
 # the joint path: one closed-form branch, unwrapped, with implicit-function gradients
 # ---------------------------------------------------------------------------------------
 
-_SIGNS = [(s, w, e) for s in (1.0, -1.0) for w in (1.0, -1.0) for e in (1.0, -1.0)]
-
-
-def _safe_acos(x):
-    return jnp.arccos(jnp.clip(x, -1.0, 1.0))
-
-
-def _branch_theta(robot: Robot, T06: jax.Array, branch: int):
-    """DH angles ``(..., 6)`` of one closed-form branch of the flange pose ``T06 (..., 4, 4)``
-    in the base frame, and the three reach arguments ``(..., 3)`` (solvable iff all ``|·| ≤ 1``).
-
-    The same derivation (and branch order) as :func:`jaxkin.inverse.ik_analytic`, specialised to one
-    branch with no round-trip check: a sweep solves one branch instead of eight (tested equal
-    to ``ik_analytic``'s branch in ``tests/test_placement.py``).
-    """
-    s_sh, s_wr, s_el = _SIGNS[branch]
-    d1, d4, d5, d6 = robot.d[0], robot.d[3], robot.d[4], robot.d[5]
-    a2, a3 = robot.a[1], robot.a[2]
-    R = T06[..., :3, :3]
-    p = T06[..., :3, 3]
-    p5x = p[..., 0] - d6 * R[..., 0, 2]
-    p5y = p[..., 1] - d6 * R[..., 1, 2]
-    r = jnp.sqrt(p5x * p5x + p5y * p5y)
-    arg1 = d4 / jnp.maximum(r, d4 * 1e-3)
-    th1 = jnp.arctan2(p5y, p5x) + s_sh * _safe_acos(arg1) + 0.5 * math.pi
-    c1, s1 = jnp.cos(th1), jnp.sin(th1)
-    arg5 = (p[..., 0] * s1 - p[..., 1] * c1 - d4) / d6
-    th5 = s_wr * _safe_acos(arg5)
-    y6 = s_wr * (-R[..., 0, 1] * s1 + R[..., 1, 1] * c1)
-    x6 = s_wr * (R[..., 0, 0] * s1 - R[..., 1, 0] * c1)
-    th6 = jnp.arctan2(y6, x6)
-    c5, s5, c6, s6 = jnp.cos(th5), jnp.sin(th5), jnp.cos(th6), jnp.sin(th6)
-    # frame 4 in frame 1: T14 = A1⁻¹ · T06 · (A5·A6)⁻¹ (α1 = π/2, α5 = −π/2, α6 = 0)
-    # (A5·A6)⁻¹ rotation rows / translation
-    # A5 = Rz(θ5)Tz(d5)Rx(−π/2), A6 = Rz(θ6)Tz(d6)
-    R56 = jnp.stack(
-        [
-            jnp.stack([c5 * c6, -c5 * s6, -s5], -1),
-            jnp.stack([s5 * c6, -s5 * s6, c5], -1),
-            jnp.stack([-s6, -c6, jnp.zeros_like(c6)], -1),
-        ],
-        -2,
-    )
-    p56 = jnp.stack([-d6 * s5, d6 * c5, d5 + jnp.zeros_like(c5)], -1)
-    R46 = R @ jnp.swapaxes(R56, -1, -2)  # R04
-    p04 = p - jnp.einsum("...ij,...j->...i", R46, p56)
-    # A1 = Rz(θ1)Tz(d1)Rx(π/2): rows of A1's rotation are (c1, 0, s1), (s1, 0, −c1), (0, 1, 0)
-    dx, dy, dz = p04[..., 0], p04[..., 1], p04[..., 2] - d1
-    px = c1 * dx + s1 * dy
-    py = dz
-    x4 = R46[..., :, 0]
-    x4x = c1 * x4[..., 0] + s1 * x4[..., 1]
-    x4y = x4[..., 2]
-    arg3 = (px * px + py * py - a2 * a2 - a3 * a3) / (2.0 * a2 * a3)
-    th3 = s_el * _safe_acos(arg3)
-    th2 = jnp.arctan2(py, px) - jnp.arctan2(a3 * jnp.sin(th3), a2 + a3 * jnp.cos(th3))
-    th23 = th2 + th3
-    c23, s23 = jnp.cos(th23), jnp.sin(th23)
-    th4 = jnp.arctan2(c23 * x4y - s23 * x4x, c23 * x4x + s23 * x4y)
-    theta = jnp.stack([th1, th2, th3, th4, th5, th6], -1)
-    return theta, jnp.stack([arg1, arg5, arg3], -1)
-
-
-def _flange_targets(robot: Robot, T_world_base, T_world_tool):
-    T = lie.pose_inverse(T_world_base) @ T_world_tool
-    return T @ lie.pose_inverse(robot.T_flange_tool)
-
 
 def solve_path(robot: Robot, scene: Scene, z: jax.Array, branch: int, *, implicit: bool = True):
     """Joint path of one placement on one closed-form branch.
@@ -277,18 +208,20 @@ def solve_path(robot: Robot, scene: Scene, z: jax.Array, branch: int, *, implici
             returns the closed-form values only (no gradient through ``q``; for sweeps).
     Returns:
         ``(q (N, 6) [rad], reach (N, 3))``: the unwrapped path and the closed form's three
-        ``acos`` arguments per via-point (the path exists iff every ``|reach| ≤ 1``).
+        existence arguments per via-point (:func:`jaxkin.inverse.ik_analytic_branch`'s
+        ``reach``; the path exists iff every ``|reach| ≤ 1``).
     """
     if not 0 <= int(branch) < 8:
         raise ValueError(f"branch must be an integer in [0, 8), got {branch!r}")
     Tb = _T_world_base(scene, z)
     T_world_tool = _T_world_tool(scene, z)
-    T06 = _flange_targets(robot, Tb, T_world_tool)
-    theta, reach = _branch_theta(robot, jax.lax.stop_gradient(T06), int(branch))
+    # the closed form's angles carry no gradient (it is attached below); its existence
+    # arguments depend on z directly (differentiable)
+    q_branch, _, reach = ik_analytic_branch(
+        robot, T_world_tool, int(branch), Tb, verify=False, return_reach=True
+    )
     # continuous along the path, each joint's mean in [−π, π)
-    q_star = unwrap(theta - robot.theta_offset, axis=-2, reference=0.0, anchor="mean")
-    # the reach arguments depend on z directly (differentiable), the angles only through q
-    _, reach = _branch_theta(robot, T06, int(branch))
+    q_star = unwrap(jax.lax.stop_gradient(q_branch), axis=-2, reference=0.0, anchor="mean")
     if not implicit:
         return q_star, reach
     q_star = jax.lax.stop_gradient(q_star)
@@ -424,195 +357,6 @@ def exact_objective(m: dict, weights: Weights = Weights()):
     return _combine(m["manipulability"], m["peak_velocity"], m["margins"], weights)
 
 
-# ---------------------------------------------------------------------------------------
-# sweeps (exact metrics of many candidates, sharded over the local devices)
-# ---------------------------------------------------------------------------------------
-
-#: the per-candidate outputs of an evaluator / sweep
-SWEEP_FIELDS = ("objective", "manipulability", "peak_velocity", "margins", "feasible")
-
-
-def make_evaluator(robot: Robot, scene: Scene, branch: int, weights: Weights = Weights()):
-    """A batched function ``Z (B, 7) → dict`` of the exact metrics of ``B`` candidates.
-
-    Outputs (leading axis ``B``): ``objective`` (exact objective), ``manipulability``,
-    ``peak_velocity``, ``margins (B, 6)``, ``feasible``. No gradients through the IK (the
-    sweep's fast path). Build it once and reuse it: :func:`sweep` then compiles once per chunk
-    shape.
-    """
-
-    def one(z):
-        m = metrics(robot, scene, z, branch, implicit=False)
-        out = {k: m[k] for k in SWEEP_FIELDS if k != "objective"}
-        out["objective"] = exact_objective(m, weights)
-        return out
-
-    return jax.vmap(one)
-
-
-def sweep(evaluator, Z, *, chunk_size: int | None = None, devices=None) -> dict:
-    """Evaluate candidates ``Z (N, 7)`` with an evaluator from :func:`make_evaluator`.
-
-    The candidate axis is split over every local device with
-    :func:`jaxkin.sharding.sharded_map` (a 1-D ``Mesh`` and ``NamedSharding``), ``chunk_size``
-    candidates per device per step. Returns a dict of NumPy arrays with leading axis ``N``.
-    """
-    Z = np.asarray(Z)
-    if Z.ndim != 2 or Z.shape[1] != N_VARS:
-        raise ValueError(f"Z must have shape (N, {N_VARS}), got {Z.shape}")
-    if not np.all(np.isfinite(Z)):
-        raise ValueError("Z must be finite, got NaN or infinite values")
-    return sharded_map(evaluator, Z, chunk_size=chunk_size, devices=devices)
-
-
-def grid(scene: Scene, shape, *, variables=(0, 1, 2, 5), z_fixed=None, lo=None, hi=None):
-    """A regular grid over four placement variables (default base x, y, z and the stand-off).
-
-    Args:
-        scene: the scene (bounds and the seed's values of the other variables).
-        shape: ``(n_a, n_b, n_c, n_d)`` points per variable, spanning the bounds (a yaw or spin
-            axis excludes its repeated endpoint ``+π``; one point: the box centre).
-        variables: indices into :data:`VARIABLES` of the four gridded variables. Base yaw and
-            spin are pure joint-1 / joint-6 offsets for the UR (see :func:`metrics`), so the
-            default grids stand-off instead of yaw.
-        z_fixed: ``(7,)`` values of the other variables (default :func:`seed_variables`).
-        lo, hi: optional ``(7,)`` bounds overriding :func:`bounds`.
-    Returns:
-        ``(prod(shape), 7)`` candidates in C order (the first variable slowest).
-    """
-    if len(shape) != len(variables) or min(shape) < 1:
-        raise ValueError(
-            f"shape must hold one positive count per gridded variable {tuple(variables)}, "
-            f"got {tuple(shape)}"
-        )
-    blo, bhi = bounds(scene)
-    lo = blo if lo is None else np.asarray(lo, float)
-    hi = bhi if hi is None else np.asarray(hi, float)
-    axes = []
-    for v, n in zip(variables, shape, strict=True):
-        if n == 1:
-            axes.append(np.array([0.5 * (lo[v] + hi[v])]))
-        elif VARIABLES[v] in ("yaw", "spin"):
-            axes.append(lo[v] + (hi[v] - lo[v]) * np.arange(n) / n)
-        else:
-            axes.append(np.linspace(lo[v], hi[v], n))
-    mesh = np.meshgrid(*axes, indexing="ij")
-    z_fixed = seed_variables(scene) if z_fixed is None else np.asarray(z_fixed, float)
-    Z = np.broadcast_to(z_fixed, mesh[0].shape + (N_VARS,)).copy()
-    for v, m in zip(variables, mesh, strict=True):
-        Z[..., v] = m
-    return Z.reshape(-1, N_VARS)
-
-
-# ---------------------------------------------------------------------------------------
-# the optimiser: optax Adam, several starts vmapped, the loop one lax.scan
-# ---------------------------------------------------------------------------------------
-
-
-def make_optimiser(
-    robot: Robot,
-    scene: Scene,
-    branch: int,
-    *,
-    free=BASE_ONLY,
-    steps: int = 200,
-    learning_rate: float = 0.02,
-    lo=None,
-    hi=None,
-    progress=None,
-    progress_every: int = 20,
-):
-    """Build ``run(z_starts (S, 7), weights) -> dict``: projected Adam from ``S`` starts at once.
-
-    The variables are normalised, ``u = (z − lo)/(hi − lo)``; each step takes the gradient of
-    :func:`objective` (implicit-function gradients through the IK), an optax Adam update with
-    a cosine-decay schedule (``learning_rate`` → 5 % of it over ``steps``, in units of the box
-    width), and clips ``u`` back into ``[0, 1]`` (projection onto the bounds); the
-    variables not ``free`` keep their start values. Non-finite gradients are zeroed. The loop
-    is a ``lax.scan``; the starts are vmapped and the whole run is one jitted function.
-
-    ``weights`` is a :class:`Weights` whose leaves are scalars or ``(S,)`` arrays (one weight
-    set per start, e.g. for a Pareto sweep). The starts are sharded over every local device
-    (or ``devices``) with :func:`jaxkin.sharding.sharded_map`; results are NumPy arrays.
-
-    ``progress``, if given, is a host function ``progress(step, objective)`` called through
-    ``jax.debug.callback`` every ``progress_every`` steps for each start (the library does no
-    I/O itself; the study prints a progress line from it).
-
-    Returns (from ``run``):
-        ``z (S, 7)`` the best iterate of each start (lowest smooth objective), ``objective
-        (S,)`` its smooth objective, ``history (steps, S)`` the smooth objective per step,
-        ``path (steps, S, 7)`` the iterates.
-    """
-    blo, bhi = bounds(scene)
-    lo = jnp.asarray(blo if lo is None else lo)
-    hi = jnp.asarray(bhi if hi is None else hi)
-    free = jnp.asarray(np.asarray(free, bool))
-    if free.shape != (N_VARS,):
-        raise ValueError(f"free must be a boolean mask of shape ({N_VARS},), got {free.shape}")
-    if int(steps) < 1:
-        raise ValueError(f"steps must be a positive integer, got {steps}")
-    span = hi - lo
-    schedule = optax.cosine_decay_schedule(learning_rate, int(steps), alpha=0.05)
-    opt = optax.adam(schedule)
-
-    def to_z(u, z_fix):
-        return jnp.where(free, lo + span * jnp.clip(u, 0.0, 1.0), z_fix)
-
-    def loss(u, z_fix, w):
-        return objective(robot, scene, to_z(u, z_fix), branch, w)
-
-    value_and_grad = jax.value_and_grad(loss)
-
-    def one_start(z0, w):
-        u0 = jnp.clip((z0 - lo) / span, 0.0, 1.0)
-
-        def step(carry, i):
-            u, state, best_u, best_f = carry
-            f, g = value_and_grad(u, z0, w)
-            if progress is not None:
-                jax.lax.cond(
-                    i % int(progress_every) == 0,
-                    lambda: jax.debug.callback(progress, i, f),
-                    lambda: None,
-                )
-            g = jnp.where(jnp.isfinite(g) & free, g, 0.0)
-            better = jnp.isfinite(f) & (f < best_f)
-            best_u = jnp.where(better, u, best_u)
-            best_f = jnp.where(better, f, best_f)
-            upd, state = opt.update(g, state, u)
-            u = jnp.clip(optax.apply_updates(u, upd), 0.0, 1.0)
-            return (u, state, best_u, best_f), (f, to_z(u, z0))
-
-        init = (u0, opt.init(u0), u0, jnp.asarray(jnp.inf, u0.dtype))
-        steps_ = jnp.arange(int(steps))
-        (u, _, best_u, best_f), (hist, path) = jax.lax.scan(step, init, steps_)
-        f_last = loss(u, z0, w)  # the final iterate may be the best
-        better = jnp.isfinite(f_last) & (f_last < best_f)
-        best_u = jnp.where(better, u, best_u)
-        best_f = jnp.where(better, f_last, best_f)
-        return dict(z=to_z(best_u, z0), objective=best_f, history=hist, path=path)
-
-    batched = jax.jit(jax.vmap(one_start))
-
-    def run(z_starts, weights: Weights = Weights(), *, devices=None):
-        z_starts = _check_variables(z_starts, "z_starts")
-        if z_starts.ndim != 2:
-            raise ValueError(f"z_starts must have shape (S, {N_VARS}), got {z_starts.shape}")
-        S = z_starts.shape[0]
-        w = jax.tree_util.tree_map(
-            lambda x: np.broadcast_to(np.asarray(x, z_starts.dtype), (S,)), weights
-        )
-        # the starts are independent: shard them over every local device
-        out = sharded_map(batched, np.asarray(z_starts), w, devices=devices)
-        out["history"] = np.swapaxes(out["history"], 0, 1)
-        out["path"] = np.swapaxes(out["path"], 0, 1)
-        return out
-
-    run.batched = batched
-    return run
-
-
 __all__ = [
     "ALL_FREE",
     "BASE_ONLY",
@@ -621,18 +365,13 @@ __all__ = [
     "MARGINS",
     "MARGIN_SCALES",
     "N_VARS",
-    "SWEEP_FIELDS",
     "TEMPERATURES",
     "VARIABLES",
     "Weights",
     "bounds",
     "exact_objective",
-    "grid",
-    "make_evaluator",
-    "make_optimiser",
     "metrics",
     "objective",
     "seed_variables",
     "solve_path",
-    "sweep",
 ]
