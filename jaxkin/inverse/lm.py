@@ -21,12 +21,11 @@ from jaxkin.inverse._common import (
     _is_concrete,
     _jit,
     _mm,
-    _n_joints,
     _require_ur,
     _rigid,
 )
 from jaxkin.inverse.closed_form import _analytic_core
-from jaxkin.kinematics import fk, fk_and_jacobian
+from jaxkin.kinematics import fk, fk_and_jacobian, fk_reference
 from jaxkin.robot import Robot
 
 # ---------------------------------------------------------------------------------------
@@ -166,7 +165,8 @@ def _evaluate(mode: str, redundant: bool, robot: Robot, q, T_t):
     position and the tool axis against the target's x and y axes); ``pe``, ``re`` (errors);
     ``F = ½|r|²``; axis mode with free spin also ``spin (L, 2)`` = ``(x_tᵀx − 1, y_tᵀx)`` and
     its Jacobian ``Jspin (L, 2, n)``."""
-    T, J = fk_and_jacobian(robot, q)
+    # materialised once: XLA would otherwise fuse the chain into every consumer of an entry
+    T, J = jax.lax.optimization_barrier(fk_and_jacobian(robot, q))
     p, R = T[..., :3, 3], T[..., :3, :3]
     p_t, R_t = T_t[..., :3, 3], T_t[..., :3, :3]
     Jw = J[..., 3:, :]
@@ -228,6 +228,8 @@ def _cholesky_solve(A, B):
             for t in range(j):
                 v = v - L[i, t] * L[j, t]
             L[i, j] = v * inv[j]
+    # materialised once: XLA would otherwise fuse the factorisation into every consumer
+    L, inv = jax.lax.optimization_barrier((L, inv))
     out = []
     for b in B:
         y = []
@@ -243,7 +245,7 @@ def _cholesky_solve(A, B):
                 v = v - L[t, i] * x[t]
             x[i] = v * inv[i]
         out.append(x)
-    return out
+    return jax.lax.optimization_barrier(out)
 
 
 def _entries(A):
@@ -269,76 +271,102 @@ def _dot(u, v):
 
 
 def _lm_step(Jr, r, lam):
-    """The damped Gauss–Newton step ``−(JᵀJ + λI)⁻¹·Jᵀr`` and the gradient ``g = Jᵀr``, solved
-    in the smaller dimension: ``n × n`` when ``n ≤ m``, else as ``−Jᵀ(JJᵀ + λI)⁻¹·r`` (the same
-    step, well conditioned for the rank-deficient ``JᵀJ`` of a redundant arm). Elementwise over
-    the lanes (the entries of ``Jr (L, m, n)`` as separate arrays)."""
+    """The damped Gauss–Newton step ``d = −(JᵀJ + λI)⁻¹·Jᵀr`` and the gradient ``g = Jᵀr``
+    (``(L, n)`` each), elementwise over the lanes (the entries of ``Jr (L, m, n)`` as separate
+    arrays). For a redundant arm ``JᵀJ`` is rank-deficient and ``λ > 0`` regularises it (the
+    step has no component in the null space of ``Jr``); measured faster here than the
+    equivalent ``−Jᵀ(JJᵀ + λI)⁻¹·r``."""
     m, n = Jr.shape[-2:]
     J = _entries(Jr)
     rows = [r[..., i] for i in range(m)]
     cols = [[J[i][j] for i in range(m)] for j in range(n)]
     g = [_dot(c, rows) for c in cols]
-    if n <= m:
-        A = [[_dot(cols[i], cols[j]) if j <= i else None for j in range(n)] for i in range(n)]
-        for i in range(n):
-            A[i][i] = A[i][i] + lam
-        (x,) = _cholesky_solve(A, [g])
-        d = [-v for v in x]
-    else:
-        A = [[_dot(J[i], J[j]) if j <= i else None for j in range(m)] for i in range(m)]
-        for i in range(m):
-            A[i][i] = A[i][i] + lam
-        (y,) = _cholesky_solve(A, [rows])
-        d = [-_dot(c, y) for c in cols]
-    return jnp.stack(d, -1), jnp.stack(g, -1)
+    A = [[_dot(cols[i], cols[j]) if j <= i else None for j in range(n)] for i in range(n)]
+    for i in range(n):
+        A[i][i] = A[i][i] + lam
+    (x,) = _cholesky_solve(A, [g])
+    return -jnp.stack(x, -1), jnp.stack(g, -1)
+
+
+def _objective(mode, pt, q_ref, spin_w):
+    """Gradient ``(L, n)`` and Gauss–Newton Hessian ``(L, n, n)`` of the redundancy objective
+    ``½|q − q_ref|²`` (axis mode: ``+ ½·spin_w·|spin|²``) at an evaluated point."""
+    q = pt["q"]
+    g = q - q_ref
+    H = jnp.broadcast_to(jnp.eye(q.shape[-1], dtype=q.dtype), q.shape + q.shape[-1:])
+    if mode == "axis":
+        Js = pt["Jspin"]
+        g = g + spin_w * _matvec(Js, pt["spin"], transpose=True)
+        H = H + spin_w * _gram(Js, transpose=True)
+    return g, H
+
+
+def _merit(mode, pt, q_ref, spin_w, rho):
+    """Exact penalty ``f(q) + ρ·|r|`` of a redundant problem at an evaluated point (``f`` the
+    redundancy objective of :func:`_objective`, ``r`` the constraint residual)."""
+    dq = pt["q"] - q_ref
+    f = 0.5 * jnp.sum(dq * dq, axis=-1)
+    if mode == "axis":
+        f = f + 0.5 * spin_w * jnp.sum(pt["spin"] * pt["spin"], axis=-1)
+    return f + rho * jnp.sqrt(2.0 * pt["F"])
 
 
 def _kkt_step(c, Jc, g, H, free, eps):
-    """Constrained Gauss–Newton step: ``min ½δᵀHδ + gᵀδ`` s.t. ``c + Jc·δ = 0`` and ``δ_j = 0``
-    for the joints that are not ``free``; ``H = I`` when ``None``. By the Schur complement:
-    ``(Jc H⁻¹ Jcᵀ + εI)·μ = c − Jc H⁻¹ g``, ``δ = −H⁻¹(g + Jcᵀμ)``, with ``ε`` = ``eps`` times
-    the mean diagonal of the Schur complement: a rank-deficient ``Jc`` gives the regularised
-    least-squares step, and the fixed point ``c = ε·μ`` stays at rounding level."""
+    """Constrained Newton step: ``min ½δᵀHδ + gᵀδ`` s.t. ``c + Jc·δ = 0`` and ``δ_j = 0`` for
+    the joints that are not ``free`` (``H (L, n, n)`` positive definite). By the Schur
+    complement: ``(Jc H⁻¹ Jcᵀ + εI)·μ = c − Jc H⁻¹ g``, ``δ = −H⁻¹(g + Jcᵀμ)``, with ``ε`` =
+    ``eps`` times the mean diagonal of the Schur complement: a rank-deficient ``Jc`` gives the
+    regularised least-squares step, and the fixed point ``c = ε·μ`` stays at rounding level.
+    Returns ``(δ (L, n), μ (L, m))``."""
     D = free.astype(c.dtype)
     JcD = Jc * D[..., None, :]
     gD = g * D
     m, n = Jc.shape[-2:]
-    if H is None:
-        X, h = jnp.swapaxes(JcD, -1, -2), gD
-    else:
-        HD = (
-            H * D[..., :, None] * D[..., None, :]
-            + jnp.eye(n, dtype=c.dtype) * (1.0 - D)[..., None, :]
-        )
-        sol = _spd_solve(HD, jnp.concatenate([gD[..., None], jnp.swapaxes(JcD, -1, -2)], -1))
-        h, X = sol[..., 0], sol[..., 1:]
+    HD = H * D[..., :, None] * D[..., None, :] + jnp.eye(n, dtype=c.dtype) * (1.0 - D)[..., None, :]
+    sol = _spd_solve(HD, jnp.concatenate([gD[..., None], jnp.swapaxes(JcD, -1, -2)], -1))
+    h, X = sol[..., 0], sol[..., 1:]
     S = jnp.sum(JcD[..., :, :, None] * X[..., None, :, :], axis=-2)
     tr = jnp.sum(jnp.diagonal(S, axis1=-2, axis2=-1), axis=-1)
     S = S + (eps * tr / m)[..., None, None] * jnp.eye(m, dtype=c.dtype)
     mu = _spd_solve(S, c - _matvec(JcD, h))
-    return -h - _matvec(X, mu)
+    return -h - _matvec(X, mu), mu
 
 
-def _sqp_step(mode, pt, q_ref, spin_w, q_min, q_max, eps):
-    """The SQP step of a redundant problem towards ``min ½|q − q_ref|²`` (+ the axis-mode spin
-    pull ``spin_w·(1 − cos σ)``) on the constraint manifold, with the joint limits as an active
-    set: a joint at a limit that the unconstrained step would push outwards is held there.
-    Returns ``(δ (L, n), free (L, n) bool)``."""
+def _sqp_step(pt, g, H, q_min, q_max, eps):
+    """The SQP step of a redundant problem (objective gradient ``g``, Hessian approximation
+    ``H``) on the linearised constraints, with the joint limits as an active set: a joint at a
+    limit that the step would push outwards is held there. Returns ``(δ, μ, free)``."""
     q = pt["q"]
-    g, H = q - q_ref, None
-    if mode == "axis":
-        Js = pt["Jspin"]
-        g = g + spin_w * _matvec(Js, pt["spin"], transpose=True)
-        H = jnp.eye(q.shape[-1], dtype=q.dtype) + spin_w * _gram(Js, transpose=True)
-    every = jnp.ones(q.shape, bool)
-    d0 = _kkt_step(pt["r"], pt["Jr"], g, H, every, eps)
+    d0, mu0 = _kkt_step(pt["r"], pt["Jr"], g, H, jnp.ones(q.shape, bool), eps)
     held = ((q <= q_min) & (d0 < 0)) | ((q >= q_max) & (d0 > 0))
 
     def reduced():
         return _kkt_step(pt["r"], pt["Jr"], g, H, ~held, eps)
 
-    d = jax.lax.cond(jnp.any(held), reduced, lambda: d0)
-    return d, ~held
+    d, mu = jax.lax.cond(jnp.any(held), reduced, lambda: (d0, mu0))
+    return d, mu, ~held
+
+
+def _bfgs(H, s, y):
+    """Powell-damped BFGS update of ``H (L, n, n)`` with step ``s`` and gradient change ``y``:
+    stays positive definite (``y`` is blended with ``H·s`` where the curvature ``sᵀy`` is below
+    ``0.2·sᵀHs``); unchanged where the step is too small to carry information."""
+    Hs = _matvec(H, s)
+    sHs = jnp.sum(s * Hs, axis=-1)
+    sy = jnp.sum(s * y, axis=-1)
+    theta = jnp.where(sy >= 0.2 * sHs, 1.0, 0.8 * sHs / jnp.where(sHs - sy > 0, sHs - sy, 1.0))
+    y = theta[..., None] * y + (1.0 - theta)[..., None] * Hs
+    sy = jnp.sum(s * y, axis=-1)
+    tiny = jnp.finfo(s.dtype).tiny ** 0.5
+    ok = (sHs > tiny) & (sy > tiny)
+    sHs, sy = jnp.where(ok, sHs, 1.0), jnp.where(ok, sy, 1.0)
+    new = (
+        H
+        - Hs[..., :, None] * Hs[..., None, :] / sHs[..., None, None]
+        + y[..., :, None] * y[..., None, :] / sy[..., None, None]
+    )
+    ok = ok & jnp.all(jnp.isfinite(new), axis=(-2, -1))
+    return jnp.where(ok[..., None, None], new, H)
 
 
 # ---------------------------------------------------------------------------------------
@@ -348,9 +376,9 @@ def _sqp_step(mode, pt, q_ref, spin_w, q_min, q_max, eps):
 
 def _seed_box(robot: Robot):
     """``(lo, hi) (n,)``: the box fresh restart seeds are drawn from uniformly — the joint
-    limits, each clipped to ``[−2π, 2π]`` (a revolute joint repeats beyond one turn either
-    way)."""
-    two_pi = 2.0 * math.pi
+    limits, those of revolute joints clipped to ``[−2π, 2π]`` (a revolute joint repeats beyond
+    one turn either way; a continuous joint's limits are wide)."""
+    two_pi = jnp.where(jnp.asarray(robot.revolute), 2.0 * math.pi, jnp.inf)
     return jnp.maximum(robot.q_min, -two_pi), jnp.minimum(robot.q_max, two_pi)
 
 
@@ -375,8 +403,13 @@ def _solve(mode, robot, config, restarts, ref_is_seed, spin_w, key, targets):
     still being solved. At most one attempt starts per target and iteration, so the budget is
     exact. Flagged input is never re-seeded.
 
-    Returns per target ``(q (B, n), converged, iterations, attempts, slot, seed (B, n))``:
-    ``slot`` the index of the given seed that won (−1: a restart seed), ``seed`` its seed.
+    Redundant problems take SQP steps near the solution with a damped-BFGS model of the
+    Lagrangian's Hessian (the objective's curvature alone would converge only linearly, the
+    slower the farther ``q_ref`` is).
+
+    Returns per target ``(q (B, n), converged, iterations, attempts, slot, seed (B, n),
+    free (B, n))``: ``slot`` the index of the given seed that won (−1: a restart seed),
+    ``seed`` its seed, ``free`` the joints not held at a limit by the final step.
     """
     T_t, q0, q_ref, ref_pick, bad_t, bad_seed = targets
     B, S, n = q0.shape
@@ -389,6 +422,7 @@ def _solve(mode, robot, config, restarts, ref_is_seed, spin_w, key, targets):
             jnp.zeros(0, jnp.int32),
             jnp.zeros(0, jnp.int32),
             jnp.zeros((0, n), dtype),
+            jnp.zeros((0, n), bool),
         )
     G = max(1, min(B, _LANES // S))
     L = G * S
@@ -450,6 +484,14 @@ def _solve(mode, robot, config, restarts, ref_is_seed, spin_w, key, targets):
     )
     if restarts > 0:
         state.update(F_mark=jnp.full(L, jnp.inf, dtype), claim=jnp.full(B, L, jnp.int32))
+    if redundant:
+        m = _N_CONSTRAINTS[mode]
+        state.update(
+            free_t=jnp.ones((B, n), bool),
+            H=jnp.broadcast_to(jnp.eye(n, dtype=dtype), (L, n, n)),
+            mu=jnp.zeros((L, m), dtype),
+            rho=jnp.zeros(L, dtype),
+        )
 
     def cond(st):
         return jnp.any(st["active"])
@@ -462,8 +504,18 @@ def _solve(mode, robot, config, restarts, ref_is_seed, spin_w, key, targets):
         pred = st["pred"]
         rho = (cur["F"] - new["F"]) / jnp.where(pred > 0, pred, 1.0)
         acc_lm = (rho > 0) & (pred > 0) & finite
-        acc_sqp = finite & (jnp.sqrt(2.0 * new["F"]) <= switch)
         sqp = st["sqp"]
+        if redundant:
+            # SQP steps: accepted when they decrease the exact penalty f + ρ·|r| (ρ above the
+            # multipliers' norm), to rounding; an accepted step that leaves the neighbourhood
+            # of the manifold hands over to LM again
+            ref_l = st["seed"] if ref_is_seed else q_ref[jnp.minimum(tgt, B - 1)]
+            merit_new = _merit(mode, new, ref_l, spin_w, st["rho"])
+            merit_cur = _merit(mode, cur, ref_l, spin_w, st["rho"])
+            slack = 64.0 * float(jnp.finfo(dtype).eps) * (1.0 + jnp.abs(merit_cur))
+            acc_sqp = finite & (merit_new <= merit_cur + slack)
+        else:
+            acc_sqp = finite
         accept = first | jnp.where(sqp, acc_sqp, acc_lm)
         # Nielsen's damping update (LM steps); step halving for rejected SQP steps
         shrink = jnp.maximum(1.0 / 3.0, 1.0 - (2.0 * rho - 1.0) ** 3)
@@ -497,6 +549,33 @@ def _solve(mode, robot, config, restarts, ref_is_seed, spin_w, key, targets):
             F_mark = jnp.where(mark | first, pt["F"], st["F_mark"])
         taken = at(st["conv_t"], tgt, active)  # solved by another lane already
         ends = active & (conv | stalled | (att >= config.max_iters) | taken)
+        # the next candidate of every lane (used by those that go on)
+        d, g = _lm_step(Jr, r, lam)
+        if redundant:
+            # SQP steps with a damped-BFGS model of the Lagrangian's Hessian, restarted from the
+            # objective's own Hessian whenever the point did not come from an SQP step
+            g_new, H_obj = _objective(mode, pt, ref_l, spin_w)
+            g_old, _ = _objective(mode, cur, ref_l, spin_w)
+            mu = st["mu"]
+            y = g_new - g_old + _matvec(pt["Jr"], mu, transpose=True)
+            y = y - _matvec(cur["Jr"], mu, transpose=True)
+            stepped = accept & sqp & ~first
+            H = jnp.where(stepped[:, None, None], _bfgs(st["H"], pt["q"] - cur["q"], y), st["H"])
+            H = jnp.where((sqp & ~first)[:, None, None], H, H_obj)
+            d_sqp, mu_new, free = _sqp_step(pt, g_new, H, q_min, q_max, kkt_eps)
+            sqp_next = jnp.sqrt(2.0 * pt["F"]) <= switch
+            d = jnp.where(sqp_next[:, None], alpha[:, None] * d_sqp, d)
+            mu = jnp.where(sqp_next[:, None], mu_new, mu)
+            penalty = 1.5 * jnp.sqrt(jnp.sum(mu_new * mu_new, axis=-1))
+            rho_pen = jnp.where(first | ~sqp, 0.0, st["rho"])
+            rho_pen = jnp.where(sqp_next, jnp.maximum(rho_pen, penalty), rho_pen)
+        else:
+            sqp_next = jnp.zeros_like(first)
+        d = jnp.where(jnp.isfinite(d), d, 0.0)
+        cand = jnp.clip(pt["q"] + d, q_min, q_max)
+        dc = cand - pt["q"]
+        Jd = _matvec(Jr, dc)
+        pred = -jnp.sum(dc * g, -1) - 0.5 * jnp.sum(Jd * Jd, -1)
         # the target's record: converged and closest to ref_pick, else the smallest residual
         rec = ends & ~taken
         dist = jnp.sum((pt["q"] - ref_pick[jnp.minimum(tgt, B - 1)]) ** 2, axis=-1)
@@ -520,20 +599,8 @@ def _solve(mode, robot, config, restarts, ref_is_seed, spin_w, key, targets):
             slot_t=put(st["slot_t"], st["slot"]),
             seed_t=put(st["seed_t"], st["seed"]),
         )
-        # the next candidate of every lane (used by those that go on)
-        d, g = _lm_step(Jr, r, lam)
         if redundant:
-            ref_l = st["seed"] if ref_is_seed else q_ref[jnp.minimum(tgt, B - 1)]
-            d_sqp, _ = _sqp_step(mode, pt, ref_l, spin_w, q_min, q_max, kkt_eps)
-            sqp_next = jnp.sqrt(2.0 * pt["F"]) <= switch
-            d = jnp.where(sqp_next[:, None], alpha[:, None] * d_sqp, d)
-        else:
-            sqp_next = jnp.zeros_like(first)
-        d = jnp.where(jnp.isfinite(d), d, 0.0)
-        cand = jnp.clip(pt["q"] + d, q_min, q_max)
-        dc = cand - pt["q"]
-        Jd = _matvec(Jr, dc)
-        pred = -jnp.sum(dc * g, -1) - 0.5 * jnp.sum(Jd * Jd, -1)
+            out.update(free_t=put(st["free_t"], free), H=H, mu=mu, rho=rho_pen)
         going = active & ~ends
         attempts_t = st["attempts_t"]
         if restarts > 0:
@@ -603,51 +670,29 @@ def _solve(mode, robot, config, restarts, ref_is_seed, spin_w, key, targets):
         return out
 
     st = jax.lax.while_loop(cond, body, state)
-    return st["q_t"], st["conv_t"], st["iters_t"], st["attempts_t"], st["slot_t"], st["seed_t"]
+    free_t = st["free_t"] if redundant else jnp.ones((B, n), bool)
+    return (
+        st["q_t"],
+        st["conv_t"],
+        st["iters_t"],
+        st["attempts_t"],
+        st["slot_t"],
+        st["seed_t"],
+        free_t,
+    )
 
 
-def _finish(mode, robot, q, T_t, q_ref, spin_w, dtype):
-    """At the solutions ``q (B, n)``: errors, and the constraint Jacobian whose conditioning is
-    reported, ``(pe, re, Jc, free)``; for a redundant problem ``free (B, n)`` marks the joints
-    not held at a limit (the columns of the others are zeroed in ``Jc``)."""
-    n = q.shape[-1]
-    redundant = _kind(mode, n) == "redundant"
+def _finish(mode, robot, q, T_t, free, dtype):
+    """At the solutions ``q (B, n)``: the errors and the constraint Jacobian whose conditioning
+    is reported, ``(pe, re, Jc)``; the columns of joints held at a limit (not ``free``) zeroed."""
+    redundant = _kind(mode, q.shape[-1]) == "redundant"
     pt = _evaluate(mode, redundant, robot, q, T_t)
-    Jc = pt["Jr"]
-    free = jnp.ones(q.shape, bool)
-    if redundant:
-        _, free = _sqp_step(
-            mode, pt, q_ref, spin_w, robot.q_min, robot.q_max, 4.0 * float(jnp.finfo(dtype).eps)
-        )
-        Jc = Jc * free[..., None, :].astype(dtype)
-    return pt["pe"], pt["re"], Jc, free
+    return pt["pe"], pt["re"], pt["Jr"] * free[..., None, :].astype(dtype)
 
 
 # ---------------------------------------------------------------------------------------
 # implicit differentiation of the solution
 # ---------------------------------------------------------------------------------------
-
-
-def _fk_single(robot: Robot, q, T_wb):
-    """Tool pose of one configuration ``(n,)`` as a chain of 4×4 products: a small graph (fast
-    to compile under nested ``jacfwd``/``grad``), used only in the implicit-gradient rule."""
-    theta = q + robot.theta_offset
-    c, s = jnp.cos(theta), jnp.sin(theta)
-    ca, sa = jnp.cos(robot.alpha), jnp.sin(robot.alpha)
-    zero, one = jnp.zeros_like(c), jnp.ones_like(c)
-    A = jnp.stack(
-        [
-            jnp.stack([c, -s * ca, s * sa, robot.a * c], -1),
-            jnp.stack([s, c * ca, -c * sa, robot.a * s], -1),
-            jnp.stack([zero, sa + zero, ca + zero, robot.d + zero], -1),
-            jnp.stack([zero, zero, zero, one], -1),
-        ],
-        -2,
-    )  # (n, 4, 4)
-    T = T_wb
-    for i in range(q.shape[-1]):
-        T = T @ A[i]
-    return T @ robot.T_flange_tool
 
 
 def _constraints_single(mode, q, robot, T_t, T_wb, q_ref, spin_w):
@@ -656,7 +701,7 @@ def _constraints_single(mode, q, robot, T_t, T_wb, q_ref, spin_w):
     i.e. ``spin_w·(1 − cos σ)`` on the constraint manifold). World frame, full chain (base,
     joints, tool), so every parameter is differentiable; ``spin_w`` enters linearly (no square
     root, whose derivative at 0 is infinite)."""
-    T = _fk_single(robot, q, T_wb)
+    T = fk_reference(robot, q, T_wb)
     p, R = T[:3, 3], T[:3, :3]
     dp = p - T_t[:3, 3]
     R_t = T_t[:3, :3]
@@ -930,7 +975,7 @@ def ik(
             an int ≥ 0, or ``restarts > 0`` without a valid ``key``.
     """
     _check_robot(robot)
-    n = _n_joints(robot)
+    n = robot.n_joints
     if mode not in _MODES:
         raise ValueError(f"mode must be one of {_MODES}, got {mode!r}")
     if not isinstance(config, IKConfig):
@@ -1029,7 +1074,7 @@ def _ik_jit(
     robot, T_target, q0, T_world_base, config, q_ref, spin_weight, key, mode, seeds, restarts
 ):
     dtype = T_target.dtype
-    n = _n_joints(robot)
+    n = robot.n_joints
     if q0 is None:
         q0 = _best_analytic(robot, T_target, T_world_base, q_ref)
         seeds = False
@@ -1069,7 +1114,7 @@ def _ik_jit(
     T_bt = jnp.where(bad_target[:, None, None], jnp.eye(4, dtype=dtype), T_bt)
     q_start = jnp.clip(jnp.where(jnp.isfinite(q0_s), q0_s, mid), robot_s.q_min, robot_s.q_max)
     q_ref_s = None if q_ref is None else jnp.where(jnp.isfinite(sg(q_ref)), sg(q_ref), mid)
-    q, conv, iters, attempts, slot, seed = _solve(
+    q, conv, iters, attempts, slot, seed, free = _solve(
         mode,
         robot_s,
         config,
@@ -1094,7 +1139,7 @@ def _ik_jit(
         q_ref_sel = jnp.where(jnp.isfinite(q_ref_sel), q_ref_sel, q)
     else:
         q_ref_sel = q_ref
-    pe, re, Jc, free = _finish(mode, robot_s, q, T_bt, sg(q_ref_sel), sg(spin_weight), dtype)
+    pe, re, Jc = _finish(mode, robot_s, q, T_bt, free, dtype)
     pe = jnp.where(jnp.isfinite(pe) & ~bad_target, pe, jnp.inf)
     re = jnp.where(jnp.isfinite(re) & ~bad_target, re, jnp.inf)
     sigma_min, frob = _conditioning(Jc)
