@@ -45,8 +45,10 @@ class IKConfig:
         rot_tol: rotation tolerance [rad] (pose mode: rotation angle of the error; axis mode:
             angle between the tool z-axis and the target's).
         step_tol: redundant problems only (axis mode; pose mode with more than 6 joints): the
-            free directions are converged when the last step is below this [rad or m] (the
-            configuration is then stationary on the constraint manifold).
+            free directions are converged when the constrained Gauss–Newton step of the
+            objective is below this [rad or m] (the configuration is then stationary on the
+            constraint manifold) — or, where rounding floors that step (close to a
+            singularity), below ``min(1000·step_tol, 1e-8)`` and no longer shrinking.
         lambda_init: initial damping, relative to ``max diag(JᵀJ)`` (Nielsen's τ).
         lambda_max: damping beyond which an attempt is declared stalled (stops, not converged).
         axis_switch: redundant problems: residual norm below which the solver takes the
@@ -138,8 +140,9 @@ _N_CONSTRAINTS = {"pose": 6, "axis": 5}
 _LANES = 64
 
 # with restarts: an attempt whose cost ½|r|² has not fallen below this share of its value
-# _PROGRESS_WINDOW iterations earlier (checked from iteration _PROGRESS_FROM on, away from the
-# solution) is given up for a fresh seed — it is stuck in a local minimum or crawling
+# _PROGRESS_WINDOW iterations earlier (checked from iteration _PROGRESS_FROM on; for a redundant
+# problem only until its SQP phase) is given up for a fresh seed — it is stuck in a local minimum
+# or crawling
 _PROGRESS_RATIO = 0.5
 _PROGRESS_WINDOW = 5
 _PROGRESS_FROM = 10
@@ -210,11 +213,11 @@ def _matvec(A, x, transpose: bool = False):
     return jnp.sum(A * x[..., None, :], axis=-1)
 
 
-def _cholesky_solve(A, B):
-    """Solve ``A·X = B`` for symmetric positive definite ``A``, given as nested lists of
-    ``(...,)`` arrays (``A[i][j]`` read for ``j ≤ i`` only; ``B`` a list of ``k`` right-hand
-    sides, each a list of ``k`` arrays), by a Cholesky factorisation unrolled over ``k``: plain
-    elementwise arithmetic over the batch, no per-matrix library call. NaN where ``A`` is not
+def _cholesky(A):
+    """Cholesky factor of a symmetric positive definite ``A`` given as nested lists of
+    ``(...,)`` arrays (``A[i][j]`` read for ``j ≤ i`` only), unrolled over its size: plain
+    elementwise arithmetic over the batch, no per-matrix library call. Returns ``(L, inv)``
+    (the strictly lower entries ``L[i, j]`` and the reciprocal diagonal); NaN where ``A`` is not
     positive definite to working precision (callers test ``isfinite``)."""
     k = len(A)
     L, inv = {}, []
@@ -229,7 +232,14 @@ def _cholesky_solve(A, B):
                 v = v - L[i, t] * L[j, t]
             L[i, j] = v * inv[j]
     # materialised once: XLA would otherwise fuse the factorisation into every consumer
-    L, inv = jax.lax.optimization_barrier((L, inv))
+    return jax.lax.optimization_barrier((L, inv))
+
+
+def _cholesky_apply(factor, B):
+    """``A⁻¹·b`` for each right-hand side ``b`` (a list of ``k`` arrays) in ``B``, from
+    :func:`_cholesky`'s ``factor``."""
+    L, inv = factor
+    k = len(inv)
     out = []
     for b in B:
         y = []
@@ -248,17 +258,31 @@ def _cholesky_solve(A, B):
     return jax.lax.optimization_barrier(out)
 
 
+def _cholesky_solve(A, B):
+    """Solve ``A·X = B`` (nested lists, see :func:`_cholesky`) for the right-hand sides ``B``."""
+    return _cholesky_apply(_cholesky(A), B)
+
+
 def _entries(A):
     """``A (..., k, p)`` as a nested list of its ``(...,)`` entries."""
     return [[A[..., i, j] for j in range(A.shape[-1])] for i in range(A.shape[-2])]
 
 
-def _spd_solve(A, B):
-    """:func:`_cholesky_solve` for arrays: ``A (..., k, k)``, ``B (..., k)`` or ``(..., k, p)``."""
-    vector = B.ndim == A.ndim - 1
+def _columns(B):
+    """``B (..., k, p)`` as a list of its ``p`` columns (lists of ``k`` arrays)."""
+    return [[B[..., i, c] for i in range(B.shape[-2])] for c in range(B.shape[-1])]
+
+
+def _spd_factor(A):
+    """:func:`_cholesky` of an array ``A (..., k, k)``."""
+    return _cholesky(_entries(A))
+
+
+def _spd_apply(factor, B):
+    """``A⁻¹·B`` for ``B (..., k)`` or ``(..., k, p)``, from :func:`_spd_factor`."""
+    vector = B.ndim == factor[1][0].ndim + 1
     Bm = B[..., None] if vector else B
-    cols = [[Bm[..., i, c] for i in range(Bm.shape[-2])] for c in range(Bm.shape[-1])]
-    X = jnp.stack([jnp.stack(x, -1) for x in _cholesky_solve(_entries(A), cols)], -1)
+    X = jnp.stack([jnp.stack(x, -1) for x in _cholesky_apply(factor, _columns(Bm))], -1)
     return X[..., 0] if vector else X
 
 
@@ -316,20 +340,34 @@ def _kkt_step(c, Jc, g, H, free, eps):
     the joints that are not ``free`` (``H (L, n, n)`` positive definite). By the Schur
     complement: ``(Jc H⁻¹ Jcᵀ + εI)·μ = c − Jc H⁻¹ g``, ``δ = −H⁻¹(g + Jcᵀμ)``, with ``ε`` =
     ``eps`` times the mean diagonal of the Schur complement: a rank-deficient ``Jc`` gives the
-    regularised least-squares step, and the fixed point ``c = ε·μ`` stays at rounding level.
-    Returns ``(δ (L, n), μ (L, m))``."""
+    regularised least-squares step. The Schur complement squares the conditioning of ``Jc``, so
+    one step of iterative refinement against the unregularised KKT system follows (without it
+    the step of a near-singular arm has a noise floor above the stationarity tolerance, and the
+    regularisation would bias the constraint by ``ε·μ``). Returns ``(δ (L, n), μ (L, m))``."""
     D = free.astype(c.dtype)
     JcD = Jc * D[..., None, :]
     gD = g * D
     m, n = Jc.shape[-2:]
     HD = H * D[..., :, None] * D[..., None, :] + jnp.eye(n, dtype=c.dtype) * (1.0 - D)[..., None, :]
-    sol = _spd_solve(HD, jnp.concatenate([gD[..., None], jnp.swapaxes(JcD, -1, -2)], -1))
-    h, X = sol[..., 0], sol[..., 1:]
+    H_factor = _spd_factor(HD)
+    X = _spd_apply(H_factor, jnp.swapaxes(JcD, -1, -2))  # H⁻¹Jcᵀ
     S = jnp.sum(JcD[..., :, :, None] * X[..., None, :, :], axis=-2)
     tr = jnp.sum(jnp.diagonal(S, axis1=-2, axis2=-1), axis=-1)
-    S = S + (eps * tr / m)[..., None, None] * jnp.eye(m, dtype=c.dtype)
-    mu = _spd_solve(S, c - _matvec(JcD, h))
-    return -h - _matvec(X, mu), mu
+    e = eps * tr / m
+    S_factor = _spd_factor(S + e[..., None, None] * jnp.eye(m, dtype=c.dtype))
+
+    def solve(g, c):
+        h = _spd_apply(H_factor, g)
+        mu = _spd_apply(S_factor, c - _matvec(JcD, h))
+        return -h - _matvec(X, mu), mu
+
+    d, mu = solve(gD, c)
+    # residual of the unregularised system [H Jcᵀ; Jc 0]·(δ, μ) = −(g, c), and the correction
+    # the regularised one asks for (so the fixed point has c + Jc·δ = 0 exactly)
+    r_g = gD + _matvec(HD, d) + _matvec(JcD, mu, transpose=True)
+    r_c = c + _matvec(JcD, d)
+    dd, dmu = solve(r_g * D, r_c)
+    return d + dd, mu + dmu
 
 
 def _sqp_step(pt, g, H, q_min, q_max, eps):
@@ -432,6 +470,7 @@ def _solve(mode, robot, config, restarts, ref_is_seed, spin_w, key, targets):
     pos_tol = jnp.maximum(jnp.asarray(config.pos_tol, dtype), floor)
     rot_tol = jnp.maximum(jnp.asarray(config.rot_tol, dtype), floor)
     step_tol = jnp.maximum(jnp.asarray(config.step_tol, dtype), floor)
+    noise_tol = jnp.maximum(step_tol, jnp.minimum(1e3 * step_tol, 1e-8))
     lam_max = jnp.asarray(config.lambda_max, dtype)
     switch = jnp.asarray(config.axis_switch, dtype)
     kkt_eps = 4.0 * float(jnp.finfo(dtype).eps)
@@ -461,7 +500,6 @@ def _solve(mode, robot, config, restarts, ref_is_seed, spin_w, key, targets):
         tgt=tgt0,
         cur=cur0,
         cand=seed0,
-        step=jnp.zeros_like(seed0),
         pred=zeros,
         sqp=jnp.zeros(L, bool),
         first=jnp.ones(L, bool),
@@ -483,7 +521,11 @@ def _solve(mode, robot, config, restarts, ref_is_seed, spin_w, key, targets):
         seed_t=q0[:, 0],
     )
     if restarts > 0:
-        state.update(F_mark=jnp.full(L, jnp.inf, dtype), claim=jnp.full(B, L, jnp.int32))
+        state.update(
+            F_mark=jnp.full(L, jnp.inf, dtype),
+            near=jnp.zeros(L, bool),
+            claim=jnp.full(B, L, jnp.int32),
+        )
     if redundant:
         m = _N_CONSTRAINTS[mode]
         state.update(
@@ -491,6 +533,7 @@ def _solve(mode, robot, config, restarts, ref_is_seed, spin_w, key, targets):
             H=jnp.broadcast_to(jnp.eye(n, dtype=dtype), (L, n, n)),
             mu=jnp.zeros((L, m), dtype),
             rho=jnp.zeros(L, dtype),
+            size=jnp.full(L, jnp.inf, dtype),
         )
 
     def cond(st):
@@ -506,14 +549,17 @@ def _solve(mode, robot, config, restarts, ref_is_seed, spin_w, key, targets):
         acc_lm = (rho > 0) & (pred > 0) & finite
         sqp = st["sqp"]
         if redundant:
-            # SQP steps: accepted when they decrease the exact penalty f + ρ·|r| (ρ above the
-            # multipliers' norm), to rounding; an accepted step that leaves the neighbourhood
-            # of the manifold hands over to LM again
+            # SQP steps: accepted when they stay within axis_switch of the manifold, or when
+            # they decrease the exact penalty f + ρ·|r| (ρ above the multipliers' norm), to
+            # rounding — a long step along the manifold; an accepted step that leaves the
+            # neighbourhood hands over to LM again. (The penalty alone would reject the last,
+            # tiny steps, whose curvature error outweighs their gain: the Maratos effect.)
             ref_l = st["seed"] if ref_is_seed else q_ref[jnp.minimum(tgt, B - 1)]
             merit_new = _merit(mode, new, ref_l, spin_w, st["rho"])
             merit_cur = _merit(mode, cur, ref_l, spin_w, st["rho"])
-            slack = 64.0 * float(jnp.finfo(dtype).eps) * (1.0 + jnp.abs(merit_cur))
-            acc_sqp = finite & (merit_new <= merit_cur + slack)
+            slack = 64.0 * float(jnp.finfo(dtype).eps) * jnp.abs(merit_cur)
+            inside = jnp.sqrt(2.0 * new["F"]) <= switch
+            acc_sqp = finite & (inside | (merit_new <= merit_cur + slack))
         else:
             acc_sqp = finite
         accept = first | jnp.where(sqp, acc_sqp, acc_lm)
@@ -531,29 +577,11 @@ def _solve(mode, robot, config, restarts, ref_is_seed, spin_w, key, targets):
         lam = jnp.where(
             first, config.lambda_init * jnp.max(jnp.sum(Jr * Jr, axis=-2), axis=-1), lam
         )
-        met = (pt["pe"] <= pos_tol) & (pt["re"] <= rot_tol)
-        if redundant:
-            small = jnp.max(jnp.abs(st["step"]), axis=-1) <= step_tol
-            conv = met & accept & sqp & small
-        else:
-            conv = met
-        conv = conv & active & ~st["bad"]
-        stalled = (lam > lam_max) | (alpha < 1e-6) | st["bad"]
-        if restarts > 0:  # with attempts left, an attempt that makes no progress is given up
-            mark = att % _PROGRESS_WINDOW == 0
-            check = mark & (att >= _PROGRESS_FROM)
-            far = jnp.sqrt(2.0 * pt["F"]) > switch
-            slow = check & far & (pt["F"] > _PROGRESS_RATIO * st["F_mark"])
-            left = st["attempts_t"][jnp.minimum(tgt, B - 1)] < budget
-            stalled = stalled | (slow & left)
-            F_mark = jnp.where(mark | first, pt["F"], st["F_mark"])
-        taken = at(st["conv_t"], tgt, active)  # solved by another lane already
-        ends = active & (conv | stalled | (att >= config.max_iters) | taken)
         # the next candidate of every lane (used by those that go on)
         d, g = _lm_step(Jr, r, lam)
         if redundant:
             # SQP steps with a damped-BFGS model of the Lagrangian's Hessian, restarted from the
-            # objective's own Hessian whenever the point did not come from an SQP step
+            # objective's own Hessian whenever the point did not come from an accepted SQP step
             g_new, H_obj = _objective(mode, pt, ref_l, spin_w)
             g_old, _ = _objective(mode, cur, ref_l, spin_w)
             mu = st["mu"]
@@ -561,7 +589,8 @@ def _solve(mode, robot, config, restarts, ref_is_seed, spin_w, key, targets):
             y = y - _matvec(cur["Jr"], mu, transpose=True)
             stepped = accept & sqp & ~first
             H = jnp.where(stepped[:, None, None], _bfgs(st["H"], pt["q"] - cur["q"], y), st["H"])
-            H = jnp.where((sqp & ~first)[:, None, None], H, H_obj)
+            # (and after a rejected step: near a singularity the model can go astray)
+            H = jnp.where((sqp & accept & ~first)[:, None, None], H, H_obj)
             d_sqp, mu_new, free = _sqp_step(pt, g_new, H, q_min, q_max, kkt_eps)
             sqp_next = jnp.sqrt(2.0 * pt["F"]) <= switch
             d = jnp.where(sqp_next[:, None], alpha[:, None] * d_sqp, d)
@@ -576,6 +605,34 @@ def _solve(mode, robot, config, restarts, ref_is_seed, spin_w, key, targets):
         dc = cand - pt["q"]
         Jd = _matvec(Jr, dc)
         pred = -jnp.sum(dc * g, -1) - 0.5 * jnp.sum(Jd * Jd, -1)
+        met = (pt["pe"] <= pos_tol) & (pt["re"] <= rot_tol)
+        if redundant:
+            # and stationary: the (unscaled) SQP step at the point is negligible
+            size = jnp.max(jnp.abs(d_sqp), axis=-1)
+            # near a singularity rounding floors it (the free direction is resolved to about
+            # eps/σ_min²): there, below noise_tol and no longer shrinking also counts
+            floored = (size <= noise_tol) & (size >= 0.5 * st["size"])
+            small = (size <= step_tol) | floored
+            conv = met & sqp_next & small
+        else:
+            conv = met
+        conv = conv & active & ~st["bad"]
+        stalled = (lam > lam_max) | (alpha < 1e-6) | st["bad"]
+        if restarts > 0:  # with attempts left, an attempt that makes no progress is given up
+            mark = att % _PROGRESS_WINDOW == 0
+            check = mark & (att >= _PROGRESS_FROM)
+            # (never once a redundant problem's attempt has reached its SQP phase, whose
+            # progress the residual does not measure)
+            if redundant:
+                near = (st["near"] & ~first) | (jnp.sqrt(2.0 * pt["F"]) <= switch)
+            else:
+                near = jnp.zeros_like(first)
+            slow = check & ~near & (pt["F"] > _PROGRESS_RATIO * st["F_mark"])
+            left = st["attempts_t"][jnp.minimum(tgt, B - 1)] < budget
+            stalled = stalled | (slow & left)
+            F_mark = jnp.where(mark | first, pt["F"], st["F_mark"])
+        taken = at(st["conv_t"], tgt, active)  # solved by another lane already
+        ends = active & (conv | stalled | (att >= config.max_iters) | taken)
         # the target's record: converged and closest to ref_pick, else the smallest residual
         rec = ends & ~taken
         dist = jnp.sum((pt["q"] - ref_pick[jnp.minimum(tgt, B - 1)]) ** 2, axis=-1)
@@ -600,7 +657,8 @@ def _solve(mode, robot, config, restarts, ref_is_seed, spin_w, key, targets):
             seed_t=put(st["seed_t"], st["seed"]),
         )
         if redundant:
-            out.update(free_t=put(st["free_t"], free), H=H, mu=mu, rho=rho_pen)
+            size = jnp.where(sqp_next, size, jnp.inf)
+            out.update(free_t=put(st["free_t"], free), H=H, mu=mu, rho=rho_pen, size=size)
         going = active & ~ends
         attempts_t = st["attempts_t"]
         if restarts > 0:
@@ -629,7 +687,7 @@ def _solve(mode, robot, config, restarts, ref_is_seed, spin_w, key, targets):
                 lambda: jnp.zeros((L, n), dtype),
             )
             seed = jnp.where(again[:, None], lo + u * (hi - lo), st["seed"])
-            out["F_mark"] = F_mark
+            out.update(F_mark=F_mark, near=near)
         else:
             again = jnp.zeros(L, bool)
             seed = st["seed"]
@@ -653,7 +711,6 @@ def _solve(mode, robot, config, restarts, ref_is_seed, spin_w, key, targets):
             tgt=tgt,
             cur=pt,
             cand=jnp.where(rows, seed, cand),
-            step=jnp.where(rows, 0.0, dc),
             pred=jnp.where(start, 0.0, pred),
             sqp=sqp_next & ~start,
             first=start,
@@ -903,15 +960,16 @@ def ik(
 
     **Algorithm.** Levenberg–Marquardt with Nielsen's damping update (gain ratio ρ of actual
     to predicted reduction; λ ← λ·max(1/3, 1 − (2ρ − 1)³) on success, λ ← λ·ν, ν ← 2ν on
-    failure), each step solved in the smaller of the joint and constraint dimensions by an
-    unrolled Cholesky factorisation. Hard joint limits: every candidate is projected into
-    ``[q_min, q_max]`` before it is evaluated, and the gain ratio uses the projected step, so
-    no returned configuration is ever outside the limits. Redundant problems: LM on the
-    constraints until the residual is below ``config.axis_switch``, then constrained
-    Gauss–Newton (SQP) steps that also minimise the objective above (halved when they leave
-    that neighbourhood), with the limits as an active set. Targets are solved in chunks of a
-    few hundred (target, seed) lanes, each chunk in one ``lax.while_loop`` that ends as soon as
-    its own targets are done.
+    failure), each step solved by a Cholesky factorisation unrolled over the joints. Hard joint
+    limits: every candidate is projected into ``[q_min, q_max]`` before it is evaluated, and the
+    gain ratio uses the projected step, so no returned configuration is ever outside the
+    limits. Redundant problems: LM on the constraints until the residual is below
+    ``config.axis_switch``, then constrained Gauss–Newton (SQP) steps on the objective above
+    with a damped-BFGS model of the Lagrangian's Hessian, accepted while they stay within
+    ``axis_switch`` of the manifold or decrease the exact penalty ``f + ρ·|r|``, and the limits
+    as an active set. The whole batch is one ``lax.while_loop`` over a fixed set of lanes (a
+    group of ``S`` lanes per target): a group takes the next target when it is done with its
+    own, so no lane waits for the slowest target of a chunk.
 
     **Seeds.** ``q0`` is ``(..., n)`` (one seed per target, broadcast against the targets) or
     ``(..., S, n)`` with ``S`` seeds per target. Rule: with ``seeds=None`` the last batch axis
@@ -923,15 +981,19 @@ def ik(
     the joint limits), else the one with the smallest residual; a target stops as soon as one
     of its seeds has converged.
 
-    **Restarts.** ``restarts=K`` (with ``key``, a ``jax.random`` key) gives the solve
-    ``K`` more attempts' worth of iterations: up to ``(1 + K)·(max_iters + 1)`` evaluations in
-    all. Only targets that have not converged are re-seeded: when an attempt of such a target
-    ends (stalled, or ``max_iters`` iterations) it starts again from a fresh seed drawn
-    uniformly inside the joint limits (each clipped to ``[−2π, 2π]``), and the lanes of targets
-    that have converged help the targets whose first attempt failed, each with fresh seeds of
-    its own. A target that converges on its given seeds is untouched (its result is the same as
-    with ``restarts=0``); targets with a NaN seed or target are never re-seeded. With the
-    default ``q_ref`` (each seed), a restart's reference is its own seed.
+    **Restarts.** ``restarts=K`` (with ``key``, a ``jax.random`` key): only targets that have
+    not converged are re-seeded, with seeds drawn uniformly inside the joint limits (revolute
+    joints clipped to ``[−2π, 2π]``); each target has ``S·(1 + K)`` attempts. An attempt ends
+    when it converges, stalls, runs ``max_iters`` iterations, or — with attempts left — when its
+    cost ``½|r|²`` has not halved over 5 iterations (checked from iteration 10 on; for a
+    redundant problem only until its SQP phase). A lane whose attempt failed starts its target
+    again; once every target has been handed out, free lanes join the targets still being
+    solved (at most one new attempt per target and iteration, so the budget is exact). A target
+    that converges on its given seeds is untouched: the same result as with ``restarts=0``.
+    Unreachable targets use their whole budget and are never reported converged; targets with
+    a NaN seed or target are never re-seeded. With the default ``q_ref`` (each seed) a restart's
+    reference is its own seed. Measured against rounds over the whole batch and against rounds
+    on the host over the failing targets in power-of-two buckets in ``docs/ik.md``.
 
     **Bad values.** Per element (so one bad target does not fail a batch): NaN or infinite
     targets and seeds give ``converged = False`` and a finite ``q``, eagerly and under ``jit``.
