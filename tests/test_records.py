@@ -134,3 +134,35 @@ def test_the_chain_record_follows_its_rules():
         assert r["status"] == "timed" and r["max_abs_diff"] <= r["check_tol"], r
         assert r["timed_n"] == (r["n"] if r["library"] == "jaxkin" else r["timed_n"]) <= r["n"]
     assert "".join(p.read_text() for p in DOCS).count("<!-- table:bench-chain -->") == 1
+
+
+def test_the_lm_alone_record_follows_its_rules():
+    from jaxkin.studies import bench_lm
+
+    rec = RECORDS["bench_lm"]
+    env = rec["environment"]
+    assert env["load_average_start"] is not None and env["load_average_end"] is not None
+    assert env["threads"]["policy"] == rec["rules"]["threads"] == "every library on one CPU core"
+    assert {"jax", "numpy", "optik", "pytorch_kinematics", "torch"} <= set(env["versions"])
+    assert rec["command"].startswith("python -m jaxkin.studies.bench_lm")
+    assert not rec["quick"] and rec["n"] == bench_lm.FULL_N
+    assert rec["n_unreachable"] == bench_lm.FULL_FAR and rec["restarts"] == bench_lm.RESTARTS
+    rows = rec["rows"]
+    libraries, kinds = ("jaxkin", *bench_lm.PEERS), ("reachable", "unreachable")
+    want = {(a, lib, k) for a in bench_lm.ARMS for lib in libraries for k in kinds}
+    assert {(r["arm"], r["library"], r["targets"]) for r in rows} == want
+    for r in rows:
+        assert r["status"] == "timed" and r["threshold"] == bench_lm.THRESHOLD == 1e-9, r
+        full = rec["n"] if r["targets"] == "reachable" else rec["n_unreachable"]
+        peer_n = bench_lm.PEER_N.get(r["library"], full)
+        n = min(full, peer_n if r["targets"] == "reachable" else bench_lm.PEER_FAR)
+        assert r["n"] == (full if r["library"] == "jaxkin" else n), r
+        assert r["solved"] == round(r["solved_pct"] * r["n"] / 100), r
+        if r["targets"] == "unreachable":
+            assert r["solved"] == 0 and r.get("flagged_converged", 0) == 0, r
+        if r["library"] == "jaxkin":
+            assert r["flagged_but_not_solved"] == 0 and r["compile_s"] > 0, r
+    # every jaxkin target is judged, on the full-size rows
+    assert len(rec["targets"]) == 3 * len(bench_lm.ARMS)
+    assert all(t["met"] in (True, False) for t in rec["targets"])
+    assert "".join(p.read_text() for p in DOCS).count("<!-- table:bench-lm -->") == 1

@@ -51,16 +51,7 @@ TARGETS = {  # performance targets of jaxkin (after compilation)
     "analytic_ms": 0.3,  # closed form, all 8 branches, 301 poses
     "random_ms": 50.0,  # 10 000 random targets, closed-form seed + LM
     "compile_s": 2.0,
-    "lm_alone_pct": 99.9,  # LM alone from random seeds with restarts, each arm
-    "lm_alone_us": 50.0,  # … per target
 }
-# LM alone: no closed form, one uniform seed per target, restarts of the failing targets
-LM_ALONE_ARMS = ("ur5e", "panda", "xarm7")
-N_LM_ALONE = {False: 10_000, True: 1_000}  # reachable targets per arm
-N_UNREACHABLE = {False: 1_000, True: 200}
-LM_ALONE_RESTARTS = 30
-LM_ALONE_CONFIG = dict(max_iters=100, lambda_init=0.1, axis_switch=0.1)  # IKConfig fields
-LM_ALONE = "LM alone, random seeds"
 
 
 def _e(x: float) -> str:
@@ -77,11 +68,6 @@ GROUPS = {
     "iterative, 8 seeds": "the same 8 seed configurations for every target, tried until one "
     "converges",
     "float32": f"jaxkin in float32, criterion {_e(THRESHOLD_F32)} m and rad",
-    LM_ALONE: "no closed form: FK of uniform random in-limit configurations of each arm, one "
-    "uniform in-limit seed per target, then fresh uniform seeds for the targets that have not "
-    f"converged (up to {LM_ALONE_RESTARTS} restarts, a fixed key); unreachable targets: 2.5× the "
-    "arm's reach away, must never converge; the three ways to schedule the restarts compared "
-    "on the UR5e",
 }
 
 
@@ -187,12 +173,10 @@ class _Bench:
         ref=None,
         threshold=THRESHOLD,
         note="",
-        judge=None,
     ):
         """``solve()`` returns the solver's raw output, ``to_q`` maps it to joint angles
         ``(N, 6)`` or ``(N, K, 6)`` (NaN = none); ``ref``: jaxkin's solutions to check against
-        (peers only); ``judge(q, T)``: the criterion for another arm (default: the UR5e's NumPy
-        FK). Returns the joint angles."""
+        (peers only). Returns the joint angles."""
         row = dict(
             group=group, library=library, method=method, targets=targets, n=len(T), seeds=seeds
         )
@@ -201,10 +185,7 @@ class _Bench:
         try:
             out, first = _common.call_timed(solve, block=False)
             q = to_q(out)
-            if judge is None:
-                row.update(criterion(self.dh, q, T, threshold))
-            else:  # another arm than the UR5e of the DH table
-                row.update(judge(q, T))
+            row.update(criterion(self.dh, q, T, threshold))
             if ref is not None:
                 agree = self.check(row, ref, q)
                 if not agree.all():
@@ -368,202 +349,6 @@ def _jaxkin_rows(b: _Bench, robot, T_path, q_seed, T_rand, seeds8, n_iter) -> di
         threshold=THRESHOLD_F32,
     )
     return ref
-
-
-def chain_fk_np(robot, q) -> np.ndarray:
-    """Tool poses ``(N, 4, 4)`` of any chain by NumPy products (the independent reference of
-    the LM-alone rows): ``T_links[0]·Π (M_i(q_i)·T_links[i])·T_flange_tool`` with
-    ``M_i = Rz(q_i)`` (revolute) or ``Tz(q_i)`` (prismatic)."""
-    links = np.asarray(robot.T_links, np.float64)
-    q = np.asarray(q, np.float64)
-    T = np.broadcast_to(links[0], q.shape[:-1] + (4, 4)).copy()
-    for i, kind in enumerate(robot.joint_types):
-        M = np.broadcast_to(np.eye(4), q.shape[:-1] + (4, 4)).copy()
-        if kind == "revolute":
-            c, s = np.cos(q[..., i]), np.sin(q[..., i])
-            M[..., 0, 0], M[..., 0, 1], M[..., 1, 0], M[..., 1, 1] = c, -s, s, c
-        else:
-            M[..., 2, 3] = q[..., i]
-        T = T @ M @ links[i + 1]
-    return T @ np.asarray(robot.T_flange_tool, np.float64)
-
-
-def chain_criterion(robot, q, T, threshold: float = THRESHOLD) -> dict:
-    """:func:`criterion` with :func:`chain_fk_np` (any arm); ``q (N, n)``, NaN = none."""
-    q = np.asarray(q, np.float64)
-    present = np.all(np.isfinite(q), axis=-1)
-    pos, rot = bench.pose_errors(chain_fk_np(robot, np.where(present[:, None], q, 0.0)), T)
-    good = present & (pos <= threshold) & (rot <= threshold)
-    return dict(
-        threshold=threshold,
-        converged_pct=100.0 * float(np.mean(good)),
-        max_pos_err_m=float(np.max(np.where(good, pos, 0.0), initial=0.0)),
-        max_rot_err_rad=float(np.max(np.where(good, rot, 0.0), initial=0.0)),
-    )
-
-
-def seed_box(robot) -> tuple[np.ndarray, np.ndarray]:
-    """The box of uniform seeds (the one ``ik``'s restarts draw from): the joint limits, revolute
-    joints clipped to ±2π."""
-    lo, hi = np.asarray(robot.q_min, np.float64), np.asarray(robot.q_max, np.float64)
-    rev = np.asarray(robot.revolute)
-    return np.where(rev, np.maximum(lo, -2 * math.pi), lo), np.where(
-        rev, np.minimum(hi, 2 * math.pi), hi
-    )
-
-
-def lm_alone_targets(robot, n: int, n_far: int, seed: int = 0):
-    """``(T (n, 4, 4), q0 (n, n_joints), T_far (n_far, 4, 4), q0_far)``: FK (NumPy) of uniform
-    in-limit configurations, uniform seeds from the same box, and unreachable targets — random
-    rotations at 2.5× the arm's reach (the sum of its link offsets) from the base."""
-    rng = np.random.default_rng(seed)
-    lo, hi = seed_box(robot)
-    T = chain_fk_np(robot, rng.uniform(lo, hi, (n, len(lo))))
-    q0 = rng.uniform(lo, hi, (n + n_far, len(lo)))
-    reach = float(np.sum(np.linalg.norm(np.asarray(robot.T_links)[:, :3, 3], axis=-1)))
-    A = rng.normal(size=(n_far, 3, 3))
-    Q, R = np.linalg.qr(A)
-    Q = Q * np.sign(np.diagonal(R, axis1=-2, axis2=-1))[:, None, :]
-    Q[np.linalg.det(Q) < 0] *= -1.0
-    d = rng.normal(size=(n_far, 3))
-    T_far = np.tile(np.eye(4), (n_far, 1, 1))
-    T_far[:, :3, :3] = Q
-    T_far[:, :3, 3] = 2.5 * reach * d / np.linalg.norm(d, axis=-1, keepdims=True)
-    return T, q0[:n], T_far, q0[n:]
-
-
-def _lm_alone_config():
-    from jaxkin import inverse as jik
-
-    return jik.IKConfig(**LM_ALONE_CONFIG)
-
-
-def masked_rounds(robot, config, rounds: int):
-    """Restarts scheduled as whole-batch rounds under one ``jit``: round 0 from the given seeds,
-    then ``rounds`` more calls of ``ik`` on the whole batch, the converged targets seeded with
-    their solution (they stop after one evaluation), the others with fresh uniform seeds.
-    Returns ``solve(T, q0, key) -> (q, converged)``."""
-    import jax
-    import jax.numpy as jnp
-
-    from jaxkin import inverse as jik
-
-    lo, hi = (jnp.asarray(x) for x in seed_box(robot))
-
-    @jax.jit
-    def solve(T, q0, key):
-        res = jik.ik(robot, T, q0, config=config)
-
-        def one(r, carry):
-            q, conv = carry
-            u = jax.random.uniform(jax.random.fold_in(key, r), q.shape, q.dtype)
-            new = jik.ik(robot, T, jnp.where(conv[:, None], q, lo + u * (hi - lo)), config=config)
-            return jnp.where(conv[:, None], q, new.q), conv | new.converged
-
-        return jax.lax.fori_loop(0, rounds, one, (res.q, res.converged))
-
-    return solve
-
-
-def compacted_rounds(robot, config, rounds: int):
-    """Restarts scheduled on the host: after each round the targets that have not converged are
-    gathered, padded to the next power of two (one compile per bucket size) and solved again
-    from fresh uniform seeds (NumPy generator ``seed``). Returns
-    ``solve(T, q0, seed) -> (q, converged)`` (NumPy)."""
-    from jaxkin import inverse as jik
-
-    lo, hi = seed_box(robot)
-
-    def solve(T, q0, seed):
-        rng = np.random.default_rng(seed)
-        res = jik.ik(robot, T, q0, config=config)
-        q, conv = np.array(res.q), np.array(res.converged)
-        for _ in range(rounds):
-            idx = np.flatnonzero(~conv)
-            if not idx.size:
-                break
-            size = 1 << (int(idx.size) - 1).bit_length()
-            take = np.concatenate([idx, np.full(size - idx.size, idx[0])])
-            seeds = rng.uniform(lo, hi, (size, len(lo)))
-            out = jik.ik(robot, T[take], seeds, config=config)
-            q[idx] = np.asarray(out.q)[: idx.size]
-            conv[idx] = np.asarray(out.converged)[: idx.size]
-        return q, conv
-
-    return solve
-
-
-def _lm_alone_rows(b: _Bench, quick: bool) -> None:
-    """LM alone on each arm of :data:`LM_ALONE_ARMS` (reachable and unreachable targets), and
-    the three restart schedules on the UR5e."""
-    import jax
-    import jax.numpy as jnp
-
-    import jaxkin as jk
-    from jaxkin import inverse as jik
-
-    config = _lm_alone_config()
-    K = LM_ALONE_RESTARTS
-    seeds = f"1 + up to {K} restarts"
-    method = f"ik(restarts={K}): LM, failing targets re-seeded inside the solve"
-    note = ", ".join(f"{k}={v:g}" for k, v in LM_ALONE_CONFIG.items())
-    for name in LM_ALONE_ARMS:
-        robot = getattr(jk, name)()
-        T, q0, T_far, q0_far = lm_alone_targets(robot, N_LM_ALONE[quick], N_UNREACHABLE[quick])
-        label = robot.name
-        for kind, T_, q0_ in (("random", T, q0), ("unreachable", T_far, q0_far)):
-            T_j, q0_j = jnp.asarray(T_), jnp.asarray(q0_)
-
-            def solve(T_j=T_j, q0_j=q0_j, robot=robot):
-                res = jik.ik(robot, T_j, q0_j, config=config, restarts=K, key=jax.random.key(0))
-                return jax.block_until_ready(res)
-
-            b.add(
-                LM_ALONE,
-                "jaxkin",
-                method,
-                f"{kind} ({label})",
-                T_,
-                solve,
-                seeds=seeds,
-                compile_fn=True,
-                to_q=lambda r: _q_or_nan(r),
-                judge=lambda q, T__, robot=robot: chain_criterion(robot, q, T__),
-                note=f"IKConfig({note})",
-            )
-        if name != "ur5e":
-            continue
-        T_j, q0_j = jnp.asarray(T), jnp.asarray(q0)
-        masked = masked_rounds(robot, config, K)
-        b.add(
-            LM_ALONE,
-            "jaxkin",
-            f"masked rounds: ik on the whole batch {K} more times under one jit",
-            f"random ({label})",
-            T,
-            lambda f=masked, T_j=T_j, q0_j=q0_j: jax.block_until_ready(
-                f(T_j, q0_j, jax.random.key(0))
-            ),
-            seeds=seeds,
-            compile_fn=True,
-            to_q=lambda out: np.where(np.asarray(out[1])[:, None], np.asarray(out[0]), np.nan),
-            judge=lambda q, T__, robot=robot: chain_criterion(robot, q, T__),
-            note=f"IKConfig({note})",
-        )
-        compacted = compacted_rounds(robot, config, K)
-        b.add(
-            LM_ALONE,
-            "jaxkin",
-            f"host compaction: the failing targets in power-of-two buckets, up to {K} rounds",
-            f"random ({label})",
-            T,
-            lambda f=compacted, T=T, q0=q0: f(T, q0, 0),
-            seeds=seeds,
-            compile_fn=True,
-            to_q=lambda out: np.where(out[1][:, None], out[0], np.nan),
-            judge=lambda q, T__, robot=robot: chain_criterion(robot, q, T__),
-            note=f"IKConfig({note})",
-        )
 
 
 def _q_or_nan(result) -> np.ndarray:
@@ -800,12 +585,11 @@ def run(
     quick: bool = False,
     peers=("rtb", "optik", "pytorch_kinematics", "ur-analytic-ik", "jaik"),
     log=print,
-    only: str | None = None,
 ) -> list[dict]:
     """Every row (dicts: group, library, method, targets, n, seeds, status, run_ms,
     per_target_us, compile_s, converged_pct, max errors, check/agree_pct). Peers that are not
     installed get a row with ``status = "skipped"`` and why. float64 (``jax_enable_x64``, set
-    by the entry point). ``only="lm-alone"``: the rows of the :data:`LM_ALONE` group alone."""
+    by the entry point)."""
     import jaxkin as jk
     from jaxkin import inverse as jik
 
@@ -813,10 +597,6 @@ def run(
 
     robot = jk.ur5e()
     dh = bench.dh_table(robot)
-    if only == "lm-alone":
-        b = _Bench(dh, quick, log)
-        _lm_alone_rows(b, quick)
-        return b.rows
     limits = np.stack([np.asarray(robot.q_min), np.asarray(robot.q_max)], -1)  # (6, 2)
     T_path = painting_targets()
     q_seed = seed_for_path(np.asarray(jik.ik_path(robot, T_path, mode="pose").q)[0])
@@ -825,7 +605,6 @@ def run(
     seeds8 = random_seeds()
     b = _Bench(dh, quick, log)
     ref = _jaxkin_rows(b, robot, T_path, q_seed, T_rand, seeds8, n_iter)
-    _lm_alone_rows(b, quick)
     calls = {
         "ur-analytic-ik": lambda: _ur_analytic_rows(b, T_path, q_seed, T_rand, ref),
         "jaik": lambda: _jaik_rows(b, dh, T_path, T_rand, ref),
@@ -888,40 +667,13 @@ def targets(rows: list[dict]) -> list[dict]:
                 "ms",
             )
         )
-    for r in rows:  # LM alone, per arm
-        if not (
-            r.get("group") == LM_ALONE
-            and r["method"].startswith("ik(")
-            and r.get("status") == "timed"
-            and r["n"] in (N_LM_ALONE[False], N_UNREACHABLE[False])
-        ):
-            continue
-        kind, arm = r["targets"].rstrip(")").split(" (")
-        if kind == "random":
-            pct, us = TARGETS["lm_alone_pct"], TARGETS["lm_alone_us"]
-            label = f"LM alone, {arm}, random targets"
-            checks.append((f"{label}, converged", r, "converged_pct", pct, "%"))
-            checks.append((label, r, "per_target_us", us, "µs/target"))
-        else:
+    for name, r, key, limit, unit in checks:
+        if r is not None:
             out.append(
                 dict(
-                    target=f"LM alone, {arm}, unreachable targets: 0 % converged",
-                    got=r["converged_pct"],
-                    unit="%",
-                    met=r["converged_pct"] == 0.0,
+                    target=f"{name}: ≤ {limit:g} {unit}", got=r[key], unit=unit, met=r[key] <= limit
                 )
             )
-    for name, r, key, limit, unit in checks:
-        if r is None:
-            continue
-        if unit == "%":  # a share that must reach its target
-            out.append(
-                dict(target=f"{name}: ≥ {limit:g} %", got=r[key], unit=unit, met=r[key] >= limit)
-            )
-            continue
-        out.append(
-            dict(target=f"{name}: ≤ {limit:g} {unit}", got=r[key], unit=unit, met=r[key] <= limit)
-        )
     compiles = [r["compile_s"] for r in rows if r["library"] == "jaxkin" and "compile_s" in r]
     if compiles:
         worst = max(compiles)
@@ -949,20 +701,6 @@ RULES = {
     "minus a warm one",
     "groups": GROUPS,
 }
-
-
-def merge(rec: dict, rows: list[dict], argv: list[str], env: dict, prog: str) -> dict:
-    """``rec`` (a committed record) with its :data:`LM_ALONE` rows replaced by ``rows``, its
-    groups and targets brought up to date, and the partial run's command and environment under
-    ``partial_runs`` (the record's own environment stays that of the full run)."""
-    rec = dict(rec)
-    rec["rows"] = [r for r in rec["rows"] if r.get("group") != LM_ALONE] + rows
-    rec["rules"] = dict(rec["rules"], groups=GROUPS)
-    rec["targets"] = targets(rec["rows"])
-    runs = [p for p in rec.get("partial_runs", []) if p.get("group") != LM_ALONE]
-    command = " ".join([prog, *(a for a in argv if a != "--in-process")])
-    rec["partial_runs"] = runs + [dict(group=LM_ALONE, command=command, environment=env)]
-    return rec
 
 
 def record(quick: bool, argv: list[str], log=print, prog: str = "jaxkin bench") -> dict:
@@ -995,19 +733,13 @@ def record(quick: bool, argv: list[str], log=print, prog: str = "jaxkin bench") 
 
 
 def main(argv: list[str] | None = None) -> int:
-    """``python experiments/bench_ik.py [--quick] [--out DIR] [--cores 1|all] [--only lm-alone]``
-    (``--only``: those rows alone, merged into the record already in the folder)."""
+    """``python experiments/bench_ik.py [--quick] [--out DIR] [--cores 1|all]``."""
     argv = sys.argv[1:] if argv is None else list(argv)
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--quick", action="store_true", help="fewer targets and repeats")
     parser.add_argument("--out", type=Path, help="record folder (default benchmarks/, results/)")
     parser.add_argument("--cores", choices=("1", "all"), default="1")
     parser.add_argument("--cpu", type=int)
-    parser.add_argument(
-        "--only",
-        choices=("lm-alone",),
-        help="run only these rows and merge them into the existing record",
-    )
     parser.add_argument("--in-process", action="store_true", help=argparse.SUPPRESS)
     args = parser.parse_args(argv)
     if not args.in_process:
@@ -1015,20 +747,12 @@ def main(argv: list[str] | None = None) -> int:
     bench.apply_pin()
     _common.enable_x64()
     out = (args.out or (Path("results") if args.quick else bench.RECORDS)) / "bench_ik.json"
-    log = lambda m: print(m, file=sys.stderr, flush=True)  # noqa: E731
-    prog = "python experiments/bench_ik.py"
-    if args.only:
-        if not out.exists():
-            raise SystemExit(f"--only needs an existing record to merge into: {out} is missing")
-        env = bench.environment({})
-        rows = run(args.quick, log=log, only=args.only)
-        env["versions"]["jax"] = _common.dist_version("jax")
-        import json
-
-        old = json.loads(out.read_text())
-        rec = merge(old, rows, argv, _common.finish_environment(env), prog)
-    else:
-        rec = record(args.quick, argv, log=log, prog=prog)
+    rec = record(
+        args.quick,
+        argv,
+        log=lambda m: print(m, file=sys.stderr, flush=True),
+        prog="python experiments/bench_ik.py",
+    )
     _common.write_json(out, rec)
     from jaxkin.studies import tables
 

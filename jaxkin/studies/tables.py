@@ -24,6 +24,7 @@ from jaxkin.studies.tables_bench import (
     bench_fk,
     bench_ik,
     bench_jacobian,
+    bench_lm,
     bench_manipulability,
     bench_targets,
 )
@@ -96,6 +97,7 @@ RENDERERS: dict[str, Callable[[dict], str]] = {
     "bench-ik": bench_ik,
     "bench-environment": bench_environment,
     "bench-chain": bench_chain,
+    "bench-lm": bench_lm,
     "paint-checks": paint_checks,
     "paint-seed": paint_seed,
     "paint-speed": paint_speed,

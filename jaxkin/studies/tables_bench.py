@@ -345,3 +345,90 @@ def bench_chain(records: dict) -> str:
     )
     lines += [f"- skipped {k}: {v}" for k, v in rec["skipped"].items()]
     return "\n\n".join(out) + "\n\n" + "\n".join(lines)
+
+
+# ---------------------------------------------------------------------------------------
+# LM alone from random seeds (benchmarks/bench_lm.json)
+# ---------------------------------------------------------------------------------------
+
+LM_ARMS = {"ur5e": "UR5e", "panda": "Franka Panda", "xarm7": "xArm7"}
+LM_LIBRARIES = {"jaxkin": "jaxkin", "optik": "optik-py", "pytorch_kinematics": "pytorch_kinematics"}
+
+
+def _lm_cell(r: dict, key: str, fmt) -> str:
+    return fmt(r[key]) if r.get("status") == "timed" and r.get(key) is not None else "—"
+
+
+def bench_lm(records: dict) -> str:
+    """The LM-alone table of ``benchmarks/bench_lm.json``: per arm and library, reachable and
+    unreachable targets."""
+    rec = records["bench_lm"]
+    rules = rec["rules"]
+    out = [
+        f"{spaced_count(rec['n'])} reachable and {spaced_count(rec['n_unreachable'])} "
+        f"unreachable targets per arm, up to {rec['restarts']} restarts. Targets: "
+        f"{rules['targets']}. Seeds: {rules['seeds']}. Criterion: {rules['criterion']}. "
+        f"Thread budget: {rules['threads']}. Timing: {rules['timing']}. Model: {rules['model']}. "
+        f"Peers: {rules['urdf']}; "
+        "a peer is run on the first targets of the same batch (column 'targets')."
+    ]
+    body = []
+    for r in rec["rows"]:
+        timed = r.get("status") == "timed"
+        flagged = r.get("flagged_converged")
+        body.append(
+            [
+                LM_ARMS.get(r["arm"], r["arm"]),
+                LM_LIBRARIES.get(r["library"], r["library"]),
+                r["targets"],
+                spaced_count(r["n"]) if timed else "—",
+                f"{r['solved_pct']:.2f}" if timed else r.get("status", "—"),
+                _lm_cell(r, "solved_loose_pct", lambda x: f"{x:.2f}"),
+                "—" if flagged is None else str(flagged),
+                _lm_cell(r, "per_target_us", lambda x: f"{x:,.1f}".replace(",", " ")),
+                _lm_cell(r, "mean_attempts", lambda x: f"{x:.2f}"),
+                _lm_cell(r, "compile_s", lambda x: f"{x:.1f}"),
+                _lm_cell(r, "model_fk_max_abs_diff", lambda x: f"{x:.1e}"),
+            ]
+        )
+    out.append(
+        markdown_table(
+            [
+                "arm",
+                "library",
+                "targets",
+                "n",
+                f"solved ≤ {rec['rows'][0]['threshold']:g} [%]" if rec["rows"] else "solved [%]",
+                "≤ 1e-6 [%]",
+                "flagged converged",
+                "µs/target",
+                "attempts (mean)",
+                "compile [s]",
+                "model Δ",
+            ],
+            body,
+            "lllrrrrrrrr",
+        )
+    )
+    methods = {(r["library"], r["method"]) for r in rec["rows"]}
+    out.append(
+        "How each library solves: "
+        + "; ".join(f"{LM_LIBRARIES.get(lib, lib)}: {how}" for lib, how in sorted(methods))
+        + "."
+    )
+    lines = ["Targets (jaxkin, each arm):"]
+    for t in rec["targets"]:
+        unit = "" if t["unit"] == "%" else f" {t['unit']}"
+        got = f"{t['got']:.2f}{unit}" if isinstance(t["got"], float) else f"{t['got']}{unit}"
+        state = {True: "met", False: "**not met**", None: "not judged (not full size)"}[t["met"]]
+        lines.append(f"- {t['target']}: {got}: {state}")
+    lines += [f"- skipped {k}: {v}" for k, v in rec.get("skipped", {}).items()]
+    env = rec["environment"]
+    load = f"{env['load_average_start'][0]:.2f} → {env['load_average_end'][0]:.2f}"
+    ver = ", ".join(f"{k} {v}" for k, v in sorted(env.get("versions", {}).items()))
+    lines.append(
+        f"- run: `{rec['command']}`{' (quick)' if rec['quick'] else ''}, {env['timestamp_utc']}, "
+        f"{env['cpu']}, {env['cpu_count']} cores, CPUs {env['threads']['pinned_cpus']}, 1-min "
+        f"load {load}, {rec['wall_s']:.0f} s; {ver}"
+    )
+    return "\n\n".join(out) + "\n\n" + "\n".join(lines)
