@@ -39,7 +39,8 @@ def test_every_row_is_judged_by_the_same_criterion(tiny_record):
         assert 1 <= r["mean_attempts"] <= r["max_attempts"] <= 1 + bench_lm.RESTARTS, r
         assert r["solved_pct"] <= r["solved_loose_pct"], r
         if r["targets"] == "unreachable":  # never solved, every attempt spent
-            assert r["solved"] == 0 and r["max_attempts"] == r["mean_attempts"] == 31, r
+            budget = 1 + bench_lm.RESTARTS
+            assert r["solved"] == 0 and r["max_attempts"] == r["mean_attempts"] == budget, r
     for r in (r for r in rows if r["library"] == "jaxkin"):
         # jaxkin's converged flag: never on a target the independent FK does not accept
         assert r["flagged_but_not_solved"] == 0 and "compile_s" in r, r
