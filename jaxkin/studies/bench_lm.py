@@ -11,18 +11,25 @@ No closed form to lean on: for each of the UR5e, the Franka Panda and the xArm7,
   rounds over its failing targets (seeds from a fixed NumPy generator);
 * criterion, the same for every library: a returned solution counts where the independent
   NumPy FK of it is within ``THRESHOLD`` m and rad of the target (full pose); what a library
-  says about convergence is not used, except that jaxkin's ``converged`` flag must never be
-  set on an unreachable target (the record counts both);
+  says about convergence is not used, except that jaxkin's ``converged`` flag is counted too
+  and must never be set where the criterion fails (unreachable targets above all); the share
+  within ``LOOSE`` is reported beside it (a peer keeps its best attempt per target);
 * libraries: jaxkin (float64, ``jax.jit`` of the whole solve), optik-py (Rust SE(3) LM, one
   thread, one call per target and seed) and pytorch_kinematics (``PseudoInverseIK``, float64,
   batched over the targets), the peers on the same URDF file as jaxkin's arm (the UR5e's is
-  ``jk.write_urdf(jk.ur5e())``); a peer's numbers are its own, whatever share it reaches;
+  ``jk.write_urdf(jk.ur5e())``), run on the first ``PEER_N`` reachable and ``PEER_FAR``
+  unreachable targets of the same batch; each peer's own FK of the URDF is compared with the
+  NumPy FK first (``model_fk_max_abs_diff``); a peer's numbers are its own, whatever share it
+  reaches;
 * one CPU core for every library (the thread budget of :mod:`jaxkin.studies.bench`);
 * time per target: one call over the whole batch divided by the batch (jaxkin: the fastest of
   the warm calls after the first, its compile time apart; the peers: their one timed run).
 
 The record is ``benchmarks/bench_lm.json``; ``python -m jaxkin.studies.tables`` renders its
 table into ``docs/benchmarks.md``.
+
+One module on purpose (just over 500 lines): the like-for-like rules above and every
+library's adapter they constrain (targets, seeds, restarts, criterion) are reviewed together.
 """
 
 from __future__ import annotations
