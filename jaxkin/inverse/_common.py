@@ -119,6 +119,11 @@ def _check_target(T, name: str = "T_target") -> jax.Array:
     return T
 
 
+def _n_joints(robot: Robot) -> int:
+    """The number of joints ``n`` of the arm (static)."""
+    return int(robot.q_min.shape[-1])
+
+
 def _check_q_like(x, name: str, dtype, n: int, *, finite: bool = True) -> jax.Array:
     """A ``(..., n)`` joint-space argument cast to ``dtype``; concrete values must be finite
     when ``finite`` (traced ones are flagged by the solvers)."""

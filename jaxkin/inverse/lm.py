@@ -26,11 +26,12 @@ from jaxkin.inverse._common import (
     _is_concrete,
     _jit,
     _mm,
+    _n_joints,
     _require_ur,
     _rigid,
 )
 from jaxkin.inverse.closed_form import _analytic_core
-from jaxkin.kinematics import fk, fk_and_jacobian, fk_reference
+from jaxkin.kinematics import fk, fk_and_jacobian
 from jaxkin.robot import Robot
 
 # ---------------------------------------------------------------------------------------
@@ -50,10 +51,8 @@ class IKConfig:
         rot_tol: rotation tolerance [rad] (pose mode: rotation angle of the error; axis mode:
             angle between the tool z-axis and the target's).
         step_tol: redundant problems only (axis mode; pose mode with more than 6 joints): the
-            free directions are converged when the constrained Gauss–Newton step of the
-            objective is below this [rad or m] (the configuration is then stationary on the
-            constraint manifold) — or, where rounding floors that step (close to a
-            singularity), below ``min(1000·step_tol, 1e-8)`` and no longer shrinking.
+            free directions are converged when the last step is below this [rad or m] (the
+            configuration is then stationary on the constraint manifold).
         lambda_init: initial damping, relative to ``max diag(JᵀJ)`` (Nielsen's τ).
         lambda_max: damping beyond which an attempt is declared stalled (stops, not converged).
         axis_switch: redundant problems: residual norm below which the solver takes the
@@ -145,9 +144,8 @@ _N_CONSTRAINTS = {"pose": 6, "axis": 5}
 _LANES = 64
 
 # with restarts: an attempt whose cost ½|r|² has not fallen below this share of its value
-# _PROGRESS_WINDOW iterations earlier (checked from iteration _PROGRESS_FROM on; for a redundant
-# problem only until its SQP phase) is given up for a fresh seed — it is stuck in a local minimum
-# or crawling
+# _PROGRESS_WINDOW iterations earlier (checked from iteration _PROGRESS_FROM on, away from the
+# solution) is given up for a fresh seed — it is stuck in a local minimum or crawling
 _PROGRESS_RATIO = 0.5
 _PROGRESS_WINDOW = 5
 _PROGRESS_FROM = 10
@@ -173,8 +171,7 @@ def _evaluate(mode: str, redundant: bool, robot: Robot, q, T_t):
     position and the tool axis against the target's x and y axes); ``pe``, ``re`` (errors);
     ``F = ½|r|²``; axis mode with free spin also ``spin (L, 2)`` = ``(x_tᵀx − 1, y_tᵀx)`` and
     its Jacobian ``Jspin (L, 2, n)``."""
-    # materialised once: XLA would otherwise fuse the chain into every consumer of an entry
-    T, J = jax.lax.optimization_barrier(fk_and_jacobian(robot, q))
+    T, J = fk_and_jacobian(robot, q)
     p, R = T[..., :3, 3], T[..., :3, :3]
     p_t, R_t = T_t[..., :3, 3], T_t[..., :3, :3]
     Jw = J[..., 3:, :]
@@ -218,11 +215,11 @@ def _matvec(A, x, transpose: bool = False):
     return jnp.sum(A * x[..., None, :], axis=-1)
 
 
-def _cholesky(A):
-    """Cholesky factor of a symmetric positive definite ``A`` given as nested lists of
-    ``(...,)`` arrays (``A[i][j]`` read for ``j ≤ i`` only), unrolled over its size: plain
-    elementwise arithmetic over the batch, no per-matrix library call. Returns ``(L, inv)``
-    (the strictly lower entries ``L[i, j]`` and the reciprocal diagonal); NaN where ``A`` is not
+def _cholesky_solve(A, B):
+    """Solve ``A·X = B`` for symmetric positive definite ``A``, given as nested lists of
+    ``(...,)`` arrays (``A[i][j]`` read for ``j ≤ i`` only; ``B`` a list of ``k`` right-hand
+    sides, each a list of ``k`` arrays), by a Cholesky factorisation unrolled over ``k``: plain
+    elementwise arithmetic over the batch, no per-matrix library call. NaN where ``A`` is not
     positive definite to working precision (callers test ``isfinite``)."""
     k = len(A)
     L, inv = {}, []
@@ -236,15 +233,6 @@ def _cholesky(A):
             for t in range(j):
                 v = v - L[i, t] * L[j, t]
             L[i, j] = v * inv[j]
-    # materialised once: XLA would otherwise fuse the factorisation into every consumer
-    return jax.lax.optimization_barrier((L, inv))
-
-
-def _cholesky_apply(factor, B):
-    """``A⁻¹·b`` for each right-hand side ``b`` (a list of ``k`` arrays) in ``B``, from
-    :func:`_cholesky`'s ``factor``."""
-    L, inv = factor
-    k = len(inv)
     out = []
     for b in B:
         y = []
@@ -260,12 +248,7 @@ def _cholesky_apply(factor, B):
                 v = v - L[t, i] * x[t]
             x[i] = v * inv[i]
         out.append(x)
-    return jax.lax.optimization_barrier(out)
-
-
-def _cholesky_solve(A, B):
-    """Solve ``A·X = B`` (nested lists, see :func:`_cholesky`) for the right-hand sides ``B``."""
-    return _cholesky_apply(_cholesky(A), B)
+    return out
 
 
 def _entries(A):
@@ -273,21 +256,12 @@ def _entries(A):
     return [[A[..., i, j] for j in range(A.shape[-1])] for i in range(A.shape[-2])]
 
 
-def _columns(B):
-    """``B (..., k, p)`` as a list of its ``p`` columns (lists of ``k`` arrays)."""
-    return [[B[..., i, c] for i in range(B.shape[-2])] for c in range(B.shape[-1])]
-
-
-def _spd_factor(A):
-    """:func:`_cholesky` of an array ``A (..., k, k)``."""
-    return _cholesky(_entries(A))
-
-
-def _spd_apply(factor, B):
-    """``A⁻¹·B`` for ``B (..., k)`` or ``(..., k, p)``, from :func:`_spd_factor`."""
-    vector = B.ndim == factor[1][0].ndim + 1
+def _spd_solve(A, B):
+    """:func:`_cholesky_solve` for arrays: ``A (..., k, k)``, ``B (..., k)`` or ``(..., k, p)``."""
+    vector = B.ndim == A.ndim - 1
     Bm = B[..., None] if vector else B
-    X = jnp.stack([jnp.stack(x, -1) for x in _cholesky_apply(factor, _columns(Bm))], -1)
+    cols = [[Bm[..., i, c] for i in range(Bm.shape[-2])] for c in range(Bm.shape[-1])]
+    X = jnp.stack([jnp.stack(x, -1) for x in _cholesky_solve(_entries(A), cols)], -1)
     return X[..., 0] if vector else X
 
 
@@ -300,116 +274,76 @@ def _dot(u, v):
 
 
 def _lm_step(Jr, r, lam):
-    """The damped Gauss–Newton step ``d = −(JᵀJ + λI)⁻¹·Jᵀr`` and the gradient ``g = Jᵀr``
-    (``(L, n)`` each), elementwise over the lanes (the entries of ``Jr (L, m, n)`` as separate
-    arrays). For a redundant arm ``JᵀJ`` is rank-deficient and ``λ > 0`` regularises it (the
-    step has no component in the null space of ``Jr``); measured faster here than the
-    equivalent ``−Jᵀ(JJᵀ + λI)⁻¹·r``."""
+    """The damped Gauss–Newton step ``−(JᵀJ + λI)⁻¹·Jᵀr`` and the gradient ``g = Jᵀr``, solved
+    in the smaller dimension: ``n × n`` when ``n ≤ m``, else as ``−Jᵀ(JJᵀ + λI)⁻¹·r`` (the same
+    step, well conditioned for the rank-deficient ``JᵀJ`` of a redundant arm). Elementwise over
+    the lanes (the entries of ``Jr (L, m, n)`` as separate arrays)."""
     m, n = Jr.shape[-2:]
     J = _entries(Jr)
     rows = [r[..., i] for i in range(m)]
     cols = [[J[i][j] for i in range(m)] for j in range(n)]
     g = [_dot(c, rows) for c in cols]
-    A = [[_dot(cols[i], cols[j]) if j <= i else None for j in range(n)] for i in range(n)]
-    for i in range(n):
-        A[i][i] = A[i][i] + lam
-    (x,) = _cholesky_solve(A, [g])
-    return -jnp.stack(x, -1), jnp.stack(g, -1)
-
-
-def _objective(mode, pt, q_ref, spin_w):
-    """Gradient ``(L, n)`` and Gauss–Newton Hessian ``(L, n, n)`` of the redundancy objective
-    ``½|q − q_ref|²`` (axis mode: ``+ ½·spin_w·|spin|²``) at an evaluated point."""
-    q = pt["q"]
-    g = q - q_ref
-    H = jnp.broadcast_to(jnp.eye(q.shape[-1], dtype=q.dtype), q.shape + q.shape[-1:])
-    if mode == "axis":
-        Js = pt["Jspin"]
-        g = g + spin_w * _matvec(Js, pt["spin"], transpose=True)
-        H = H + spin_w * _gram(Js, transpose=True)
-    return g, H
-
-
-def _merit(mode, pt, q_ref, spin_w, rho):
-    """Exact penalty ``f(q) + ρ·|r|`` of a redundant problem at an evaluated point (``f`` the
-    redundancy objective of :func:`_objective`, ``r`` the constraint residual)."""
-    dq = pt["q"] - q_ref
-    f = 0.5 * jnp.sum(dq * dq, axis=-1)
-    if mode == "axis":
-        f = f + 0.5 * spin_w * jnp.sum(pt["spin"] * pt["spin"], axis=-1)
-    return f + rho * jnp.sqrt(2.0 * pt["F"])
+    if n <= m:
+        A = [[_dot(cols[i], cols[j]) if j <= i else None for j in range(n)] for i in range(n)]
+        for i in range(n):
+            A[i][i] = A[i][i] + lam
+        (x,) = _cholesky_solve(A, [g])
+        d = [-v for v in x]
+    else:
+        A = [[_dot(J[i], J[j]) if j <= i else None for j in range(m)] for i in range(m)]
+        for i in range(m):
+            A[i][i] = A[i][i] + lam
+        (y,) = _cholesky_solve(A, [rows])
+        d = [-_dot(c, y) for c in cols]
+    return jnp.stack(d, -1), jnp.stack(g, -1)
 
 
 def _kkt_step(c, Jc, g, H, free, eps):
-    """Constrained Newton step: ``min ½δᵀHδ + gᵀδ`` s.t. ``c + Jc·δ = 0`` and ``δ_j = 0`` for
-    the joints that are not ``free`` (``H (L, n, n)`` positive definite). By the Schur
-    complement: ``(Jc H⁻¹ Jcᵀ + εI)·μ = c − Jc H⁻¹ g``, ``δ = −H⁻¹(g + Jcᵀμ)``, with ``ε`` =
-    ``eps`` times the mean diagonal of the Schur complement: a rank-deficient ``Jc`` gives the
-    regularised least-squares step. The Schur complement squares the conditioning of ``Jc``, so
-    one step of iterative refinement against the unregularised KKT system follows (without it
-    the step of a near-singular arm has a noise floor above the stationarity tolerance, and the
-    regularisation would bias the constraint by ``ε·μ``). Returns ``(δ (L, n), μ (L, m))``."""
+    """Constrained Gauss–Newton step: ``min ½δᵀHδ + gᵀδ`` s.t. ``c + Jc·δ = 0`` and ``δ_j = 0``
+    for the joints that are not ``free``; ``H = I`` when ``None``. By the Schur complement:
+    ``(Jc H⁻¹ Jcᵀ + εI)·μ = c − Jc H⁻¹ g``, ``δ = −H⁻¹(g + Jcᵀμ)``, with ``ε`` = ``eps`` times
+    the mean diagonal of the Schur complement: a rank-deficient ``Jc`` gives the regularised
+    least-squares step, and the fixed point ``c = ε·μ`` stays at rounding level."""
     D = free.astype(c.dtype)
     JcD = Jc * D[..., None, :]
     gD = g * D
     m, n = Jc.shape[-2:]
-    HD = H * D[..., :, None] * D[..., None, :] + jnp.eye(n, dtype=c.dtype) * (1.0 - D)[..., None, :]
-    H_factor = _spd_factor(HD)
-    X = _spd_apply(H_factor, jnp.swapaxes(JcD, -1, -2))  # H⁻¹Jcᵀ
+    if H is None:
+        X, h = jnp.swapaxes(JcD, -1, -2), gD
+    else:
+        HD = (
+            H * D[..., :, None] * D[..., None, :]
+            + jnp.eye(n, dtype=c.dtype) * (1.0 - D)[..., None, :]
+        )
+        sol = _spd_solve(HD, jnp.concatenate([gD[..., None], jnp.swapaxes(JcD, -1, -2)], -1))
+        h, X = sol[..., 0], sol[..., 1:]
     S = jnp.sum(JcD[..., :, :, None] * X[..., None, :, :], axis=-2)
     tr = jnp.sum(jnp.diagonal(S, axis1=-2, axis2=-1), axis=-1)
-    e = eps * tr / m
-    S_factor = _spd_factor(S + e[..., None, None] * jnp.eye(m, dtype=c.dtype))
-
-    def solve(g, c):
-        h = _spd_apply(H_factor, g)
-        mu = _spd_apply(S_factor, c - _matvec(JcD, h))
-        return -h - _matvec(X, mu), mu
-
-    d, mu = solve(gD, c)
-    # residual of the unregularised system [H Jcᵀ; Jc 0]·(δ, μ) = −(g, c), and the correction
-    # the regularised one asks for (so the fixed point has c + Jc·δ = 0 exactly)
-    r_g = gD + _matvec(HD, d) + _matvec(JcD, mu, transpose=True)
-    r_c = c + _matvec(JcD, d)
-    dd, dmu = solve(r_g * D, r_c)
-    return d + dd, mu + dmu
+    S = S + (eps * tr / m)[..., None, None] * jnp.eye(m, dtype=c.dtype)
+    mu = _spd_solve(S, c - _matvec(JcD, h))
+    return -h - _matvec(X, mu)
 
 
-def _sqp_step(pt, g, H, q_min, q_max, eps):
-    """The SQP step of a redundant problem (objective gradient ``g``, Hessian approximation
-    ``H``) on the linearised constraints, with the joint limits as an active set: a joint at a
-    limit that the step would push outwards is held there. Returns ``(δ, μ, free)``."""
+def _sqp_step(mode, pt, q_ref, spin_w, q_min, q_max, eps):
+    """The SQP step of a redundant problem towards ``min ½|q − q_ref|²`` (+ the axis-mode spin
+    pull ``spin_w·(1 − cos σ)``) on the constraint manifold, with the joint limits as an active
+    set: a joint at a limit that the unconstrained step would push outwards is held there.
+    Returns ``(δ (L, n), free (L, n) bool)``."""
     q = pt["q"]
-    d0, mu0 = _kkt_step(pt["r"], pt["Jr"], g, H, jnp.ones(q.shape, bool), eps)
+    g, H = q - q_ref, None
+    if mode == "axis":
+        Js = pt["Jspin"]
+        g = g + spin_w * _matvec(Js, pt["spin"], transpose=True)
+        H = jnp.eye(q.shape[-1], dtype=q.dtype) + spin_w * _gram(Js, transpose=True)
+    every = jnp.ones(q.shape, bool)
+    d0 = _kkt_step(pt["r"], pt["Jr"], g, H, every, eps)
     held = ((q <= q_min) & (d0 < 0)) | ((q >= q_max) & (d0 > 0))
 
     def reduced():
         return _kkt_step(pt["r"], pt["Jr"], g, H, ~held, eps)
 
-    d, mu = jax.lax.cond(jnp.any(held), reduced, lambda: (d0, mu0))
-    return d, mu, ~held
-
-
-def _bfgs(H, s, y):
-    """Powell-damped BFGS update of ``H (L, n, n)`` with step ``s`` and gradient change ``y``:
-    stays positive definite (``y`` is blended with ``H·s`` where the curvature ``sᵀy`` is below
-    ``0.2·sᵀHs``); unchanged where the step is too small to carry information."""
-    Hs = _matvec(H, s)
-    sHs = jnp.sum(s * Hs, axis=-1)
-    sy = jnp.sum(s * y, axis=-1)
-    theta = jnp.where(sy >= 0.2 * sHs, 1.0, 0.8 * sHs / jnp.where(sHs - sy > 0, sHs - sy, 1.0))
-    y = theta[..., None] * y + (1.0 - theta)[..., None] * Hs
-    sy = jnp.sum(s * y, axis=-1)
-    tiny = jnp.finfo(s.dtype).tiny ** 0.5
-    ok = (sHs > tiny) & (sy > tiny)
-    sHs, sy = jnp.where(ok, sHs, 1.0), jnp.where(ok, sy, 1.0)
-    new = (
-        H
-        - Hs[..., :, None] * Hs[..., None, :] / sHs[..., None, None]
-        + y[..., :, None] * y[..., None, :] / sy[..., None, None]
-    )
-    ok = ok & jnp.all(jnp.isfinite(new), axis=(-2, -1))
-    return jnp.where(ok[..., None, None], new, H)
+    d = jax.lax.cond(jnp.any(held), reduced, lambda: d0)
+    return d, ~held
 
 
 # ---------------------------------------------------------------------------------------
@@ -419,9 +353,9 @@ def _bfgs(H, s, y):
 
 def _seed_box(robot: Robot):
     """``(lo, hi) (n,)``: the box fresh restart seeds are drawn from uniformly — the joint
-    limits, those of revolute joints clipped to ``[−2π, 2π]`` (a revolute joint repeats beyond
-    one turn either way; a continuous joint's limits are wide)."""
-    two_pi = jnp.where(jnp.asarray(robot.revolute), 2.0 * math.pi, jnp.inf)
+    limits, each clipped to ``[−2π, 2π]`` (a revolute joint repeats beyond one turn either
+    way)."""
+    two_pi = 2.0 * math.pi
     return jnp.maximum(robot.q_min, -two_pi), jnp.minimum(robot.q_max, two_pi)
 
 
@@ -446,13 +380,8 @@ def _solve(mode, robot, config, restarts, ref_is_seed, spin_w, key, targets):
     still being solved. At most one attempt starts per target and iteration, so the budget is
     exact. Flagged input is never re-seeded.
 
-    Redundant problems take SQP steps near the solution with a damped-BFGS model of the
-    Lagrangian's Hessian (the objective's curvature alone would converge only linearly, the
-    slower the farther ``q_ref`` is).
-
-    Returns per target ``(q (B, n), converged, iterations, attempts, slot, seed (B, n),
-    free (B, n))``: ``slot`` the index of the given seed that won (−1: a restart seed),
-    ``seed`` its seed, ``free`` the joints not held at a limit by the final step.
+    Returns per target ``(q (B, n), converged, iterations, attempts, slot, seed (B, n))``:
+    ``slot`` the index of the given seed that won (−1: a restart seed), ``seed`` its seed.
     """
     T_t, q0, q_ref, ref_pick, bad_t, bad_seed = targets
     B, S, n = q0.shape
@@ -465,7 +394,6 @@ def _solve(mode, robot, config, restarts, ref_is_seed, spin_w, key, targets):
             jnp.zeros(0, jnp.int32),
             jnp.zeros(0, jnp.int32),
             jnp.zeros((0, n), dtype),
-            jnp.zeros((0, n), bool),
         )
     G = max(1, min(B, _LANES // S))
     L = G * S
@@ -475,7 +403,6 @@ def _solve(mode, robot, config, restarts, ref_is_seed, spin_w, key, targets):
     pos_tol = jnp.maximum(jnp.asarray(config.pos_tol, dtype), floor)
     rot_tol = jnp.maximum(jnp.asarray(config.rot_tol, dtype), floor)
     step_tol = jnp.maximum(jnp.asarray(config.step_tol, dtype), floor)
-    noise_tol = jnp.maximum(step_tol, jnp.minimum(1e3 * step_tol, 1e-8))
     lam_max = jnp.asarray(config.lambda_max, dtype)
     switch = jnp.asarray(config.axis_switch, dtype)
     kkt_eps = 4.0 * float(jnp.finfo(dtype).eps)
@@ -505,6 +432,7 @@ def _solve(mode, robot, config, restarts, ref_is_seed, spin_w, key, targets):
         tgt=tgt0,
         cur=cur0,
         cand=seed0,
+        step=jnp.zeros_like(seed0),
         pred=zeros,
         sqp=jnp.zeros(L, bool),
         first=jnp.ones(L, bool),
@@ -526,20 +454,7 @@ def _solve(mode, robot, config, restarts, ref_is_seed, spin_w, key, targets):
         seed_t=q0[:, 0],
     )
     if restarts > 0:
-        state.update(
-            F_mark=jnp.full(L, jnp.inf, dtype),
-            near=jnp.zeros(L, bool),
-            claim=jnp.full(B, L, jnp.int32),
-        )
-    if redundant:
-        m = _N_CONSTRAINTS[mode]
-        state.update(
-            free_t=jnp.ones((B, n), bool),
-            H=jnp.broadcast_to(jnp.eye(n, dtype=dtype), (L, n, n)),
-            mu=jnp.zeros((L, m), dtype),
-            rho=jnp.zeros(L, dtype),
-            size=jnp.full(L, jnp.inf, dtype),
-        )
+        state.update(F_mark=jnp.full(L, jnp.inf, dtype), claim=jnp.full(B, L, jnp.int32))
 
     def cond(st):
         return jnp.any(st["active"])
@@ -552,21 +467,8 @@ def _solve(mode, robot, config, restarts, ref_is_seed, spin_w, key, targets):
         pred = st["pred"]
         rho = (cur["F"] - new["F"]) / jnp.where(pred > 0, pred, 1.0)
         acc_lm = (rho > 0) & (pred > 0) & finite
+        acc_sqp = finite & (jnp.sqrt(2.0 * new["F"]) <= switch)
         sqp = st["sqp"]
-        if redundant:
-            # SQP steps: accepted when they stay within axis_switch of the manifold, or when
-            # they decrease the exact penalty f + ρ·|r| (ρ above the multipliers' norm), to
-            # rounding — a long step along the manifold; an accepted step that leaves the
-            # neighbourhood hands over to LM again. (The penalty alone would reject the last,
-            # tiny steps, whose curvature error outweighs their gain: the Maratos effect.)
-            ref_l = st["seed"] if ref_is_seed else q_ref[jnp.minimum(tgt, B - 1)]
-            merit_new = _merit(mode, new, ref_l, spin_w, st["rho"])
-            merit_cur = _merit(mode, cur, ref_l, spin_w, st["rho"])
-            slack = 64.0 * float(jnp.finfo(dtype).eps) * jnp.abs(merit_cur)
-            inside = jnp.sqrt(2.0 * new["F"]) <= switch
-            acc_sqp = finite & (inside | (merit_new <= merit_cur + slack))
-        else:
-            acc_sqp = finite
         accept = first | jnp.where(sqp, acc_sqp, acc_lm)
         # Nielsen's damping update (LM steps); step halving for rejected SQP steps
         shrink = jnp.maximum(1.0 / 3.0, 1.0 - (2.0 * rho - 1.0) ** 3)
@@ -582,43 +484,10 @@ def _solve(mode, robot, config, restarts, ref_is_seed, spin_w, key, targets):
         lam = jnp.where(
             first, config.lambda_init * jnp.max(jnp.sum(Jr * Jr, axis=-2), axis=-1), lam
         )
-        # the next candidate of every lane (used by those that go on)
-        d, g = _lm_step(Jr, r, lam)
-        if redundant:
-            # SQP steps with a damped-BFGS model of the Lagrangian's Hessian, restarted from the
-            # objective's own Hessian whenever the point did not come from an accepted SQP step
-            g_new, H_obj = _objective(mode, pt, ref_l, spin_w)
-            g_old, _ = _objective(mode, cur, ref_l, spin_w)
-            mu = st["mu"]
-            y = g_new - g_old + _matvec(pt["Jr"], mu, transpose=True)
-            y = y - _matvec(cur["Jr"], mu, transpose=True)
-            stepped = accept & sqp & ~first
-            H = jnp.where(stepped[:, None, None], _bfgs(st["H"], pt["q"] - cur["q"], y), st["H"])
-            # (and after a rejected step: near a singularity the model can go astray)
-            H = jnp.where((sqp & accept & ~first)[:, None, None], H, H_obj)
-            d_sqp, mu_new, free = _sqp_step(pt, g_new, H, q_min, q_max, kkt_eps)
-            sqp_next = jnp.sqrt(2.0 * pt["F"]) <= switch
-            d = jnp.where(sqp_next[:, None], alpha[:, None] * d_sqp, d)
-            mu = jnp.where(sqp_next[:, None], mu_new, mu)
-            penalty = 1.5 * jnp.sqrt(jnp.sum(mu_new * mu_new, axis=-1))
-            rho_pen = jnp.where(first | ~sqp, 0.0, st["rho"])
-            rho_pen = jnp.where(sqp_next, jnp.maximum(rho_pen, penalty), rho_pen)
-        else:
-            sqp_next = jnp.zeros_like(first)
-        d = jnp.where(jnp.isfinite(d), d, 0.0)
-        cand = jnp.clip(pt["q"] + d, q_min, q_max)
-        dc = cand - pt["q"]
-        Jd = _matvec(Jr, dc)
-        pred = -jnp.sum(dc * g, -1) - 0.5 * jnp.sum(Jd * Jd, -1)
         met = (pt["pe"] <= pos_tol) & (pt["re"] <= rot_tol)
         if redundant:
-            # and stationary: the (unscaled) SQP step at the point is negligible
-            size = jnp.max(jnp.abs(d_sqp), axis=-1)
-            # near a singularity rounding floors it (the free direction is resolved to about
-            # eps/σ_min²): there, below noise_tol and no longer shrinking also counts
-            floored = (size <= noise_tol) & (size >= 0.5 * st["size"])
-            small = (size <= step_tol) | floored
-            conv = met & sqp_next & small
+            small = jnp.max(jnp.abs(st["step"]), axis=-1) <= step_tol
+            conv = met & accept & sqp & small
         else:
             conv = met
         conv = conv & active & ~st["bad"]
@@ -626,13 +495,8 @@ def _solve(mode, robot, config, restarts, ref_is_seed, spin_w, key, targets):
         if restarts > 0:  # with attempts left, an attempt that makes no progress is given up
             mark = att % _PROGRESS_WINDOW == 0
             check = mark & (att >= _PROGRESS_FROM)
-            # (never once a redundant problem's attempt has reached its SQP phase, whose
-            # progress the residual does not measure)
-            if redundant:
-                near = (st["near"] & ~first) | (jnp.sqrt(2.0 * pt["F"]) <= switch)
-            else:
-                near = jnp.zeros_like(first)
-            slow = check & ~near & (pt["F"] > _PROGRESS_RATIO * st["F_mark"])
+            far = jnp.sqrt(2.0 * pt["F"]) > switch
+            slow = check & far & (pt["F"] > _PROGRESS_RATIO * st["F_mark"])
             left = st["attempts_t"][jnp.minimum(tgt, B - 1)] < budget
             stalled = stalled | (slow & left)
             F_mark = jnp.where(mark | first, pt["F"], st["F_mark"])
@@ -661,9 +525,20 @@ def _solve(mode, robot, config, restarts, ref_is_seed, spin_w, key, targets):
             slot_t=put(st["slot_t"], st["slot"]),
             seed_t=put(st["seed_t"], st["seed"]),
         )
+        # the next candidate of every lane (used by those that go on)
+        d, g = _lm_step(Jr, r, lam)
         if redundant:
-            size = jnp.where(sqp_next, size, jnp.inf)
-            out.update(free_t=put(st["free_t"], free), H=H, mu=mu, rho=rho_pen, size=size)
+            ref_l = st["seed"] if ref_is_seed else q_ref[jnp.minimum(tgt, B - 1)]
+            d_sqp, _ = _sqp_step(mode, pt, ref_l, spin_w, q_min, q_max, kkt_eps)
+            sqp_next = jnp.sqrt(2.0 * pt["F"]) <= switch
+            d = jnp.where(sqp_next[:, None], alpha[:, None] * d_sqp, d)
+        else:
+            sqp_next = jnp.zeros_like(first)
+        d = jnp.where(jnp.isfinite(d), d, 0.0)
+        cand = jnp.clip(pt["q"] + d, q_min, q_max)
+        dc = cand - pt["q"]
+        Jd = _matvec(Jr, dc)
+        pred = -jnp.sum(dc * g, -1) - 0.5 * jnp.sum(Jd * Jd, -1)
         going = active & ~ends
         attempts_t = st["attempts_t"]
         if restarts > 0:
@@ -692,7 +567,7 @@ def _solve(mode, robot, config, restarts, ref_is_seed, spin_w, key, targets):
                 lambda: jnp.zeros((L, n), dtype),
             )
             seed = jnp.where(again[:, None], lo + u * (hi - lo), st["seed"])
-            out.update(F_mark=F_mark, near=near)
+            out["F_mark"] = F_mark
         else:
             again = jnp.zeros(L, bool)
             seed = st["seed"]
@@ -716,6 +591,7 @@ def _solve(mode, robot, config, restarts, ref_is_seed, spin_w, key, targets):
             tgt=tgt,
             cur=pt,
             cand=jnp.where(rows, seed, cand),
+            step=jnp.where(rows, 0.0, dc),
             pred=jnp.where(start, 0.0, pred),
             sqp=sqp_next & ~start,
             first=start,
@@ -732,29 +608,51 @@ def _solve(mode, robot, config, restarts, ref_is_seed, spin_w, key, targets):
         return out
 
     st = jax.lax.while_loop(cond, body, state)
-    free_t = st["free_t"] if redundant else jnp.ones((B, n), bool)
-    return (
-        st["q_t"],
-        st["conv_t"],
-        st["iters_t"],
-        st["attempts_t"],
-        st["slot_t"],
-        st["seed_t"],
-        free_t,
-    )
+    return st["q_t"], st["conv_t"], st["iters_t"], st["attempts_t"], st["slot_t"], st["seed_t"]
 
 
-def _finish(mode, robot, q, T_t, free, dtype):
-    """At the solutions ``q (B, n)``: the errors and the constraint Jacobian whose conditioning
-    is reported, ``(pe, re, Jc)``; the columns of joints held at a limit (not ``free``) zeroed."""
-    redundant = _kind(mode, q.shape[-1]) == "redundant"
+def _finish(mode, robot, q, T_t, q_ref, spin_w, dtype):
+    """At the solutions ``q (B, n)``: errors, and the constraint Jacobian whose conditioning is
+    reported, ``(pe, re, Jc, free)``; for a redundant problem ``free (B, n)`` marks the joints
+    not held at a limit (the columns of the others are zeroed in ``Jc``)."""
+    n = q.shape[-1]
+    redundant = _kind(mode, n) == "redundant"
     pt = _evaluate(mode, redundant, robot, q, T_t)
-    return pt["pe"], pt["re"], pt["Jr"] * free[..., None, :].astype(dtype)
+    Jc = pt["Jr"]
+    free = jnp.ones(q.shape, bool)
+    if redundant:
+        _, free = _sqp_step(
+            mode, pt, q_ref, spin_w, robot.q_min, robot.q_max, 4.0 * float(jnp.finfo(dtype).eps)
+        )
+        Jc = Jc * free[..., None, :].astype(dtype)
+    return pt["pe"], pt["re"], Jc, free
 
 
 # ---------------------------------------------------------------------------------------
 # implicit differentiation of the solution
 # ---------------------------------------------------------------------------------------
+
+
+def _fk_single(robot: Robot, q, T_wb):
+    """Tool pose of one configuration ``(n,)`` as a chain of 4×4 products: a small graph (fast
+    to compile under nested ``jacfwd``/``grad``), used only in the implicit-gradient rule."""
+    theta = q + robot.theta_offset
+    c, s = jnp.cos(theta), jnp.sin(theta)
+    ca, sa = jnp.cos(robot.alpha), jnp.sin(robot.alpha)
+    zero, one = jnp.zeros_like(c), jnp.ones_like(c)
+    A = jnp.stack(
+        [
+            jnp.stack([c, -s * ca, s * sa, robot.a * c], -1),
+            jnp.stack([s, c * ca, -c * sa, robot.a * s], -1),
+            jnp.stack([zero, sa + zero, ca + zero, robot.d + zero], -1),
+            jnp.stack([zero, zero, zero, one], -1),
+        ],
+        -2,
+    )  # (n, 4, 4)
+    T = T_wb
+    for i in range(q.shape[-1]):
+        T = T @ A[i]
+    return T @ robot.T_flange_tool
 
 
 def _constraints_single(mode, q, robot, T_t, T_wb, q_ref, spin_w):
@@ -763,7 +661,7 @@ def _constraints_single(mode, q, robot, T_t, T_wb, q_ref, spin_w):
     i.e. ``spin_w·(1 − cos σ)`` on the constraint manifold). World frame, full chain (base,
     joints, tool), so every parameter is differentiable; ``spin_w`` enters linearly (no square
     root, whose derivative at 0 is infinite)."""
-    T = fk_reference(robot, q, T_wb)
+    T = _fk_single(robot, q, T_wb)
     p, R = T[:3, 3], T[:3, :3]
     dp = p - T_t[:3, 3]
     R_t = T_t[:3, :3]
@@ -965,16 +863,15 @@ def ik(
 
     **Algorithm.** Levenberg–Marquardt with Nielsen's damping update (gain ratio ρ of actual
     to predicted reduction; λ ← λ·max(1/3, 1 − (2ρ − 1)³) on success, λ ← λ·ν, ν ← 2ν on
-    failure), each step solved by a Cholesky factorisation unrolled over the joints. Hard joint
-    limits: every candidate is projected into ``[q_min, q_max]`` before it is evaluated, and the
-    gain ratio uses the projected step, so no returned configuration is ever outside the
-    limits. Redundant problems: LM on the constraints until the residual is below
-    ``config.axis_switch``, then constrained Gauss–Newton (SQP) steps on the objective above
-    with a damped-BFGS model of the Lagrangian's Hessian, accepted while they stay within
-    ``axis_switch`` of the manifold or decrease the exact penalty ``f + ρ·|r|``, and the limits
-    as an active set. The whole batch is one ``lax.while_loop`` over a fixed set of lanes (a
-    group of ``S`` lanes per target): a group takes the next target when it is done with its
-    own, so no lane waits for the slowest target of a chunk.
+    failure), each step solved in the smaller of the joint and constraint dimensions by an
+    unrolled Cholesky factorisation. Hard joint limits: every candidate is projected into
+    ``[q_min, q_max]`` before it is evaluated, and the gain ratio uses the projected step, so
+    no returned configuration is ever outside the limits. Redundant problems: LM on the
+    constraints until the residual is below ``config.axis_switch``, then constrained
+    Gauss–Newton (SQP) steps that also minimise the objective above (halved when they leave
+    that neighbourhood), with the limits as an active set. Targets are solved in chunks of a
+    few hundred (target, seed) lanes, each chunk in one ``lax.while_loop`` that ends as soon as
+    its own targets are done.
 
     **Seeds.** ``q0`` is ``(..., n)`` (one seed per target, broadcast against the targets) or
     ``(..., S, n)`` with ``S`` seeds per target. Rule: with ``seeds=None`` the last batch axis
@@ -986,19 +883,15 @@ def ik(
     the joint limits), else the one with the smallest residual; a target stops as soon as one
     of its seeds has converged.
 
-    **Restarts.** ``restarts=K`` (with ``key``, a ``jax.random`` key): only targets that have
-    not converged are re-seeded, with seeds drawn uniformly inside the joint limits (revolute
-    joints clipped to ``[−2π, 2π]``); each target has ``S·(1 + K)`` attempts. An attempt ends
-    when it converges, stalls, runs ``max_iters`` iterations, or — with attempts left — when its
-    cost ``½|r|²`` has not halved over 5 iterations (checked from iteration 10 on; for a
-    redundant problem only until its SQP phase). A lane whose attempt failed starts its target
-    again; once every target has been handed out, free lanes join the targets still being
-    solved (at most one new attempt per target and iteration, so the budget is exact). A target
-    that converges on its given seeds is untouched: the same result as with ``restarts=0``.
-    Unreachable targets use their whole budget and are never reported converged; targets with
-    a NaN seed or target are never re-seeded. With the default ``q_ref`` (each seed) a restart's
-    reference is its own seed. Measured against rounds over the whole batch and against rounds
-    on the host over the failing targets in power-of-two buckets in ``docs/ik.md``.
+    **Restarts.** ``restarts=K`` (with ``key``, a ``jax.random`` key) gives the solve
+    ``K`` more attempts' worth of iterations: up to ``(1 + K)·(max_iters + 1)`` evaluations in
+    all. Only targets that have not converged are re-seeded: when an attempt of such a target
+    ends (stalled, or ``max_iters`` iterations) it starts again from a fresh seed drawn
+    uniformly inside the joint limits (each clipped to ``[−2π, 2π]``), and the lanes of targets
+    that have converged help the targets whose first attempt failed, each with fresh seeds of
+    its own. A target that converges on its given seeds is untouched (its result is the same as
+    with ``restarts=0``); targets with a NaN seed or target are never re-seeded. With the
+    default ``q_ref`` (each seed), a restart's reference is its own seed.
 
     **Bad values.** Per element (so one bad target does not fail a batch): NaN or infinite
     targets and seeds give ``converged = False`` and a finite ``q``, eagerly and under ``jit``.
@@ -1042,7 +935,7 @@ def ik(
             an int ≥ 0, or ``restarts > 0`` without a valid ``key``.
     """
     _check_robot(robot)
-    n = robot.n_joints
+    n = _n_joints(robot)
     if mode not in _MODES:
         raise ValueError(f"mode must be one of {_MODES}, got {mode!r}")
     if not isinstance(config, IKConfig):
@@ -1141,7 +1034,7 @@ def _ik_jit(
     robot, T_target, q0, T_world_base, config, q_ref, spin_weight, key, mode, seeds, restarts
 ):
     dtype = T_target.dtype
-    n = robot.n_joints
+    n = _n_joints(robot)
     if q0 is None:
         q0 = _best_analytic(robot, T_target, T_world_base, q_ref)
         seeds = False
@@ -1181,7 +1074,7 @@ def _ik_jit(
     T_bt = jnp.where(bad_target[:, None, None], jnp.eye(4, dtype=dtype), T_bt)
     q_start = jnp.clip(jnp.where(jnp.isfinite(q0_s), q0_s, mid), robot_s.q_min, robot_s.q_max)
     q_ref_s = None if q_ref is None else jnp.where(jnp.isfinite(sg(q_ref)), sg(q_ref), mid)
-    q, conv, iters, attempts, slot, seed, free = _solve(
+    q, conv, iters, attempts, slot, seed = _solve(
         mode,
         robot_s,
         config,
@@ -1206,7 +1099,7 @@ def _ik_jit(
         q_ref_sel = jnp.where(jnp.isfinite(q_ref_sel), q_ref_sel, q)
     else:
         q_ref_sel = q_ref
-    pe, re, Jc = _finish(mode, robot_s, q, T_bt, free, dtype)
+    pe, re, Jc, free = _finish(mode, robot_s, q, T_bt, sg(q_ref_sel), sg(spin_weight), dtype)
     pe = jnp.where(jnp.isfinite(pe) & ~bad_target, pe, jnp.inf)
     re = jnp.where(jnp.isfinite(re) & ~bad_target, re, jnp.inf)
     sigma_min, frob = _conditioning(Jc)

@@ -9,7 +9,7 @@ import jax.numpy as jnp
 import numpy as np
 
 from jaxkin.angles import unwrap
-from jaxkin.inverse._common import _check_q_like, _check_robot, _check_target, _jit
+from jaxkin.inverse._common import _check_q_like, _check_robot, _check_target, _jit, _n_joints
 from jaxkin.inverse.closed_form import BRANCH_LABELS, _analytic_core
 from jaxkin.inverse.lm import _MODES, IKConfig, _check_spin_weight, _ik_jit
 from jaxkin.robot import Robot
@@ -104,7 +104,7 @@ def ik_path(
     if T_targets.shape[0] == 0:
         raise ValueError("T_targets must hold at least one pose, got shape (0, 4, 4)")
     n = T_targets.shape[0]
-    n_joints = robot.n_joints
+    n_joints = _n_joints(robot)
     dtype = T_targets.dtype
     robot = robot.astype(dtype) if robot.dtype != dtype else robot
     if q_start is not None:
