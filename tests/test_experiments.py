@@ -110,11 +110,18 @@ def test_sweep_placement_finds_feasible_cells_and_reproduces_the_seed(out):
     assert 0 < d["feasible_share"] < 1
     best = d["best"]
     assert best["feasible"] and min(best["margins"].values()) >= 0
-    seed, record = d["seed"], _record("placement")["seed"]
+    rec = _record("placement")
+    seed, record = d["seed"], rec["seed"]
     assert seed["feasible"] == record["feasible"] is True
     for key in ("manipulability", "peak_velocity", "objective"):
         assert seed[key] == pytest.approx(record[key], rel=1e-9), key
+    # the script's path is the closed form's; the study's is LM's, whose reach margin is +1
+    # where every via-point converged (no existence arguments without the closed form)
+    lm = rec["optimiser"].get("solver") == "lm"
     for key, value in record["margins"].items():
+        if lm and key == "reach":
+            assert value == 1.0 and seed["margins"][key] > 0, (value, seed["margins"][key])
+            continue
         assert seed["margins"][key] == pytest.approx(value, rel=1e-9, abs=1e-12), key
 
 
