@@ -1,4 +1,4 @@
-"""The ``jaxkin`` command: ``jaxkin {paint,place,singularities,bench,tables} [options]``.
+"""The ``jaxkin`` command: ``jaxkin {paint,place,arms,singularities,bench,tables} [options]``.
 
 Each sub-command is a program in :mod:`jaxkin.studies`, imported only when asked for
 (``tables`` regenerates, or with ``--check`` verifies, the README's and docs' tables from the
@@ -16,6 +16,10 @@ import sys
 COMMANDS = {
     "paint": ("jaxkin.studies.paint", "plan, verify and export the UR5e painting the moving door"),
     "place": ("jaxkin.studies.place", "optimise the robot base placement and the door offset"),
+    "arms": (
+        "jaxkin.studies.arms",
+        "which arm paints the door best, each at its optimised placement",
+    ),
     "singularities": ("jaxkin.studies.singularities", "singularity maps over workspace grids"),
     "bench": ("jaxkin.studies.bench", "benchmarks against the peer libraries"),
     "tables": ("jaxkin.studies.tables", "regenerate (--check: verify) the tables in README/docs"),

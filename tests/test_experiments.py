@@ -76,7 +76,13 @@ def _load(out: Path, name: str) -> dict:
 def test_every_script_is_tested():
     tested = {script for jobs in JOBS for script, _ in jobs}
     scripts = {p.name for p in EXPERIMENTS.glob("*.py") if not p.name.startswith("_")}
-    thin = {"bench_ik.py", "bench_kinematics.py", "bench_records.py", "optimise_placement.py"}
+    thin = {
+        "bench_ik.py",
+        "bench_kinematics.py",
+        "bench_records.py",
+        "compare_arms.py",
+        "optimise_placement.py",
+    }
     assert scripts - thin == tested, sorted(scripts - thin ^ tested)
 
 

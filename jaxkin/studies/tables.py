@@ -29,6 +29,8 @@ from jaxkin.studies.tables_bench import (
 )
 from jaxkin.studies.tables_studies import STUDIES as STUDIES
 from jaxkin.studies.tables_studies import (
+    arms_summary,
+    arms_table,
     paint_checks,
     paint_seed,
     paint_speed,
@@ -111,6 +113,8 @@ RENDERERS: dict[str, Callable[[dict], str]] = {
     "singularity-run": singularity_run,
     "study-environment": study_environment,
     "singularity-door": singularity_door,
+    "arms-table": arms_table,
+    "arms-summary": arms_summary,
 }
 
 

@@ -273,3 +273,53 @@ def study_environment(records: dict) -> str:
         load = "—" if not load or load[0] is None else f"{load[0]:.2f}"
         rows.append([f"`benchmarks/{name}.json`", rec["written_utc"], f"`{rec['command']}`", load])
     return markdown_table(["record", "report written (UTC)", "command", "1-min load"], rows)
+
+
+def _failing(names: list[str]) -> str:
+    return "yes" if not names else "**no**: " + ", ".join(names)
+
+
+def arms_table(records: dict) -> str:
+    """One row per arm of the ``jaxkin arms`` record: its optimised placement, the optimiser's
+    exact metrics there and the paint plan's gating checks."""
+    rows = []
+    for r in records["arms"]["arms"]:
+        z, o, t = r["z"], r["optimiser"], r["timing"]
+        measure = "det-J factor" if r["family"] == "ur" else "σ_min"
+        rows.append(
+            [f"{r['arm']} ({r['n_joints']})", _z(z["y"]), _z(z["z"]),
+             f"{z['yaw']:+.2f}", _z(z["x0"]), f"{z['standoff']:.3f}",
+             f"{o['manipulability']:.3f} ({measure})", f"{o['peak_velocity_ratio']:.3f}",
+             f"{o['peak_torque_ratio']:.3f}", f"{o['joint_limit_margin_rad']:.3f}",
+             f"{100 * o['clearance_m']:.1f}", _failing(o["failing"]),
+             _failing(r["paint"]["failing"]),
+             f"{t['compile_and_first_run_s']:.0f} / {t['run_s']:.1f}"]
+        )  # fmt: skip
+    head = ["arm (joints)", "base y [m]", "base z [m]", "yaw [rad]", "x0 [m]", "stand-off [m]",
+            "manipulability margin", "peak q̇/q̇max", "peak τ/τmax", "joint-limit margin [rad]",
+            "clearance margin [cm]", "feasible (optimiser)", "feasible (paint plan)",
+            "compile + run / run [s]"]  # fmt: skip
+    return markdown_table(head, rows, "lrrrrrrrrrrllr")
+
+
+def arms_summary(records: dict) -> str:
+    """One sentence on the ``jaxkin arms`` record: which arms paint the job, the best of them by
+    the peak joint-speed ratio, and the settings."""
+    d = records["arms"]
+    rows, s = d["arms"], d["settings"]
+    ok = [r for r in rows if r["paint"]["feasible"]]
+    out = (
+        f"{len(ok)} of {len(rows)} arms paint the door with every gating check passed at their "
+        f"optimised placement ({', '.join(r['arm'] for r in ok) or 'none'})"
+    )
+    if ok:
+        best = min(ok, key=lambda r: r["optimiser"]["peak_velocity_ratio"])
+        out += (
+            f"; the lowest peak joint-speed ratio among them is {best['arm']}'s "
+            f"({best['optimiser']['peak_velocity_ratio']:.3f})"
+        )
+    return out + (
+        f". Optimiser: {s['starts']} starts × {s['steps']} Adam steps with LM inside, "
+        f"{s['screen_candidates']}-candidate screen; record written {d['written_utc']} "
+        f"(`{d['command']}`)."
+    )
