@@ -25,6 +25,7 @@ from hypothesis import strategies as st
 from jaxkin import cli
 from jaxkin.models import urdf_path
 from jaxkin.studies import _io
+from jaxkin.studies import arms as arms_study
 from jaxkin.studies import paint as paint_study
 from jaxkin.studies import place as place_study
 from jaxkin.studies import singularities as sing_study
@@ -50,6 +51,7 @@ def no_work(monkeypatch):
     monkeypatch.setattr(place_study, "compute", started)
     monkeypatch.setattr(place_study, "speed_study", started)
     monkeypatch.setattr(sing_study, "joint_study", started)
+    monkeypatch.setattr(arms_study, "compute", started)
 
 
 def _write(path: Path, data) -> Path:
@@ -181,6 +183,30 @@ def test_place_bad_input_is_one_line_exit_2_before_any_work(case, tmp_path, caps
     argv = ["--out", str(tmp_path / "results"), "--figures", str(tmp_path / "figs")]
     rc = place_study.main(argv + make(tmp_path))
     line = _one_line(capsys, "jaxkin place")
+    assert rc == 2 and re.search(pattern, line), line
+
+
+ARMS_CASES = {
+    "steps 0": (lambda d: ["--steps", "0"], r"--steps must be at least 1, got 0"),
+    "starts negative": (lambda d: ["--starts", "-2"], r"--starts must be at least 1, got -2"),
+    "unknown arm": (lambda d: ["--arms", "ur4e"], r"argument --arms: invalid choice: 'ur4e'"),
+    "out an existing file": (
+        lambda d: ["--out", str(_write(d / "f", "x"))],
+        r"--out '.*f' is an existing file",
+    ),
+    "figures below a file": (
+        lambda d: ["--figures", str(_write(d / "f", "x") / "g")],
+        r"--figures '.*' is not a writable folder",
+    ),
+}
+
+
+@pytest.mark.parametrize("case", sorted(ARMS_CASES))
+def test_arms_bad_input_is_one_line_exit_2_before_any_work(case, tmp_path, capsys, no_work):
+    make, pattern = ARMS_CASES[case]
+    argv = ["--out", str(tmp_path / "records"), "--figures", str(tmp_path / "figs")]
+    rc = arms_study.main(argv + make(tmp_path))
+    line = _one_line(capsys, "jaxkin arms")
     assert rc == 2 and re.search(pattern, line), line
 
 
