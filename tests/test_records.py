@@ -134,3 +134,51 @@ def test_the_chain_record_follows_its_rules():
         assert r["status"] == "timed" and r["max_abs_diff"] <= r["check_tol"], r
         assert r["timed_n"] == (r["n"] if r["library"] == "jaxkin" else r["timed_n"]) <= r["n"]
     assert "".join(p.read_text() for p in DOCS).count("<!-- table:bench-chain -->") == 1
+
+
+def test_the_arms_record_has_every_arm_once_in_its_table():
+    """``jaxkin arms``: one row per compared arm, each in the generated docs table, its feasible
+    cells those of the record, and the record's environment and settings present."""
+    from jaxkin.studies import arms
+
+    rec = RECORDS["arms"]
+    assert [r["arm"] for r in rec["arms"]] == list(arms.ARMS)
+    assert not rec["quick"] and rec["settings"]["starts"] >= 4 and rec["settings"]["steps"] >= 40
+    for key in ("timestamp_utc", "cpu_count", "load_average_start", "load_average_end"):
+        assert rec["environment"].get(key) is not None, key
+    lines = tables.render("arms-table", RECORDS).splitlines()[2:]
+    assert len(lines) == len(rec["arms"])
+    for r, line in zip(rec["arms"], lines, strict=True):
+        cells = [c.strip() for c in line.strip("|").split("|")]
+        assert cells[0] == f"{r['arm']} ({r['n_joints']})", cells[0]
+        assert cells[-3].startswith("yes") == r["optimiser"]["feasible"], (r["arm"], cells[-3])
+        assert cells[-2].startswith("yes") == r["paint"]["feasible"], (r["arm"], cells[-2])
+        assert all(name in cells[-2] for name in r["paint"]["failing"]), (r["arm"], cells[-2])
+    assert sum(r["paint"]["feasible"] for r in rec["arms"]) == int(
+        tables.render("arms-summary", RECORDS).split()[0]
+    )
+
+
+def test_the_arms_feasible_flags_follow_the_failing_lists():
+    """Every arm's two verdicts agree with the lists they summarise: the optimiser's feasible
+    iff no placement margin is negative (the failing list = those margins, the ratios the
+    table prints = 1 − margin), the plan's feasible iff no gating check fails (the failing list
+    = the gating rows that did not pass, of that arm's check set)."""
+    from jaxkin.models import ARMS as URDF_ARMS
+    from jaxkin.painting.checks import GATING, GENERIC_GATING
+
+    for r in RECORDS["arms"]["arms"]:
+        o, p = r["optimiser"], r["paint"]
+        margins = o["margins"]
+        assert o["failing"] == [n for n, v in margins.items() if v < 0], r["arm"]
+        assert o["feasible"] == (not o["failing"]), r["arm"]
+        assert o["peak_velocity_ratio"] == pytest.approx(1 - margins["velocity"], abs=1e-12)
+        assert o["peak_torque_ratio"] == pytest.approx(1 - margins["torque"], abs=1e-12)
+        assert o["joint_limit_margin_rad"] == margins["joint_limits"]
+        assert o["clearance_m"] == margins["clearance"]
+        gating = GATING if r["family"] == "ur" else GENERIC_GATING
+        assert [c["name"] for c in p["checks"] if c["gating"]] == list(gating), r["arm"]
+        failed = [c["name"] for c in p["checks"] if c["gating"] and not c["passed"]]
+        assert p["failing"] == failed and p["feasible"] == (not failed), r["arm"]
+        assert (r["family"] == "ur") == (r["arm"] not in URDF_ARMS), r["arm"]
+        assert 0 <= o["peak_velocity_ratio"] and 0 <= o["peak_torque_ratio"], r["arm"]
