@@ -67,6 +67,7 @@ def optimise(name: str, steps: int, n_starts: int, n_screen: int) -> dict:
     from jaxkin.painting import optimiser as po
     from jaxkin.painting import placement as pl
     from jaxkin.painting import scene as sc
+    from jaxkin.studies.place import _Progress
 
     scene = sc.default_scene(name)
     robot = sc.robot_for(scene)
@@ -85,11 +86,14 @@ def optimise(name: str, steps: int, n_starts: int, n_screen: int) -> dict:
     s, screening = _common.call_timed(lambda: evaluate(screen))
     order = np.argsort(np.where(s["feasible"], s["objective"], np.inf))
     starts = np.concatenate([z_seed[None], screen[order[: n_starts - 1]]])
+    progress = _Progress(steps, n_starts)
     run = po.make_optimiser(
         robot, scene, branch, solver="lm", free=pl.PLACEMENT, steps=steps,
-        learning_rate=LEARNING_RATE,
+        learning_rate=LEARNING_RATE, progress=progress,
     )  # fmt: skip
     opt, first = _common.call_timed(lambda: _np(run(starts)))
+    print()
+    progress.quiet = True  # the same compiled run, timed without printing
     _, again = _common.call_timed(lambda: _np(run(starts)))
     m = evaluate(opt["z"])
     k = int(np.argmin(np.where(m["feasible"], m["objective"], np.inf)))
