@@ -44,9 +44,9 @@ def _parser():
     from jaxkin.studies._io import ArgumentParser
 
     p = ArgumentParser(prog="jaxkin arms", description=__doc__.split("\n")[0])
-    p.add_argument("--quick", action="store_true", help="4 starts × 40 steps, a 32-cell screen")
-    p.add_argument("--steps", type=int, default=None, help="Adam steps per start (default 150)")
-    p.add_argument("--starts", type=int, default=None, help="number of starts (default 8)")
+    p.add_argument("--quick", action="store_true", help="2 starts × 20 steps, a 32-cell screen")
+    p.add_argument("--steps", type=int, default=None, help="Adam steps per start (default 40)")
+    p.add_argument("--starts", type=int, default=None, help="number of starts (default 4)")
     p.add_argument("--arms", nargs="+", choices=ARMS, default=list(ARMS), help="arms to compare")
     p.add_argument("--out", type=Path, default=None, help="record folder (default benchmarks/)")
     p.add_argument("--figures", type=Path, default=Path("figures"), help="figure folder")
@@ -149,7 +149,7 @@ def paint_at(scene, z) -> dict:
     )
 
 
-def compute(arms=ARMS, steps: int = 150, n_starts: int = 8, n_screen: int = 64, log=print):
+def compute(arms=ARMS, steps: int = 40, n_starts: int = 4, n_screen: int = 64, log=print):
     """Every arm's row of the record (a list of dicts, in the order of ``arms``)."""
     rows = []
     for name in arms:
@@ -236,8 +236,10 @@ def _main(argv) -> int:
     out = _io.check_folder(args.out or ("results" if args.quick else "benchmarks"), "--out")
     figs = _io.check_folder(args.figures, "--figures")
     _common.enable_x64()
-    steps = args.steps or (40 if args.quick else 150)
-    starts = args.starts or (4 if args.quick else 8)
+    # 4 × 40 by default: an 8 × 150 run of the 7-joint arms stalls in XLA on this machine
+    # (the computation's result never arrives; see docs/placement.md)
+    steps = args.steps or (20 if args.quick else 40)
+    starts = args.starts or (2 if args.quick else 4)
     n_screen = 32 if args.quick else 64
     env = _common.environment()
     clock = _common.Stopwatch()
