@@ -330,3 +330,22 @@ def test_solver_choice_and_placement_application(setup, panda_setup):
         pl.apply(scene, np.r_[z[:5], 0.3, 0.0])
     with pytest.raises(ValueError, match="7 finite numbers"):
         pl.apply(scene, np.r_[z[:6], np.nan])
+
+
+def test_screen_candidates_and_best_starts(setup):
+    """The random screen stays inside the bounds in the free variables and at the seed's values
+    in the others; the starts are the seed, then the best feasible candidates in order."""
+    scene, _ = setup
+    lo, hi = pl.bounds(scene)
+    Z = po.screen_candidates(scene, 50, pl.PLACEMENT)
+    assert Z.shape == (50, 7) and np.all(Z >= lo) and np.all(Z <= hi)
+    np.testing.assert_array_equal(
+        Z[:, ~pl.PLACEMENT],
+        np.broadcast_to(pl.seed_variables(scene)[~pl.PLACEMENT], (50, int((~pl.PLACEMENT).sum()))),
+    )
+    assert np.ptp(Z[:, pl.PLACEMENT], axis=0).min() > 0  # the free variables do vary
+    feasible = np.arange(50) % 2 == 0
+    objective = -np.arange(50, dtype=float)  # the best feasible: the last even index
+    starts = po.best_starts(scene, Z, dict(feasible=feasible, objective=objective), 4)
+    np.testing.assert_array_equal(starts[0], pl.seed_variables(scene))
+    np.testing.assert_array_equal(starts[1:], Z[[48, 46, 44]])

@@ -152,6 +152,26 @@ def grid(scene: Scene, shape, *, variables=(0, 1, 2, 5), z_fixed=None, lo=None, 
     return Z.reshape(-1, N_VARS)
 
 
+def screen_candidates(scene: Scene, n: int, free, *, seed: int = 0) -> np.ndarray:
+    """``(n, 7)`` candidates uniform inside :func:`~jaxkin.painting.placement.bounds` in the
+    ``free`` variables (NumPy generator ``seed``), the others at the seed's values
+    (:func:`~jaxkin.painting.placement.seed_variables`): the random screen that picks starts."""
+    lo, hi = bounds(scene)
+    free = np.asarray(free, bool)
+    Z = lo + (hi - lo) * np.random.default_rng(seed).uniform(size=(int(n), N_VARS))
+    Z[:, ~free] = seed_variables(scene)[~free]
+    return Z
+
+
+def best_starts(scene: Scene, Z, evaluated: dict, n_starts: int) -> np.ndarray:
+    """``(n_starts, 7)`` optimiser starts: the seed's placement, then the ``n_starts − 1``
+    candidates of ``Z`` with the lowest exact objective, feasible ones first (``evaluated``:
+    an evaluator's output over ``Z``, :func:`make_evaluator`)."""
+    key = np.where(evaluated["feasible"], evaluated["objective"], np.inf)
+    order = np.argsort(key)
+    return np.concatenate([seed_variables(scene)[None], np.asarray(Z)[order[: n_starts - 1]]])
+
+
 # ---------------------------------------------------------------------------------------
 # the optimiser: optax Adam, several starts vmapped, the loop one lax.scan
 # ---------------------------------------------------------------------------------------
@@ -309,8 +329,10 @@ def make_optimiser(
 __all__ = [
     "SOLVERS",
     "SWEEP_FIELDS",
+    "best_starts",
     "grid",
     "make_evaluator",
     "make_optimiser",
+    "screen_candidates",
     "sweep",
 ]

@@ -79,13 +79,9 @@ def optimise(name: str, steps: int, n_starts: int, n_screen: int) -> dict:
         pad = np.repeat(Z[:1], n_screen - len(Z), axis=0)
         return jax.tree_util.tree_map(lambda a: a[: len(Z)], _np(exact(np.concatenate([Z, pad]))))
 
-    lo, hi = pl.bounds(scene)
-    z_seed = pl.seed_variables(scene)
-    screen = lo + (hi - lo) * np.random.default_rng(0).uniform(size=(n_screen, pl.N_VARS))
-    screen[:, ~pl.PLACEMENT] = z_seed[~pl.PLACEMENT]
+    screen = po.screen_candidates(scene, n_screen, pl.PLACEMENT)
     s, screening = _common.call_timed(lambda: evaluate(screen))
-    order = np.argsort(np.where(s["feasible"], s["objective"], np.inf))
-    starts = np.concatenate([z_seed[None], screen[order[: n_starts - 1]]])
+    starts = po.best_starts(scene, screen, s, n_starts)
     progress = _Progress(steps, n_starts)
     run = po.make_optimiser(
         robot, scene, branch, solver="lm", free=pl.PLACEMENT, steps=steps,

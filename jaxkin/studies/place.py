@@ -232,15 +232,12 @@ def compute(args) -> dict:
     print(f"seed placement: {seed}")
 
     # 2. the optimiser: screen, starts, run (compile, then the timed run)
-    rng = np.random.default_rng(0)
     n_screen = 64 if quick else 256
-    screen = lo + (hi - lo) * rng.uniform(size=(n_screen, pl.N_VARS))
-    screen[:, ~free] = z_seed[~free]
+    screen = po.screen_candidates(scene, n_screen, free)
     s_out, screen_first = _common.call_timed(lambda: evaluate(screen))
     s_out, screen_run = _common.call_timed(lambda: evaluate(screen))
     t_screen_first, t_screen = screen_first.wall_s, screen_run.wall_s
-    order = np.argsort(np.where(s_out["feasible"], s_out["objective"], np.inf))
-    starts = np.concatenate([z_seed[None], screen[order[: n_starts - 1]]])
+    starts = po.best_starts(scene, screen, s_out, n_starts)
 
     def optimise(solver_):
         progress = _Progress(steps, n_starts)
