@@ -502,9 +502,22 @@ def _markdown(report: dict, table: str) -> str:
         f"{t['repeats']}): {1e3 * t['plan_verify_s']:.2f} ms wall, "
         f"{1e3 * t['plan_verify_cpu_s']:.2f} ms CPU "
         f"(load average {t['load_average']} on {t['cpu_count']} cores)",
+        *_phase_lines(t),
         "",
     ]
     return "\n".join(lines)
+
+
+def _phase_lines(t: dict) -> list[str]:
+    """The Markdown timing lines of the command's steps and of the figure process."""
+    lines = []
+    if t.get("phases_s"):
+        steps = ", ".join(f"{k.replace('_', ' ')} {v:.2f}" for k, v in t["phases_s"].items())
+        lines.append(f"- the command's steps, wall seconds in order: {steps}")
+    if t.get("figures_s"):
+        figs = ", ".join(f"{k} {v:.2f}" for k, v in t["figures_s"].items())
+        lines.append(f"- figures, drawn by a child process alongside the steps above [s]: {figs}")
+    return lines
 
 
 # ---------------------------------------------------------------------------------------
@@ -560,11 +573,6 @@ def compute(scene, robot, robot_rated, hold_spin: bool = False, servo_hz: int = 
         chain_t=t[idx],
     )
     return out, extras
-
-
-#: the workspace figure's grid of world (x, z) in the nozzle plane [m]
-WORKSPACE_X = np.linspace(-0.6, 0.6, 61)
-WORKSPACE_Z = np.linspace(-0.5, 0.6, 56)
 
 
 def _program_options(args) -> dict:
@@ -672,7 +680,7 @@ def main(argv: list[str] | None = None) -> int:
 
 
 def _main(argv: list[str] | None, clock) -> int:
-    from jaxkin.studies import _common, _io
+    from jaxkin.studies import _common, _io, _render
 
     args = _parser().parse_args(argv)
     if args.repeats < 1:
@@ -680,14 +688,7 @@ def _main(argv: list[str] | None, clock) -> int:
     log = _Log(args.quiet, _common.Stopwatch())
     os.environ.setdefault("JAX_PLATFORMS", "cpu")
     # the input and every output folder are checked before anything is computed
-    from jaxkin.painting.scene import (
-        default_scene,
-        load_scene_file,
-        manual_scene,
-        robot_for,
-        robot_source,
-        scene_to_dict,
-    )
+    from jaxkin.painting.scene import default_scene, load_scene_file, manual_scene
 
     robot_arg = args.robot
     if args.config:
@@ -704,6 +705,26 @@ def _main(argv: list[str] | None, clock) -> int:
     out_dir = _io.check_run_folder(args.out, RUN_NAME, "--out")
     fig_dir = None if args.no_figures else _io.check_folder(args.figures, "--figures")
     cache_path = _cache_folder(args)
+    if fig_dir is None:
+        return _run(args, argv, clock, log, scene, out_dir, None, cache_path)
+    # the figures are drawn by a child process, started now (before JAX) so that it imports
+    # matplotlib while this one compiles, and fed as the results come
+    with _render.Renderer("jaxkin.studies.paint_figures:render_paint", fig_dir) as renderer:
+        return _run(args, argv, clock, log, scene, out_dir, renderer, cache_path)
+
+
+def _run(args, argv, clock, log, scene, out_dir, renderer, cache_path) -> int:
+    """The run after the options are checked (``renderer`` None: no figures)."""
+    from jaxkin.painting.scene import robot_for, robot_source, scene_to_dict
+    from jaxkin.studies import _common, _io
+
+    phases = dict(startup=_common.process_age(clock)[0])  # [s] wall time of each step
+    lap = _common.Stopwatch()
+
+    def done(step: str):
+        nonlocal lap
+        phases[step] = lap.wall_s
+        lap = _common.Stopwatch()
 
     _common.enable_x64()
     import jax
@@ -712,7 +733,7 @@ def _main(argv: list[str] | None, clock) -> int:
     env = dict(_common.environment(), dtype="float64")
 
     from jaxkin.inverse import BRANCH_LABELS
-    from jaxkin.painting import planner, task
+    from jaxkin.painting import planner
 
     log(f"scene: {'defaults' if not args.config else args.config}; cache: {cache or 'off'}")
 
@@ -720,22 +741,37 @@ def _main(argv: list[str] | None, clock) -> int:
     rated = robot_for(scene, payload_kg=scene.rated_payload_kg)
     fn = jax.jit(compute, static_argnames=("hold_spin", "servo_hz"))
     hold_spin = planner.is_axial_tool(robot)
+    done("jax_setup")
     with _common.Stopwatch() as compiling:
-        compiled = fn.lower(
-            scene, robot, rated, hold_spin=hold_spin, servo_hz=args.servo_hz
-        ).compile()
+        lowered = fn.lower(scene, robot, rated, hold_spin=hold_spin, servo_hz=args.servo_hz)
+        done("trace_lower")
+        compiled = lowered.compile()
+        done("xla_compile")
     compile_s, compile_cpu_s = compiling.wall_s, compiling.cpu_s
     log(f"compiled plan + verify in {compile_s:.2f} s ({compile_cpu_s:.2f} s CPU)")
     out, first = _common.call_timed(lambda: compiled(scene, robot, rated))
+    done("first_run")
     timing = _common.best_of(
         lambda: compiled(scene, robot, rated), repeats=args.repeats, first=first
     )
+    done("timed_runs")
     run_s, cpu_s = timing.run_s, timing.run_cpu_s
     log(
         f"plan + verify (both laws, with export samples): {1e3 * run_s:.2f} ms wall, "
         f"{1e3 * cpu_s:.2f} ms CPU (min of {timing.calls})"
     )
     out, extras = jax.device_get(out)
+    if renderer is not None:
+        renderer.send(
+            dict(
+                scene=jax.device_get(scene),
+                robot=jax.device_get(robot),
+                out=out,
+                extras=extras,
+                gif=not args.no_gif,
+                cache_dir=cache,
+            )
+        )
     t_csv = np.asarray(extras["t_csv"])
     q, qd, qdd = (np.asarray(extras[k]) for k in ("q_csv", "qd_csv", "qdd_csv"))
     spray = _spray_window(scene, t_csv)
@@ -751,7 +787,9 @@ def _main(argv: list[str] | None, clock) -> int:
         f"{film['mean_um']:.1f} µm, CV {film['band_cv']:.3f}, corner build-up "
         f"×{film['corner_buildup_max']:.2f} ({filming.wall_s:.2f} s)"
     )
-    extras["film"] = film
+    if renderer is not None:
+        renderer.send(dict(film=film))
+    done("film")
     rows = {key: check_rows(out[key][2], robot) for key in ("plan", "baseline")}
     failing = planner.failing_checks(out["plan"][2])
     feasible = not failing
@@ -864,20 +902,15 @@ def _main(argv: list[str] | None, clock) -> int:
     if not args.quiet:
         print(table)
 
+    done("programs_report")
     figures = {}
-    if fig_dir is not None:
-        from jaxkin.painting.workspace import singularity_margin
-        from jaxkin.studies import paint_figures as viz
-
-        if is_ur:  # the singularity-margin map needs the closed form
-            X, Z = np.meshgrid(WORKSPACE_X, WORKSPACE_Z)
-            margin, valid = jax.device_get(jax.jit(singularity_margin)(scene, robot, X, Z))
-            extras.update(ws_x=X, ws_z=Z, ws_margin=margin, ws_valid=valid)
-        written = viz.paint_figures(
-            scene, robot, out, extras, fig_dir, gif=not args.no_gif, task=task
-        )
+    fig_dir = None if renderer is None else renderer.fig_dir
+    if renderer is not None:
+        written = renderer.finish()
+        done("figures_wait")
+        report["timing"]["figures_s"] = dict(renderer.seconds)
         figures = {Path(p).name: _io.sha256(p) for p in written}
-        log(f"wrote {len(written)} figures to {fig_dir}/")
+        log(f"wrote {len(written)} figures to {fig_dir}/ (waited {phases['figures_wait']:.2f} s)")
 
     exit_code = _io.EXIT_OK if feasible else _io.EXIT_INFEASIBLE
     meta = dict(
@@ -904,6 +937,8 @@ def _main(argv: list[str] | None, clock) -> int:
             run.write_text("paint_trajectory.json", export.trajectory_json(trajectory_msg))
         if script is not None:
             run.write_text("paint.script", script)
+        done("write_files")
+        report["timing"]["phases_s"] = phases
         total_s, total_cpu_s = _common.process_age(clock)
         report["timing"]["total_s"], report["timing"]["total_cpu_s"] = total_s, total_cpu_s
         _common.finish_environment(env)

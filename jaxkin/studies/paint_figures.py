@@ -7,6 +7,7 @@ Helpers other studies may reuse: :func:`new_figure`, :func:`save`, :func:`limit_
 
 from __future__ import annotations
 
+import time
 from pathlib import Path
 
 import matplotlib
@@ -567,6 +568,73 @@ def animate(scene, chain_t, t_frames, p_nozzle_t, door_origin, path: Path, fps: 
     return Path(path)
 
 
+def film_figure(film: dict, fig_dir: Path) -> Path:
+    """``paint_film.png``: the film map of :func:`jaxkin.painting.film.film_report`."""
+    from jaxkin.studies.film_figures import fig_film
+
+    fig = fig_film(
+        film["x"], film["z"], film["thickness_um"], film["vertices"],
+        title=f"dry film: mean {film['mean_um']:.1f} µm, CV {film['band_cv']:.3f}, corner "
+        f"build-up ×{film['corner_buildup_max']:.2f}",
+    )  # fmt: skip
+    return save(fig, Path(fig_dir) / "paint_film.png")
+
+
+def motion_figures(scene, robot, out: dict, extras: dict, fig_dir: Path, *, gif=True, task=None):
+    """Draw the painting study's figures of the motion (all but the film map) into
+    ``fig_dir``, one per step: a generator of the written paths (arguments as
+    :func:`paint_figures`)."""
+    fig_dir = Path(fig_dir)
+    _, m, _ = out["plan"]
+    _, mb, _ = out["baseline"]
+
+    def door_origin(t):
+        return np.asarray(task.door_origin(scene, np.asarray(t, float)))
+
+    ur = robot.family == "ur"
+    names = JOINT_NAMES if ur else tuple(robot.joint_names)
+    if ur:
+        reach = float(-robot.a[1] - robot.a[2] + robot.d[5])
+        yield save(
+            fig_placement(scene, m, reach, float(robot.d[3])), fig_dir / "paint_placement.png"
+        )
+    yield save(fig_path(scene, m, door_origin), fig_dir / "paint_path3d.png")
+    V = np.asarray(task.triangle_vertices(scene))
+    if "ws_margin" in extras:
+        plan = out["plan"][0]
+        branch = int(plan.branch) if hasattr(plan, "branch") else None
+        yield save(
+            fig_workspace(scene, extras["ws_x"], extras["ws_z"], extras["ws_margin"],
+                          extras["ws_valid"], m, V, door_origin, branch),
+            fig_dir / "paint_workspace.png",
+        )  # fmt: skip
+    yield save(
+        fig_joints(scene, m, mb, np.asarray(robot.q_min), np.asarray(robot.q_max), names),
+        fig_dir / "paint_joints.png",
+    )
+    yield save(
+        fig_velocities(scene, m, mb, np.asarray(robot.qd_max), names),
+        fig_dir / "paint_velocities.png",
+    )
+    yield save(
+        fig_torques(scene, m, mb, np.asarray(robot.tau_max), names),
+        fig_dir / "paint_torques.png",
+    )
+    yield save(fig_nozzle_door(scene, m, V, door_origin), fig_dir / "paint_nozzle_door.png")
+    chain, chain_t = np.asarray(extras["chain"]), np.asarray(extras["chain_t"])
+    yield save(
+        fig_robot_snapshots(
+            scene, chain[:3], chain_t[:3], door_origin, robot.name, vertices=V, m=m
+        ),
+        fig_dir / "paint_robot.png",
+    )
+    if gif:
+        yield animate(
+            scene, chain[3:], chain_t[3:], chain[3:, -1], door_origin,
+            fig_dir / "paint_animation.gif",
+        )  # fmt: skip
+
+
 def paint_figures(
     scene, robot, out: dict, extras: dict, fig_dir: Path, *, gif: bool = True, task=None
 ) -> list:
@@ -575,96 +643,54 @@ def paint_figures(
     ``out`` is :func:`jaxkin.painting.planner.plan_and_verify`'s result and ``extras`` the study's
     figure arrays (``ws_x``, ``ws_z`` ``(nz, nx)`` grid and ``ws_margin``, ``ws_valid``
     ``(nz, nx, 8)`` from :func:`jaxkin.painting.workspace.singularity_margin`, UR only;
-    ``chain`` ``(F, n + 2, 3)`` robot points at ``chain_t``, the first 3 the snapshots), as
-    host arrays. For an arm without the UR closed form the placement figure (drawn from the
-    UR reach and wrist keep-out) and the workspace figure (closed-form singularity margin) are
-    not drawn; the others show its ``n`` joints by their names.
+    ``chain`` ``(F, n + 2, 3)`` robot points at ``chain_t``, the first 3 the snapshots;
+    ``film`` the film report, optional), as host arrays. For an arm without the UR closed
+    form the placement figure (drawn from the UR reach and wrist keep-out) and the workspace
+    figure (closed-form singularity margin) are not drawn; the others show its ``n`` joints
+    by their names.
     """
-    fig_dir = Path(fig_dir)
-    _, m, _ = out["plan"]
-    _, mb, _ = out["baseline"]
+    written = [film_figure(extras["film"], fig_dir)] if "film" in extras else []
+    return written + list(motion_figures(scene, robot, out, extras, fig_dir, gif=gif, task=task))
 
-    def door_origin(t):
-        return np.asarray(task.door_origin(scene, np.asarray(t, float)))
 
-    written = []
-    if "film" in extras:
-        from jaxkin.studies.film_figures import fig_film
+#: the workspace figure's grid of world (x, z) in the nozzle plane [m]
+WORKSPACE_X = np.linspace(-0.6, 0.6, 61)
+WORKSPACE_Z = np.linspace(-0.5, 0.6, 56)
 
-        f = extras["film"]
-        fig = fig_film(
-            f["x"], f["z"], f["thickness_um"], f["vertices"],
-            title=f"dry film: mean {f['mean_um']:.1f} µm, CV {f['band_cv']:.3f}, corner "
-            f"build-up ×{f['corner_buildup_max']:.2f}",
-        )  # fmt: skip
-        written.append(save(fig, fig_dir / "paint_film.png"))
-    ur = robot.family == "ur"
-    names = JOINT_NAMES if ur else tuple(robot.joint_names)
-    if ur:
-        reach = float(-robot.a[1] - robot.a[2] + robot.d[5])
-        written.append(
-            save(fig_placement(scene, m, reach, float(robot.d[3])), fig_dir / "paint_placement.png")
-        )
-    written.append(save(fig_path(scene, m, door_origin), fig_dir / "paint_path3d.png"))
-    V = np.asarray(task.triangle_vertices(scene))
-    if "ws_margin" in extras:
-        plan = out["plan"][0]
-        branch = int(plan.branch) if hasattr(plan, "branch") else None
-        written.append(
-            save(
-                fig_workspace(scene, extras["ws_x"], extras["ws_z"], extras["ws_margin"],
-                              extras["ws_valid"], m, V, door_origin, branch),
-                fig_dir / "paint_workspace.png",
-            )
-        )  # fmt: skip
-    written.append(
-        save(
-            fig_joints(scene, m, mb, np.asarray(robot.q_min), np.asarray(robot.q_max), names),
-            fig_dir / "paint_joints.png",
-        )
+
+def render_paint(inbox, fig_dir: Path) -> dict:
+    """The painting study's figures in the figure process (:mod:`jaxkin.studies._render`).
+
+    ``inbox`` yields two messages: ``dict(scene, robot, out, extras, gif, cache_dir)`` when
+    the plan is computed (host arrays; the workspace map is computed here, UR only, with
+    JAX's compilation cache at ``cache_dir``), then ``dict(film=...)`` (the film report, or
+    None for no film figure). Returns ``dict(written=[(file name, seconds), ...] in the
+    study's order (the film map first), seconds={"workspace_map": s})``.
+    """
+    from jaxkin.studies import _common, _render
+
+    msg = next(inbox)
+    _common.enable_x64()
+    import jax
+
+    from jaxkin.painting import task
+    from jaxkin.studies.paint import _enable_cache
+
+    _enable_cache(msg["cache_dir"])
+    scene, robot, extras = msg["scene"], msg["robot"], dict(msg["extras"])
+    seconds = {}
+    if robot.family == "ur":  # the singularity-margin map needs the closed form
+        from jaxkin.painting.workspace import singularity_margin
+
+        t0 = time.perf_counter()
+        X, Z = np.meshgrid(WORKSPACE_X, WORKSPACE_Z)
+        margin, valid = jax.device_get(jax.jit(singularity_margin)(scene, robot, X, Z))
+        extras.update(ws_x=X, ws_z=Z, ws_margin=margin, ws_valid=valid)
+        seconds["workspace_map"] = round(time.perf_counter() - t0, 4)
+    drawn = _render.timed(
+        motion_figures(scene, robot, msg["out"], extras, fig_dir, gif=msg["gif"], task=task)
     )
-    written.append(
-        save(
-            fig_velocities(scene, m, mb, np.asarray(robot.qd_max), names),
-            fig_dir / "paint_velocities.png",
-        )
-    )
-    written.append(
-        save(
-            fig_torques(scene, m, mb, np.asarray(robot.tau_max), names),
-            fig_dir / "paint_torques.png",
-        )
-    )
-    written.append(
-        save(
-            fig_nozzle_door(scene, m, V, door_origin),
-            fig_dir / "paint_nozzle_door.png",
-        )
-    )
-    chain, chain_t = np.asarray(extras["chain"]), np.asarray(extras["chain_t"])
-    written.append(
-        save(
-            fig_robot_snapshots(
-                scene,
-                chain[:3],
-                chain_t[:3],
-                door_origin,
-                robot.name,
-                vertices=V,
-                m=m,
-            ),
-            fig_dir / "paint_robot.png",
-        )
-    )
-    if gif:
-        written.append(
-            animate(
-                scene,
-                chain[3:],
-                chain_t[3:],
-                chain[3:, -1],
-                door_origin,
-                fig_dir / "paint_animation.gif",
-            )
-        )
-    return written
+    film = next(inbox)["film"]
+    if film is not None:
+        drawn = _render.timed(film_figure(film, fig_dir) for _ in (0,)) + drawn
+    return dict(written=drawn, seconds=seconds)
