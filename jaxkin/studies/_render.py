@@ -180,4 +180,6 @@ def _child(target: str, staging: str) -> int:
 
 
 if __name__ == "__main__":
-    raise SystemExit(_child(sys.argv[1], sys.argv[2]))
+    code = _child(sys.argv[1], sys.argv[2])
+    sys.stderr.flush()
+    os._exit(code)  # at once: the reader thread may still wait on the parent's pipe
