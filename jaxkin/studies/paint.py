@@ -741,6 +741,9 @@ def _run(args, argv, clock, log, scene, out_dir, renderer, cache_path) -> int:
     rated = robot_for(scene, payload_kg=scene.rated_payload_kg)
     fn = jax.jit(compute, static_argnames=("hold_spin", "servo_hz"))
     hold_spin = planner.is_axial_tool(robot)
+    if renderer is not None:  # the workspace map needs only these: drawn while this compiles
+        scene_host, robot_host = jax.device_get((scene, robot))
+        renderer.send(dict(scene=scene_host, robot=robot_host, cache_dir=cache))
     done("jax_setup")
     with _common.Stopwatch() as compiling:
         lowered = fn.lower(scene, robot, rated, hold_spin=hold_spin, servo_hz=args.servo_hz)
@@ -762,16 +765,7 @@ def _run(args, argv, clock, log, scene, out_dir, renderer, cache_path) -> int:
     )
     out, extras = jax.device_get(out)
     if renderer is not None:
-        renderer.send(
-            dict(
-                scene=jax.device_get(scene),
-                robot=jax.device_get(robot),
-                out=out,
-                extras=extras,
-                gif=not args.no_gif,
-                cache_dir=cache,
-            )
-        )
+        renderer.send(dict(out=out, extras=extras, gif=not args.no_gif))
     t_csv = np.asarray(extras["t_csv"])
     q, qd, qdd = (np.asarray(extras[k]) for k in ("q_csv", "qd_csv", "qdd_csv"))
     spray = _spray_window(scene, t_csv)

@@ -661,11 +661,12 @@ WORKSPACE_Z = np.linspace(-0.5, 0.6, 56)
 def render_paint(inbox, fig_dir: Path) -> dict:
     """The painting study's figures in the figure process (:mod:`jaxkin.studies._render`).
 
-    ``inbox`` yields two messages: ``dict(scene, robot, out, extras, gif, cache_dir)`` when
-    the plan is computed (host arrays; the workspace map is computed here, UR only, with
-    JAX's compilation cache at ``cache_dir``), then ``dict(film=...)`` (the film report, or
-    None for no film figure). Returns ``dict(written=[(file name, seconds), ...] in the
-    study's order (the film map first), seconds={"workspace_map": s})``.
+    ``inbox`` yields three messages: ``dict(scene, robot, cache_dir)`` before the plan is
+    computed (the workspace map is computed here meanwhile, UR only, with JAX's compilation
+    cache at ``cache_dir``), ``dict(out, extras, gif)`` when it is (host arrays), then
+    ``dict(film=...)`` (the film report, or None for no film figure). Returns
+    ``dict(written=[(file name, seconds), ...] in the study's order (the film map first),
+    seconds={"workspace_map": s})``.
     """
     from jaxkin.studies import _common, _render
 
@@ -677,7 +678,7 @@ def render_paint(inbox, fig_dir: Path) -> dict:
     from jaxkin.studies.paint import _enable_cache
 
     _enable_cache(msg["cache_dir"])
-    scene, robot, extras = msg["scene"], msg["robot"], dict(msg["extras"])
+    scene, robot, extras = msg["scene"], msg["robot"], {}
     seconds = {}
     if robot.family == "ur":  # the singularity-margin map needs the closed form
         from jaxkin.painting.workspace import singularity_margin
@@ -687,6 +688,8 @@ def render_paint(inbox, fig_dir: Path) -> dict:
         margin, valid = jax.device_get(jax.jit(singularity_margin)(scene, robot, X, Z))
         extras.update(ws_x=X, ws_z=Z, ws_margin=margin, ws_valid=valid)
         seconds["workspace_map"] = round(time.perf_counter() - t0, 4)
+    msg = next(inbox)
+    extras.update(msg["extras"])
     drawn = _render.timed(
         motion_figures(scene, robot, msg["out"], extras, fig_dir, gif=msg["gif"], task=task)
     )
