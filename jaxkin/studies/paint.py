@@ -24,6 +24,7 @@ its Markdown — belong together; the figures and the exports are their own modu
 from __future__ import annotations
 
 import argparse
+import contextlib
 import os
 import sys
 from pathlib import Path
@@ -705,16 +706,19 @@ def _main(argv: list[str] | None, clock) -> int:
     out_dir = _io.check_run_folder(args.out, RUN_NAME, "--out")
     fig_dir = None if args.no_figures else _io.check_folder(args.figures, "--figures")
     cache_path = _cache_folder(args)
-    if fig_dir is None:
-        return _run(args, argv, clock, log, scene, out_dir, None, cache_path)
-    # the figures are drawn by a child process, started now (before JAX) so that it imports
-    # matplotlib while this one compiles, and fed as the results come
-    with _render.Renderer("jaxkin.studies.paint_figures:render_paint", fig_dir) as renderer:
-        return _run(args, argv, clock, log, scene, out_dir, renderer, cache_path)
+    # the figures are drawn by child processes (the stills; the animation), started now (before
+    # JAX) so that they import matplotlib while this one compiles, and fed as the results come
+    targets = [] if fig_dir is None else ["render_paint"] + ([] if args.no_gif else ["render_gif"])
+    with contextlib.ExitStack() as stack:
+        renderers = [
+            stack.enter_context(_render.Renderer(f"jaxkin.studies.paint_figures:{t}", fig_dir))
+            for t in targets
+        ]
+        return _run(args, argv, clock, log, scene, out_dir, renderers, cache_path)
 
 
-def _run(args, argv, clock, log, scene, out_dir, renderer, cache_path) -> int:
-    """The run after the options are checked (``renderer`` None: no figures)."""
+def _run(args, argv, clock, log, scene, out_dir, renderers, cache_path) -> int:
+    """The run after the options are checked (``renderers`` empty: no figures)."""
     from jaxkin.painting.scene import robot_for, robot_source, scene_to_dict
     from jaxkin.studies import _common, _io
 
@@ -741,9 +745,10 @@ def _run(args, argv, clock, log, scene, out_dir, renderer, cache_path) -> int:
     rated = robot_for(scene, payload_kg=scene.rated_payload_kg)
     fn = jax.jit(compute, static_argnames=("hold_spin", "servo_hz"))
     hold_spin = planner.is_axial_tool(robot)
-    if renderer is not None:  # the workspace map needs only these: drawn while this compiles
+    if renderers:  # the workspace map needs only these: computed while this compiles
         scene_host, robot_host = jax.device_get((scene, robot))
-        renderer.send(dict(scene=scene_host, robot=robot_host, cache_dir=cache))
+        for r in renderers:
+            r.send(dict(scene=scene_host, robot=robot_host, cache_dir=cache))
     done("jax_setup")
     with _common.Stopwatch() as compiling:
         lowered = fn.lower(scene, robot, rated, hold_spin=hold_spin, servo_hz=args.servo_hz)
@@ -764,8 +769,8 @@ def _run(args, argv, clock, log, scene, out_dir, renderer, cache_path) -> int:
         f"{1e3 * cpu_s:.2f} ms CPU (min of {timing.calls})"
     )
     out, extras = jax.device_get(out)
-    if renderer is not None:
-        renderer.send(dict(out=out, extras=extras, gif=not args.no_gif))
+    for r in renderers:
+        r.send(dict(out=out, extras=extras))
     t_csv = np.asarray(extras["t_csv"])
     q, qd, qdd = (np.asarray(extras[k]) for k in ("q_csv", "qd_csv", "qdd_csv"))
     spray = _spray_window(scene, t_csv)
@@ -781,8 +786,8 @@ def _run(args, argv, clock, log, scene, out_dir, renderer, cache_path) -> int:
         f"{film['mean_um']:.1f} µm, CV {film['band_cv']:.3f}, corner build-up "
         f"×{film['corner_buildup_max']:.2f} ({filming.wall_s:.2f} s)"
     )
-    if renderer is not None:
-        renderer.send(dict(film=film))
+    for r in renderers:
+        r.send(dict(film=film))
     done("film")
     rows = {key: check_rows(out[key][2], robot) for key in ("plan", "baseline")}
     failing = planner.failing_checks(out["plan"][2])
@@ -898,11 +903,11 @@ def _run(args, argv, clock, log, scene, out_dir, renderer, cache_path) -> int:
 
     done("programs_report")
     figures = {}
-    fig_dir = None if renderer is None else renderer.fig_dir
-    if renderer is not None:
-        written = renderer.finish()
+    fig_dir = renderers[0].fig_dir if renderers else None
+    if renderers:
+        written = [path for r in renderers for path in r.finish()]
         done("figures_wait")
-        report["timing"]["figures_s"] = dict(renderer.seconds)
+        report["timing"]["figures_s"] = {k: v for r in renderers for k, v in r.seconds.items()}
         figures = {Path(p).name: _io.sha256(p) for p in written}
         log(f"wrote {len(written)} figures to {fig_dir}/ (waited {phases['figures_wait']:.2f} s)")
 

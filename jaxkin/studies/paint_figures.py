@@ -629,10 +629,21 @@ def motion_figures(scene, robot, out: dict, extras: dict, fig_dir: Path, *, gif=
         fig_dir / "paint_robot.png",
     )
     if gif:
-        yield animate(
-            scene, chain[3:], chain_t[3:], chain[3:, -1], door_origin,
-            fig_dir / "paint_animation.gif",
-        )  # fmt: skip
+        yield animation(scene, extras, fig_dir, task)
+
+
+def animation(scene, extras: dict, fig_dir: Path, task) -> Path:
+    """``paint_animation.gif`` (:func:`animate`) from the study's ``extras`` (``chain``,
+    ``chain_t``: after the 3 snapshots, the animation frames)."""
+    chain, chain_t = np.asarray(extras["chain"]), np.asarray(extras["chain_t"])
+
+    def door_origin(t):
+        return np.asarray(task.door_origin(scene, np.asarray(t, float)))
+
+    return animate(
+        scene, chain[3:], chain_t[3:], chain[3:, -1], door_origin,
+        Path(fig_dir) / "paint_animation.gif",
+    )  # fmt: skip
 
 
 def paint_figures(
@@ -663,8 +674,9 @@ def render_paint(inbox, fig_dir: Path) -> dict:
 
     ``inbox`` yields three messages: ``dict(scene, robot, cache_dir)`` before the plan is
     computed (the workspace map is computed here meanwhile, UR only, with JAX's compilation
-    cache at ``cache_dir``), ``dict(out, extras, gif)`` when it is (host arrays), then
-    ``dict(film=...)`` (the film report, or None for no film figure). Returns
+    cache at ``cache_dir``), ``dict(out, extras)`` when it is (host arrays), then
+    ``dict(film=...)`` (the film report, or None for no film figure). All but the animation
+    (:func:`render_gif`, drawn by a second process beside this one). Returns
     ``dict(written=[(file name, seconds), ...] in the study's order (the film map first),
     seconds={"workspace_map": s})``.
     """
@@ -691,9 +703,23 @@ def render_paint(inbox, fig_dir: Path) -> dict:
     msg = next(inbox)
     extras.update(msg["extras"])
     drawn = _render.timed(
-        motion_figures(scene, robot, msg["out"], extras, fig_dir, gif=msg["gif"], task=task)
+        motion_figures(scene, robot, msg["out"], extras, fig_dir, gif=False, task=task)
     )
     film = next(inbox)["film"]
     if film is not None:
         drawn = _render.timed(film_figure(film, fig_dir) for _ in (0,)) + drawn
     return dict(written=drawn, seconds=seconds)
+
+
+def render_gif(inbox, fig_dir: Path) -> dict:
+    """The painting study's animation in its own figure process (the messages of
+    :func:`render_paint`; the film is not needed). Returns ``dict(written=[(file name,
+    seconds)], seconds={})``."""
+    from jaxkin.studies import _common, _render
+
+    scene = next(inbox)["scene"]
+    _common.enable_x64()
+    from jaxkin.painting import task
+
+    extras = next(inbox)["extras"]
+    return dict(written=_render.timed(animation(scene, extras, fig_dir, task) for _ in (0,)))
