@@ -81,6 +81,7 @@ def test_every_script_is_tested():
         "bench_ik.py",
         "bench_kinematics.py",
         "bench_records.py",
+        "cold_start.py",  # two whole jaxkin paint runs; the command is tested by test_paint.py
         "compare_arms.py",
         "film_timing.py",
         "optimise_placement.py",
