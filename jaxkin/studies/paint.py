@@ -7,7 +7,8 @@ the tool Jacobian), the CSV and the JointTrajectory but no ``paint.script`` (URS
 only UR controllers).
 
 Computes first (one jitted call of :func:`jaxkin.painting.planner.plan_and_verify` for the plan
-and the seed's baseline), draws the figures and the animation, then publishes the run's files
+and the seed's baseline) while two child processes draw the figures and the animation
+(:mod:`jaxkin.studies._render`, fed the results as they come), then publishes the run's files
 together in ``<out>/paint/`` (:class:`jaxkin.studies._io.RunFolder`): the report (JSON,
 Markdown), the trajectory CSV, the fine-grid NPZ, ``manifest.json`` and — only when every gating
 check passes — the robot programs: the ROS 2 JointTrajectory ``paint_trajectory.yaml`` / ``.json``
@@ -517,7 +518,7 @@ def _phase_lines(t: dict) -> list[str]:
         lines.append(f"- the command's steps, wall seconds in order: {steps}")
     if t.get("figures_s"):
         figs = ", ".join(f"{k} {v:.2f}" for k, v in t["figures_s"].items())
-        lines.append(f"- figures, drawn by a child process alongside the steps above [s]: {figs}")
+        lines.append(f"- figures, drawn by child processes alongside the steps above [s]: {figs}")
     return lines
 
 
