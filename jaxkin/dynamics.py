@@ -29,6 +29,7 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
+from jaxkin._soa import _cross, _dot, _frames, _full, _lin, _vadd, _vsub, _with_sincos
 from jaxkin.kinematics import check_batch_shapes, check_pose, check_q, fk_frames_reference
 from jaxkin.robot import Robot, validate_robot
 
@@ -124,12 +125,98 @@ def _rev_cumsum(x):
 def _rnea(robot: Robot, q, qd, qdd, g_base):
     """The recursion on prepared, broadcast inputs; returns ``(..., n)`` torques.
 
+    The same sums as :func:`_rnea_reference`, in struct-of-arrays form (see
+    :mod:`jaxkin._soa`): every vector is a triple of ``(...,)`` arrays, the frames come from
+    the kinematics' fast path (polynomial sin/cos, structural zeros folded at trace time) in
+    the base frame, and the outward and inward recursions are unrolled over the ``n`` joints,
+    so XLA fuses the whole recursion into a few vectorised elementwise loops. Jitted on its
+    own so that an eager call compiles one program (cached per shape and dtype) rather than
+    dispatching each operation; inside an outer ``jit`` it is simply inlined.
+    """
+    return _with_sincos(robot, q, lambda sincos: _rnea_soa(robot, q, qd, qdd, g_base, sincos))
+
+
+def _rnea_soa(robot: Robot, q, qd, qdd, g_base, sincos):
+    frames = _frames(robot, q, None, sincos)  # frame_0 … frame_n in the base, SoA
+    n = robot.n_joints
+    m, h, I_o = _spatial_inertias(robot)
+    g = tuple(-g_base[..., k] for k in range(3))
+    omega, alpha, acc = (0.0, 0.0, 0.0), (0.0, 0.0, 0.0), g
+    force, moment = [], []
+    for i in range(n):
+        x, y, z, o = frames[i + 1]  # frame i, attached to link i
+        Z, o_prev = frames[i][2], frames[i][3]  # joint i's axis z_{i-1} and origin o_{i-1}
+        r = _vsub(o, o_prev)
+        qd_i, qdd_i = qd[..., i], qdd[..., i]
+        if robot.joint_types[i] == "revolute":
+            w = _lin((qd_i, Z))
+            alpha = _vadd(_vadd(alpha, _lin((qdd_i, Z))), _cross(omega, w))
+            omega = _vadd(omega, w)
+            slide = (0.0, 0.0, 0.0)
+        else:
+            v = _lin((qd_i, Z))
+            slide = _vadd(_lin((qdd_i, Z)), _lin((2.0, _cross(omega, v))))
+        acc = _vadd(
+            acc,
+            _vadd(_vadd(_cross(alpha, r), _cross(omega, _cross(omega, r))), slide),
+        )
+
+        # link i's loads about its origin o_i, in base axes: R·h, R·I_o·Rᵀ·v
+        def rot(v, x=x, y=y, z=z):
+            return _lin((v[0], x), (v[1], y), (v[2], z))
+
+        def rot_t(v, x=x, y=y, z=z):
+            return tuple(_dot(c, v) for c in (x, y, z))
+
+        def inertia(v, i=i, rot=rot, rot_t=rot_t):
+            u = rot_t(v)
+            return rot(tuple(_dot(tuple(I_o[i, r, c] for c in range(3)), u) for r in range(3)))
+
+        hw = rot(tuple(h[i, k] for k in range(3)))
+        force.append(
+            _vadd(
+                _vadd(_lin((m[i], acc)), _cross(alpha, hw)),
+                _cross(omega, _cross(omega, hw)),
+            )
+        )
+        moment.append(_vadd(_vadd(inertia(alpha), _cross(omega, inertia(omega))), _cross(hw, acc)))
+    # inward: f_i = Σ_{k≥i} F_k; moment about o_{i-1}: Σ_{k≥i} (N_k + o_k × F_k) − o_{i-1} × f_i
+    tau = [None] * n
+    f, nk = (0.0, 0.0, 0.0), (0.0, 0.0, 0.0)
+    for i in reversed(range(n)):
+        o, Z, o_prev = frames[i + 1][3], frames[i][2], frames[i][3]
+        f = _vadd(f, force[i])
+        nk = _vadd(nk, _vadd(moment[i], _cross(o, force[i])))
+        if robot.joint_types[i] == "revolute":
+            tau[i] = _dot(_vsub(nk, _cross(o_prev, f)), Z)
+        else:
+            tau[i] = _dot(f, Z)
+    return _stack_minor([_full(t, q.shape[:-1], q.dtype) for t in tau])
+
+
+def _stack_minor(values):
+    """``n`` arrays ``(...,)`` → ``(..., n)``, written as ``Σ_i v_i·e_i``.
+
+    ``jnp.stack(values, -1)`` is a concatenation, which XLA's CPU backend fuses with its
+    producers as a per-element select: every output element re-evaluates its operand's whole
+    expression, so the unrolled recursion ran about 30× slower than its arithmetic. The
+    weighted sum is one elementwise loop in which the operands' shared subexpressions are
+    computed once (the zeros of ``e_i`` are exact, so the values are unchanged)."""
+    eye = np.eye(len(values), dtype=values[0].dtype)
+    return sum(v[..., None] * eye[i] for i, v in enumerate(values))
+
+
+def _rnea_reference(robot: Robot, q, qd, qdd, g_base):
+    """The recursion on prepared, broadcast inputs in stacked-array form; returns ``(..., n)``
+    torques: the textbook statement of the law, kept as the independent cross-check of
+    :func:`_rnea` (the tests compare them).
+
     All quantities are in base coordinates, stacked over the joints as ``(..., n, 3)``, so
     the outward recursions (angular velocity and acceleration, origin accelerations) are
     prefix sums and the inward one (forces, moments) a suffix sum: no loop but the six
-    ``3×3`` products that place the DH frames. Jitted on its own so that an eager call
-    compiles one small program (cached per shape and dtype) rather than dispatching each
-    operation; inside an outer ``jit`` it is simply inlined.
+    ``3×3`` products that place the DH frames. On XLA's CPU backend its small batched matrix
+    products and prefix sums are slow (about 8 µs per configuration); :func:`_rnea` computes
+    the same sums in struct-of-arrays form.
     """
     F = fk_frames_reference(robot, q)  # (..., n+1, 4, 4): frame_0 … frame_n in the base
     R, O = F[..., :3, :3], F[..., :3, 3]

@@ -7,8 +7,12 @@ import jax.numpy as jnp
 import numpy as np
 import pinocchio as pin
 import pytest
+from helpers import random_chain
+from hypothesis import given, settings
+from hypothesis import strategies as st
 from jax.test_util import check_grads
 
+from jaxkin import dynamics
 from jaxkin.dynamics import (
     bias_torques,
     forward_dynamics,
@@ -216,6 +220,29 @@ def _euler_lagrange_torques(robot, q, qd, qdd, T_wb, gravity):
     dL_dq = jax.grad(_lagrangian, argnums=1)
     _, d_dt = jax.jvp(lambda a, b: dL_dqd(robot, a, b, T_wb, gravity), (q, qd), (qd, qdd))
     return d_dt - dL_dq(robot, q, qd, T_wb, gravity)
+
+
+@settings(max_examples=3, deadline=None)
+@given(
+    types=st.lists(st.sampled_from(["revolute", "prismatic"]), min_size=1, max_size=8),
+    seed=st.integers(0, 2**31 - 1),
+)
+def test_struct_of_arrays_rnea_equals_the_stacked_recursion(types, seed):
+    """The fast recursion (struct of arrays, unrolled) and the textbook one (stacked arrays,
+    prefix sums) are two implementations of one law: equal on random chains with random
+    inertials and payload, per-sample gravity, in float64 and float32."""
+    rng = np.random.default_rng(seed)
+    robot = random_chain(rng, tuple(types))
+    n = robot.n_joints
+    q, qd, qdd = (rng.uniform(-2, 2, (7, n)) for _ in range(3))
+    g = rng.normal(size=(7, 3)) * 9.81
+    for dtype, tol in ((np.float64, 1e-10), (np.float32, 2e-3)):
+        r = robot.astype(dtype)
+        args = [jnp.asarray(x, dtype) for x in (q, qd, qdd, g)]
+        fast = np.asarray(dynamics._rnea(r, *args))
+        ref = np.asarray(jax.jit(dynamics._rnea_reference)(r, *args))
+        assert fast.dtype == dtype
+        np.testing.assert_allclose(fast, ref, atol=tol * (1 + np.abs(ref).max()))
 
 
 def test_rnea_matches_euler_lagrange_autodiff():
