@@ -46,6 +46,7 @@ from jaxkin.inverse import ik_path as ik_path
 from jaxkin.kinematics import fk as fk
 from jaxkin.kinematics import fk_and_jacobian as fk_and_jacobian
 from jaxkin.kinematics import fk_frames as fk_frames
+from jaxkin.kinematics import fk_points as fk_points
 from jaxkin.kinematics import fk_reference as fk_reference
 from jaxkin.kinematics import jacobian as jacobian
 from jaxkin.kinematics import jacobian_autodiff as jacobian_autodiff
@@ -87,6 +88,7 @@ __all__ = [
     "fk",
     "fk_and_jacobian",
     "fk_frames",
+    "fk_points",
     "fk_reference",
     "forward_dynamics",
     "gravity_torques",

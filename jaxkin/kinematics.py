@@ -174,6 +174,34 @@ def fk_frames(robot: Robot, q, T_world_base=None) -> jax.Array:
     return _with_sincos(robot, q, run)
 
 
+def fk_points(robot: Robot, q, T_world_base=None) -> jax.Array:
+    """The origins of every frame and the tool point, without the frames' rotations.
+
+    What the link capsules of :mod:`jaxkin.clearance` need, at a fraction of
+    :func:`fk_frames`' cost (a sweep writes ``n + 2`` points per configuration instead of
+    ``n + 1`` full ``4×4`` frames); the same points as
+    ``chain_points(fk_frames(robot, q, T_world_base), robot.T_flange_tool)``.
+
+    Args:
+        robot, q, T_world_base: as for :func:`fk`.
+    Returns:
+        ``(..., n+2, 3)`` [m]: the origins of ``frame_0 … frame_n`` (see :func:`fk_frames`),
+        then the tool point (the translation of :func:`fk`), in the world.
+    """
+    robot, q, T_world_base = _prepare(robot, q, T_world_base)
+
+    def run(sincos):  # the range test once for the whole batch, outside the chunks
+        def kernel(q, T_world_base):
+            shape = _batch_shape(q, T_world_base)
+            frames = _frames(robot, q, T_world_base, sincos)
+            points = [f[3] for f in frames] + [_apply_tool(robot, frames[-1])[3]]
+            return (_stack_rows(points, shape, q.dtype),)
+
+        return _map_chunks(kernel, q, T_world_base, [(robot.n_joints + 2, 3)])[0]
+
+    return _with_sincos(robot, q, run)
+
+
 def fk_and_jacobian(robot: Robot, q, T_world_base=None) -> tuple[jax.Array, jax.Array]:
     """Tool pose and geometric Jacobian from one pass over the chain.
 

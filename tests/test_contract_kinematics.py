@@ -115,6 +115,7 @@ def _calls(robot, q, T=None):
     return {
         "fk": lambda: jk.fk(robot, q, T),
         "fk_frames": lambda: jk.fk_frames(robot, q, T),
+        "fk_points": lambda: jk.fk_points(robot, q, T),
         "jacobian": lambda: jk.jacobian(robot, q, T),
         "fk_and_jacobian": lambda: jk.fk_and_jacobian(robot, q, T),
         "jacobian_autodiff": lambda: jk.jacobian_autodiff(robot, q, T),

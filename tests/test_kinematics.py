@@ -190,6 +190,33 @@ def test_jit_matches_eager_and_vmap_matches_loop(robot):
     np.testing.assert_allclose(vmapped, looped, atol=1e-14)
 
 
+@pytest.mark.parametrize("dtype", [np.float64, np.float32])
+def test_fk_points_are_the_frame_origins_and_the_tool_point(robot, dtype):
+    """fk_points equals chain_points(fk_frames) (its definition) for a UR with a tool, a
+    general URDF chain, batched base poses under vmap, and a batch large enough to run in
+    cache-sized chunks."""
+    from jaxkin.clearance import chain_points
+    from jaxkin.models import load_arm
+
+    rng = np.random.default_rng(12)
+    tol = 1e-12 if dtype == np.float64 else 2e-6
+    for arm in (robot, load_arm("panda", T_flange_tool=_tool())):
+        arm = arm.astype(dtype)
+        q = rng.uniform(-2.5, 2.5, (40_000, arm.n_joints)).astype(dtype)
+        Tb = random_pose(rng).astype(dtype)
+        got = jk.fk_points(arm, q, Tb)
+        assert got.shape == (40_000, arm.n_joints + 2, 3) and got.dtype == dtype
+        want = chain_points(jk.fk_frames(arm, q[:500], Tb), arm.T_flange_tool)
+        np.testing.assert_allclose(got[:500], want, atol=tol)
+        np.testing.assert_allclose(got[-500:, -1], jk.fk(arm, q[-500:], Tb)[:, :3, 3], atol=tol)
+    Tbs = random_pose(rng, (3,))
+    qs = random_q(rng, (3, 5))
+    vm = jax.vmap(lambda q, T: jk.fk_points(robot, q, T))(qs, Tbs)
+    ref = jnp.stack([chain_points(jk.fk_frames(robot, qs[k], Tbs[k]), robot.T_flange_tool)
+                     for k in range(3)])  # fmt: skip
+    np.testing.assert_allclose(vm, ref, atol=1e-12)
+
+
 def test_vmap_over_robot_parameters():
     """Robots are pytrees: a stacked batch of link lengths vmaps through FK."""
     r = jk.ur5e()

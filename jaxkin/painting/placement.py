@@ -83,9 +83,9 @@ import numpy as np
 
 from jaxkin import lie
 from jaxkin.angles import unwrap
-from jaxkin.clearance import capsule_plane_clearance, chain_points
+from jaxkin.clearance import capsule_plane_clearance
 from jaxkin.inverse import IKConfig, ik, ik_analytic_branch
-from jaxkin.kinematics import fk, fk_frames, jacobian, manipulability
+from jaxkin.kinematics import fk, fk_points, jacobian, manipulability
 from jaxkin.limits import limit_margins
 from jaxkin.painting import task
 from jaxkin.painting.planner import comfort_configuration, solve_via_points_lm
@@ -354,7 +354,7 @@ def _path_quantities(robot: Robot, scene: Scene, z, q, reach_m):
         robot, q, qd, qdd, T_world_base=Tb, q_margin=scene.q_margin, axis=()
     )  # per via-point; torques by inverse dynamics with the spline's q̇, q̈
     # link capsules (frame origins, then flange → nozzle) to the door plane and the floor
-    chain = chain_points(fk_frames(robot, q, Tb), robot.T_flange_tool)  # (N, n + 2, 3)
+    chain = fk_points(robot, q, Tb)  # (N, n + 2, 3)
     radii = jnp.asarray(scene.link_radii, q.dtype)
     planes = task.obstacle_planes(scene, q.dtype)
     clear = capsule_plane_clearance(chain, radii, planes) - scene.margin  # (N, n + 1, 2)
