@@ -61,7 +61,7 @@ def capsule_plane_clearance(points, radii, planes) -> jax.Array:
     if planes.ndim != 2 or planes.shape[-1] != 4:
         raise ValueError(f"planes must have shape (P, 4) rows (n, c), got {planes.shape}")
     if not isinstance(planes, jax.core.Tracer):
-        norm = np.linalg.norm(np.asarray(planes[:, :3], np.float64), axis=-1)
+        norm = np.linalg.norm(np.asarray(planes, np.float64)[:, :3], axis=-1)
         if not np.allclose(norm, 1.0, atol=1e-6):
             raise ValueError(f"plane normals must be unit vectors, got norms {norm.tolist()}")
     # elementwise, not a matrix product: no reduced-precision matmul on accelerators

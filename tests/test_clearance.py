@@ -87,3 +87,15 @@ def test_bad_inputs():
         capsule_plane_clearance(np.zeros((4, 2)), np.zeros(3), planes)
     with pytest.raises(ValueError, match="frames must have shape"):
         chain_points(np.zeros((4, 4)), np.eye(4))
+
+
+def test_planes_closed_over_under_jit_are_checked_not_crashed():
+    """Concrete planes captured by a jitted function are checked (a bad normal is a clear
+    error at trace time) and good ones give the eager result."""
+    pts = np.array([[0.0, 0.0, 1.0], [0.0, 0.0, 2.0]])
+    good = jnp.asarray([[0.0, 0.0, 1.0, 0.0]])
+    bad = jnp.asarray([[0.0, 0.0, 2.0, 0.0]])
+    got = jax.jit(lambda p: capsule_plane_clearance(p, np.zeros(1), good))(pts)
+    np.testing.assert_allclose(got, capsule_plane_clearance(pts, np.zeros(1), good))
+    with pytest.raises(ValueError, match="unit vectors"):
+        jax.jit(lambda p: capsule_plane_clearance(p, np.zeros(1), bad))(pts)
