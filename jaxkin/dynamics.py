@@ -29,7 +29,8 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
-from jaxkin._soa import _cross, _dot, _frames, _full, _lin, _vadd, _vsub, _with_sincos
+from jaxkin._fastmath import dispatch
+from jaxkin._soa import _angles, _cross, _dot, _frames, _full, _lin, _vadd, _vsub
 from jaxkin.kinematics import check_batch_shapes, check_pose, check_q, fk_frames_reference
 from jaxkin.robot import Robot, validate_robot
 
@@ -133,7 +134,11 @@ def _rnea(robot: Robot, q, qd, qdd, g_base):
     own so that an eager call compiles one program (cached per shape and dtype) rather than
     dispatching each operation; inside an outer ``jit`` it is simply inlined.
     """
-    return _with_sincos(robot, q, lambda sincos: _rnea_soa(robot, q, qd, qdd, g_base, sincos))
+    # the range-tested sin/cos are evaluated on their own (a small (..., n) pair), so that the
+    # recursion is traced once, not once per branch of the test
+    angles = _angles(robot, q)
+    s, c = dispatch(lambda sincos: sincos(angles), angles)
+    return _rnea_soa(robot, q, qd, qdd, g_base, lambda _: (s, c))
 
 
 def _rnea_soa(robot: Robot, q, qd, qdd, g_base, sincos):
