@@ -15,11 +15,8 @@ figure process's ``timing.figures_s``) for both, and writes ``benchmarks/cold_st
 from __future__ import annotations
 
 import argparse
-import json
 import os
-import resource
 import shlex
-import subprocess
 import sys
 import tempfile
 import time
@@ -28,32 +25,7 @@ from pathlib import Path
 import _repo
 
 from jaxkin.studies import _common
-
-
-def run_paint(cache: Path, work: Path, extra: list[str], root: Path = _repo.ROOT) -> dict:
-    """One ``jaxkin paint`` of the code at ``root`` in a subprocess: its wall and CPU seconds
-    and its report's timing."""
-    out, figs = work / "out", work / "figures"
-    argv = [sys.executable, "-m", "jaxkin.cli", "paint", "--cache-dir", str(cache)]
-    argv += ["--out", str(out), "--figures", str(figs), "--quiet", *extra]
-    env = dict(os.environ, PYTHONPATH=str(root))
-    load_before = _common.load_average()
-    cpu0 = resource.getrusage(resource.RUSAGE_CHILDREN)
-    t0 = time.perf_counter()
-    proc = subprocess.run(argv, env=env, cwd=root, capture_output=True, text=True)
-    wall = time.perf_counter() - t0
-    cpu1 = resource.getrusage(resource.RUSAGE_CHILDREN)
-    if proc.returncode != 0:
-        raise SystemExit(f"jaxkin paint failed ({proc.returncode}):\n{proc.stderr[-4000:]}")
-    report = json.loads((out / "paint" / "paint_report.json").read_text())
-    return dict(
-        wall_s=wall,
-        cpu_s=(cpu1.ru_utime - cpu0.ru_utime) + (cpu1.ru_stime - cpu0.ru_stime),
-        load_before=load_before,
-        load_after=_common.load_average(),
-        timing=report["timing"],
-        cache_files=sum(1 for _ in cache.rglob("*") if _.is_file()),
-    )
+from jaxkin.studies.bench_speed import run_paint
 
 
 def best(runs: list[dict]) -> dict:

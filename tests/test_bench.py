@@ -199,3 +199,32 @@ def test_best_of_times_warm_calls_apart_from_the_first():
 def test_reports_write_non_finite_numbers_as_null(tmp_path):
     path = _common.write_json(tmp_path / "sub" / "r.json", {"a": math.nan, "b": np.float32(2)})
     assert json.loads(path.read_text()) == {"a": None, "b": 2.0}
+
+
+def test_speed_rows_check_the_peers_and_render(monkeypatch):
+    """The speed benchmark's single-call rows: jaxkin's closed-form solution sets agree with
+    ur-analytic-ik's (checked before a peer is timed), NumPy's FK with jaxkin's; a peer that is
+    missing is recorded as skipped; the targets and the generated table follow the data."""
+    from jaxkin.studies import bench_speed, tables_bench
+
+    cf = bench_speed.closed_form_rows(calls=10, log=lambda *_: None)
+    by = {r["library"]: r for r in cf}
+    assert by["jaxkin"]["median_us"] > 0 and by["jaxkin"]["calls"] == 10
+    ur = by["ur-analytic-ik"]
+    assert ur.get("check") == "agrees" or "skipped" in ur, ur
+    assert "check" in by["jaik"] or "skipped" in by["jaik"]
+    fk = bench_speed.fk_rows(calls=10, log=lambda *_: None)
+    numpy_row = {r["library"]: r for r in fk}["NumPy"]
+    assert numpy_row["check_max_abs"] <= 1e-12 and numpy_row["median_us"] > 0
+    sweep = dict(candidates=100_000, via_points=301, chunk=1000, devices=1, first_chunk_s=2.0,
+                 seconds=29.0, cpu_seconds=50.0, feasible=7)  # fmt: skip
+    data = dict(closed_form=cf, fk=fk, sweep=sweep)
+    data["targets"] = bench_speed.targets(data)
+    sweep_target = data["targets"][-1]
+    assert sweep_target["met"] and sweep_target["measured"] == 29.0
+    record = dict(record="bench_speed", command="python -m jaxkin.studies.bench_speed ",
+                  written_utc="2026-01-01T00:00:00Z", wall_s=1.0, data=data,
+                  environment=_common.environment())  # fmt: skip
+    md = tables_bench.bench_speed({"bench_speed": record})
+    assert "100 000 candidates × 301 via-points" in md and "| 29.0 |" in md
+    assert md.count("\n|") >= 8  # the work table and the targets table

@@ -26,6 +26,7 @@ from jaxkin.studies.tables_bench import (
     bench_jacobian,
     bench_lm,
     bench_manipulability,
+    bench_speed,
     bench_targets,
 )
 from jaxkin.studies.tables_studies import STUDIES as STUDIES
@@ -95,6 +96,7 @@ def import_results(results: Path, folder: Path = RECORDS) -> list[str]:
 
 RENDERERS: dict[str, Callable[[dict], str]] = {
     "bench-fk": bench_fk,
+    "bench-speed": bench_speed,
     "bench-jacobian": bench_jacobian,
     "bench-manipulability": bench_manipulability,
     "bench-targets": bench_targets,

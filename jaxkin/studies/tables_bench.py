@@ -432,3 +432,68 @@ def bench_lm(records: dict) -> str:
         f"load {load}, {rec['wall_s']:.0f} s; {ver}"
     )
     return "\n\n".join(out) + "\n\n" + "\n".join(lines)
+
+
+# ---------------------------------------------------------------------------------------
+# speed and scale (benchmarks/bench_speed.json)
+# ---------------------------------------------------------------------------------------
+
+
+def _speed_peer_cells(rows: list[dict], key: str, scale: float, fmt) -> list[str]:
+    """Per library of a single-call row: median (min) in the row's unit, or why not timed."""
+    cells = []
+    for r in rows:
+        if "skipped" in r:
+            cell = f"skipped ({r['skipped'].split(':')[0]})"
+        elif key not in r:
+            cell = f"not timed: {r.get('check', 'check failed')}"
+        else:
+            cell = f"{fmt(r[key] * scale)} ({fmt(r['min_us'] * scale)})"
+        cells.append(f"{r['library']}: {cell}")
+    return cells
+
+
+def bench_speed(records: dict) -> str:
+    rec = records["bench_speed"]
+    d = rec["data"]
+    rows = []
+    if "closed_form" in d:
+        cf = d["closed_form"]
+        ms = _speed_peer_cells(cf, "median_us", 1e-3, lambda x: f"{x:.3f}")
+        rows.append(["closed form, 301 poses × 8 branches, one call [ms], median (min)",
+                     ms[0].split(": ", 1)[1], "; ".join(ms[1:]) or "—"])  # fmt: skip
+    if "fk" in d:
+        us = _speed_peer_cells(d["fk"], "median_us", 1.0, lambda x: f"{x:.1f}")
+        rows.append(["FK, one call on 301 configurations, dispatch included [µs], median (min)",
+                     us[0].split(": ", 1)[1], "; ".join(us[1:]) or "—"])  # fmt: skip
+    if "sweep" in d:
+        s = d["sweep"]
+        rows.append([
+            f"placement sweep, {spaced_count(s['candidates'])} candidates × {s['via_points']} "
+            f"via-points, every metric [s] (compile: first chunk {s['first_chunk_s']:.1f} s)",
+            f"{s['seconds']:.1f}", "none computes it",
+        ])  # fmt: skip
+    if "paint" in d:
+        p = d["paint"]
+        rows.append(["`jaxkin paint`, whole command, empty compilation cache [s]",
+                     f"{p['cold']['wall_s']:.1f}", "—"])  # fmt: skip
+        rows.append(["`jaxkin paint`, whole command, filled compilation cache [s]",
+                     f"{p['warm']['wall_s']:.1f}", "—"])  # fmt: skip
+    if "suite" in d:
+        rows.append(["test suite, `python -m pytest -q` [s]", f"{d['suite']['seconds']:.0f}", "—"])
+    table = markdown_table(["work", "jaxkin", "peers, same inputs, same run"], rows, "lrl")
+    targets = markdown_table(
+        ["target", "measured", "met"],
+        [
+            [t["target"], f"{t['measured']:.3g} {t['unit']}", "yes" if t["met"] else "**no**"]
+            for t in d["targets"]
+        ],  # fmt: skip
+        "lrl",
+    )
+    env = rec["environment"]
+    load = env.get("load_average_start", env.get("load_average"))
+    return (
+        table + "\n\n" + targets + "\n\n"
+        f"- run: `{rec['command'].strip()}`, {rec['written_utc']}, {env.get('cpu', '')}, "
+        f"{env.get('cpu_count', '')} cores, 1-min load {load}, {rec['wall_s']:.0f} s"
+    )
