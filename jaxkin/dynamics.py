@@ -12,15 +12,17 @@ Conventions: joint torques [N·m] are the torques the motors must apply about th
 axes (positive along ``z_{i-1}``), so that ``τ = M(q)·q̈ + C(q, q̇)·q̇ + g(q)``. Angles in rad,
 velocities rad/s, accelerations rad/s², gravity m/s².
 
-Implementation: the Newton–Euler recursion is written in base coordinates with every
-quantity stacked over the ``n`` joints, ``(..., n, 3)``: the outward pass (angular velocities and
-accelerations, accelerations of the frame origins) is a prefix sum over the joints and the
-inward pass (forces and moments) a suffix sum, so apart from the six ``3×3`` products that place
-the DH frames there is no loop, no ``lax.scan``, and any leading batch dimensions broadcast.
-That keeps the traced program small (a few hundred operations: fast to compile) and lets
-``jit``/``vmap``/``grad`` compose with it. Each link enters through its spatial inertia about
-its own frame origin (mass ``m``, first moment ``h = m·c``, rotational inertia ``I_o``), so the
-payload simply adds to link 6 and a massless link is no special case.
+Implementation: the Newton–Euler recursion in base coordinates — the outward pass (angular
+velocities and accelerations, accelerations of the frame origins) and the inward pass (forces
+and moments) — unrolled over the ``n`` joints in struct-of-arrays form (:mod:`jaxkin._soa`:
+every vector a triple of batch-shaped arrays, the frames from the kinematics' fast path), so
+XLA fuses it into a few vectorised elementwise loops and any leading batch dimensions
+broadcast; ``jit``/``vmap``/``grad`` compose with it. The same sums written with every quantity
+stacked over the joints, ``(..., n, 3)``, as prefix and suffix sums are kept as
+:func:`_rnea_reference`, the tests' second implementation (about 100× slower on XLA's CPU
+backend). Each link enters through its spatial inertia about its own frame origin (mass ``m``,
+first moment ``h = m·c``, rotational inertia ``I_o``), so the payload simply adds to link 6 and
+a massless link is no special case.
 """
 
 from __future__ import annotations
