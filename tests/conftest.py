@@ -1,9 +1,45 @@
-"""Test setup: float64 for the whole suite (float32 cases cast explicitly), set once at start."""
+"""Test setup: float64 for the whole suite (float32 cases cast explicitly), set once at start,
+and one persistent compilation cache shared by every test process of a run.
+
+The cache is a fresh temporary folder per run (the controller creates it before the xdist
+workers start, they inherit its path through ``JAXKIN_TEST_CACHE``, and the controller
+removes it at the end), so a program that several test files compile (the painting study's
+plan, the LM solver on the UR5e) is compiled by XLA once per run, never taken from an earlier
+run. A study called with ``--cache-dir`` or ``--no-cache`` sets its own cache for the rest of
+that process.
+"""
 
 import os
+import shutil
+import tempfile
+from pathlib import Path
 
 os.environ.setdefault("JAX_PLATFORMS", "cpu")
 
 import jax  # noqa: E402
+import pytest  # noqa: E402
 
 jax.config.update("jax_enable_x64", True)
+
+_CACHE_ENV = "JAXKIN_TEST_CACHE"
+_created: list[str] = []
+
+
+def pytest_configure(config):
+    """Runs first in the controller (before it starts the workers) and then in each worker."""
+    if not os.environ.get(_CACHE_ENV):
+        os.environ[_CACHE_ENV] = tempfile.mkdtemp(prefix="jaxkin-test-cache-")
+        _created.append(os.environ[_CACHE_ENV])
+    jax.config.update("jax_compilation_cache_dir", os.environ[_CACHE_ENV])
+    jax.config.update("jax_persistent_cache_min_compile_time_secs", 1.0)
+
+
+def pytest_unconfigure(config):
+    for path in _created:
+        shutil.rmtree(path, ignore_errors=True)
+
+
+@pytest.fixture(scope="session")
+def cache_dir() -> Path:
+    """The run's compilation cache folder, for the studies' ``--cache-dir``."""
+    return Path(os.environ[_CACHE_ENV])

@@ -576,14 +576,6 @@ def test_read_run_detects_a_changed_or_foreign_file(tmp_path):
 # ---------------------------------------------------------------------------------------
 
 
-@pytest.fixture(scope="module")
-def cache_dir(tmp_path_factory):
-    """The persistent compilation cache, shared by the test modules that run a study."""
-    path = tmp_path_factory.getbasetemp() / "jaxkin-jax-cache"
-    path.mkdir(exist_ok=True)
-    return path
-
-
 def test_paint_failing_mid_write_keeps_the_previous_run(tmp_path, cache_dir, capsys, monkeypatch):
     """The disk fills while the NPZ is written (after the CSV): exit 2, one line naming the
     error, and the folder still shows the previous run, whole."""

@@ -40,14 +40,6 @@ TAU_MAX = np.array([150.0, 150.0, 150.0, 28.0, 28.0, 28.0])  # N·m
 H = 1e-3  # the verification grid step [s] (1 kHz)
 
 
-@pytest.fixture(scope="module")
-def cache_dir(tmp_path_factory):
-    """The persistent compilation cache, shared by the test modules that run a study."""
-    path = tmp_path_factory.getbasetemp() / "jaxkin-jax-cache"
-    path.mkdir(exist_ok=True)
-    return path
-
-
 def _read_run(out):
     run = out / study.RUN_NAME
     manifest = _io.read_run(run)  # every listed file present, sizes and SHA-256 as recorded

@@ -44,15 +44,21 @@ def _ik_handles_seven_joints() -> bool:
 
 
 @pytest.fixture(scope="module")
-def panda_run(tmp_path_factory):
+def panda_run(tmp_path_factory, cache_dir):
     if not _ik_handles_seven_joints():
         pytest.skip("jaxkin.ik in this build solves only 6-joint arms")
     out = tmp_path_factory.mktemp("paint_panda")
-    cache = tmp_path_factory.getbasetemp() / "jaxkin-jax-cache"
-    cache.mkdir(exist_ok=True)
     config = out / "panda.toml"
     config.write_text(PANDA_TOML)
-    argv = ["--config", str(config), "--out", str(out), "--no-figures", "--cache-dir", str(cache)]
+    argv = [
+        "--config",
+        str(config),
+        "--out",
+        str(out),
+        "--no-figures",
+        "--cache-dir",
+        str(cache_dir),
+    ]
     rc = study.main(argv + ["--repeats", "1", "--quiet"])
     run = out / study.RUN_NAME
     manifest = _io.read_run(run)
