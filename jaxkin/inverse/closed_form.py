@@ -115,7 +115,7 @@ def _closed_form(robot: Robot, R, p, signs):
     sig_s, sig_w, sig_e = signs
     # θ1: the wrist centre p05 = p − d6·z6 lies at distance d4 from the shoulder's plane
     p05x, p05y = p[0] - d6 * R[0][2], p[1] - d6 * R[1][2]
-    r = jnp.hypot(p05x, p05y)
+    r = _norm2(p05x, p05y)
     r_safe = jnp.where(r > 0, r, 1.0)
     c_psi, s_psi = p05x / r_safe, p05y / r_safe
     c_phi_raw = d4 / r_safe
@@ -136,7 +136,7 @@ def _closed_form(robot: Robot, R, p, signs):
     A1 = _soa_dh(c1, s1, d1, 0.0, 0)
     y6_raw = -R[0][1] * s1 + R[1][1] * c1
     x6_raw = R[0][0] * s1 - R[1][0] * c1
-    h6 = jnp.hypot(x6_raw, y6_raw)
+    h6 = _norm2(x6_raw, y6_raw)
     s5 = sig_w * h6
     singular6 = h6 <= 1e2 * eps
     h6 = jnp.where(singular6, 1.0, h6)
@@ -155,7 +155,7 @@ def _closed_form(robot: Robot, R, p, signs):
     # T14's origin in frame 1 is a2·e(θ2) + a3·e(θ2 + θ3): θ2 = atan2(py, px) − atan2(v, u)
     u, v = a2 + a3 * c3, a3 * s3
     X2, Y2 = px * u + py * v, py * u - px * v
-    h2 = jnp.hypot(X2, Y2)
+    h2 = _norm2(X2, Y2)
     h2 = jnp.where(h2 > 0, h2, 1.0)
     c2, s2 = X2 / h2, Y2 / h2
     # frame 4's x-axis in frame 3: frame 1's rotated by −(θ2 + θ3) about z (α2 = α3 = 0)
@@ -168,6 +168,22 @@ def _closed_form(robot: Robot, R, p, signs):
     unit = ((c1, s1), (c2, s2), (c3, s3), _unit(C4, S4), _unit(c5, s5), (c6, s6))
     ok = ok1 & ok5 & ok3 & (L2 > 0)
     return directions, unit, ok, (c_phi_raw, c5_raw, c3_raw)
+
+
+@jax.custom_jvp
+def _norm2(x, y):
+    """``sqrt(x² + y²)`` without ``hypot``'s rescaling (a division per element): the closed
+    form's pairs are lengths of an arm and unit-vector components, far from overflow. A zero
+    (not NaN) derivative at the origin (an exact shoulder or wrist singularity)."""
+    return jnp.sqrt(x * x + y * y)
+
+
+@_norm2.defjvp
+def _norm2_jvp(primals, tangents):
+    (x, y), (dx, dy) = primals, tangents
+    n = _norm2(x, y)
+    pos = n > 0
+    return n, jnp.where(pos, (x * dx + y * dy) / jnp.where(pos, n, 1.0), 0.0)
 
 
 def _unit(c, s):
@@ -210,7 +226,7 @@ def _wrist_singular_theta6(robot: Robot, R, p, A1, singular6):
     z4 = tuple(_add(_mul(R1[i][0], ux), _mul(R1[i][1], uy)) for i in range(3))
     s6 = _neg(_dot3(z4, [R[i][0] for i in range(3)]))
     c6 = _neg(_dot3(z4, [R[i][1] for i in range(3)]))
-    h = jnp.hypot(c6, s6)
+    h = _norm2(c6, s6)
     good = singular6 & (h > 0)
     h = jnp.where(good, h, 1.0)
     return jnp.where(good, c6 / h, 1.0), jnp.where(good, s6 / h, 0.0)
