@@ -239,9 +239,11 @@ def test_sharded_optimiser_equals_unsharded_on_4_cpu_devices():
     res = _run_on_4_devices("optimiser")
     # equal up to floating-point reassociation (other batch shapes vectorise differently) and
     # the LM path's stopping point: LM stops once within its 1e-12 tolerances, so a path may
-    # differ at that level between batch shapes, which Adam's normalised steps carry into z
-    # (measured 5.6e-9 over 3 steps)
-    assert res["n_opt"] == 5 and res["diff_opt"] <= 1e-7, res
+    # differ at that level between batch shapes, and Adam's normalised steps (m/√v) turn a
+    # near-zero gradient component's rounding into a step of up to the learning rate: measured
+    # 5.6e-9 and 2.4e-7 over 3 steps in two runs of the same code. A start paired with another
+    # start's result differs by ~1e-1.
+    assert res["n_opt"] == 5 and res["diff_opt"] <= 1e-5, res
 
 
 # --------------------------------------------------------------------------------------------
