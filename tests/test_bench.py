@@ -228,9 +228,11 @@ def test_speed_rows_check_the_peers_and_render(monkeypatch):
     fk = bench_speed.fk_rows(calls=10, log=lambda *_: None)
     numpy_row = {r["library"]: r for r in fk}["NumPy"]
     assert numpy_row["check_max_abs"] <= 1e-12 and numpy_row["median_us"] > 0
+    dyn = bench_speed.dynamics_rows(n=500, log=lambda *_: None)
+    assert dyn[1]["max_abs_diff_nm"] <= 1e-10 and dyn[0]["ns_per_config"] > 0
     sweep = dict(candidates=100_000, via_points=301, chunk=1000, devices=1, first_chunk_s=2.0,
                  seconds=29.0, cpu_seconds=50.0, feasible=7)  # fmt: skip
-    data = dict(closed_form=cf, fk=fk, sweep=sweep)
+    data = dict(closed_form=cf, fk=fk, dynamics=dyn, sweep=sweep)
     data["targets"] = bench_speed.targets(data)
     sweep_target = data["targets"][-1]
     assert sweep_target["met"] and sweep_target["measured"] == 29.0
@@ -239,4 +241,4 @@ def test_speed_rows_check_the_peers_and_render(monkeypatch):
                   environment=_common.environment())  # fmt: skip
     md = tables_bench.bench_speed({"bench_speed": record})
     assert "100 000 candidates × 301 via-points" in md and "| 29.0 |" in md
-    assert md.count("\n|") >= 8  # the work table and the targets table
+    assert md.count("\n|") >= 9 and "inverse dynamics, 500 UR5e configurations" in md

@@ -13,6 +13,10 @@ work, the peer's time on the same inputs in the same run:
   dispatch included: the median (the target) and the minimum over ``CALLS`` calls, beside
   jaik's ``jit(vmap(fk))`` and NumPy's batched DH products; each checked against jaxkin's
   poses (1e-9).
+* **inverse dynamics** — ``jk.inverse_dynamics`` on 30 100 UR5e configurations (float64, 2 kg
+  payload) beside the same recursion written with stacked arrays and prefix sums (the
+  implementation it replaced; the tests keep it as their second implementation), per
+  configuration, with their largest difference.
 * **placement sweep** — the exhaustive sweep of ``jaxkin place``: the default grid of 10⁵
   candidate placements (40 × 25 × 10 × 10 over base x, y, z and stand-off), every metric of
   every candidate over its 301 via-points (closed-form path, spline velocities, inverse
@@ -186,6 +190,35 @@ def fk_rows(calls: int, log=print) -> list[dict]:
     return rows
 
 
+def dynamics_rows(n: int = 30_100, log=print) -> list[dict]:
+    """Inverse dynamics of ``n`` UR5e configurations (float64, 2 kg payload): the unrolled
+    struct-of-arrays recursion every caller gets, beside the same sums with stacked
+    ``(..., n, 3)`` arrays and prefix sums (the implementation it replaced, kept as the tests'
+    reference): the minimum over warm calls, per configuration [ns], and their agreement."""
+    import jax
+
+    import jaxkin as jk
+    from jaxkin import dynamics
+
+    robot = jk.ur5e(payload_mass=2.0)
+    rng = np.random.default_rng(0)
+    q, qd, qdd = (jax.device_put(rng.uniform(-2.0, 2.0, (n, 6))) for _ in range(3))
+    g = jax.device_put(np.broadcast_to([0.0, 0.0, 9.81], (n, 3)).copy())
+    rows, outs = [], {}
+    for how, fn in (
+        ("jk.inverse_dynamics: struct of arrays, unrolled over the joints", dynamics._rnea),
+        ("stacked (n, 3) arrays, prefix sums (the tests' reference)", dynamics._rnea_reference),
+    ):
+        f = jax.jit(fn)
+        outs[how] = np.asarray(f(robot, q, qd, qdd, g))
+        t = _common.best_of(lambda f=f: f(robot, q, qd, qdd, g), budget_s=2.0)
+        rows.append(dict(library="jaxkin", how=how, n=n, ns_per_config=t.run_s / n * 1e9))
+    a, b = outs.values()
+    rows[1]["max_abs_diff_nm"] = float(np.max(np.abs(a - b)))
+    log(f"  dynamics: {rows}")
+    return rows
+
+
 def sweep_row(log=print) -> dict:
     """The placement sweep of ``jaxkin place`` (default scene and grid), compile apart."""
     import jax
@@ -298,7 +331,7 @@ def targets(data: dict) -> list[dict]:
     return out
 
 
-ROWS = ("closed_form", "fk", "sweep", "paint")
+ROWS = ("closed_form", "fk", "dynamics", "sweep", "paint")
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -321,6 +354,8 @@ def main(argv: list[str] | None = None) -> int:
         data["closed_form"] = closed_form_rows(args.calls)
     if "fk" in args.rows:
         data["fk"] = fk_rows(args.calls)
+    if "dynamics" in args.rows:
+        data["dynamics"] = dynamics_rows()
     if "sweep" in args.rows:
         data["sweep"] = sweep_row()
     if "paint" in args.rows:

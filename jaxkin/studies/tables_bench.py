@@ -466,6 +466,16 @@ def bench_speed(records: dict) -> str:
         us = _speed_peer_cells(d["fk"], "median_us", 1.0, lambda x: f"{x:.1f}")
         rows.append(["FK, one call on 301 configurations, dispatch included [µs], median (min)",
                      us[0].split(": ", 1)[1], "; ".join(us[1:]) or "—"])  # fmt: skip
+    if "dynamics" in d:
+        fast, ref = d["dynamics"]
+        rows.append([
+            f"inverse dynamics, {spaced_count(fast['n'])} UR5e configurations, per configuration "
+            "[ns]",
+            f"{fast['ns_per_config']:.0f}",
+            f"jaxkin, stacked arrays + prefix sums (the replaced implementation): "
+            f"{ref['ns_per_config']:,.0f} (×{ref['ns_per_config'] / fast['ns_per_config']:.0f});"
+            f" max |Δτ| {ref['max_abs_diff_nm']:.1e} N·m",
+        ])  # fmt: skip
     if "sweep" in d:
         s = d["sweep"]
         rows.append([
