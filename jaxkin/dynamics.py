@@ -132,15 +132,28 @@ def _rnea(robot: Robot, q, qd, qdd, g_base):
     :mod:`jaxkin._soa`): every vector is a triple of ``(...,)`` arrays, the frames come from
     the kinematics' fast path (polynomial sin/cos, structural zeros folded at trace time) in
     the base frame, and the outward and inward recursions are unrolled over the ``n`` joints,
-    so XLA fuses the whole recursion into a few vectorised elementwise loops. Jitted on its
-    own so that an eager call compiles one program (cached per shape and dtype) rather than
-    dispatching each operation; inside an outer ``jit`` it is simply inlined.
+    so XLA fuses the whole recursion into a few vectorised elementwise loops. Its derivatives
+    are those of :func:`_rnea_reference` (a custom JVP): the same values, and a differentiated
+    program (the placement optimiser's gradient) that stays as small and as quick to compile as
+    before. Jitted on its own so that an eager call compiles one program (cached per shape and
+    dtype) rather than dispatching each operation; inside an outer ``jit`` it is inlined.
     """
+    return _rnea_fast(robot, q, qd, qdd, g_base)
+
+
+@jax.custom_jvp
+def _rnea_fast(robot: Robot, q, qd, qdd, g_base):
     # the range-tested sin/cos are evaluated on their own (a small (..., n) pair), so that the
     # recursion is traced once, not once per branch of the test
     angles = _angles(robot, q)
     s, c = dispatch(lambda sincos: sincos(angles), angles)
     return _rnea_soa(robot, q, qd, qdd, g_base, lambda _: (s, c))
+
+
+@_rnea_fast.defjvp
+def _rnea_fast_jvp(primals, tangents):
+    _, dtau = jax.jvp(_rnea_reference, primals, tangents)
+    return _rnea_fast(*primals), dtau
 
 
 def _rnea_soa(robot: Robot, q, qd, qdd, g_base, sincos):

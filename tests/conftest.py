@@ -26,7 +26,10 @@ _created: list[str] = []
 
 
 def pytest_configure(config):
-    """Runs first in the controller (before it starts the workers) and then in each worker."""
+    """Runs first in the controller (before it starts the workers) and then in each worker.
+    ``JAXKIN_TEST_CACHE=off`` runs without the cache."""
+    if os.environ.get(_CACHE_ENV) == "off":
+        return
     if not os.environ.get(_CACHE_ENV):
         os.environ[_CACHE_ENV] = tempfile.mkdtemp(prefix="jaxkin-test-cache-")
         _created.append(os.environ[_CACHE_ENV])
@@ -40,6 +43,8 @@ def pytest_unconfigure(config):
 
 
 @pytest.fixture(scope="session")
-def cache_dir() -> Path:
+def cache_dir(tmp_path_factory) -> Path:
     """The run's compilation cache folder, for the studies' ``--cache-dir``."""
+    if os.environ.get(_CACHE_ENV) == "off":
+        return tmp_path_factory.mktemp("jaxkin-jax-cache")
     return Path(os.environ[_CACHE_ENV])

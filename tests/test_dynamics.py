@@ -235,7 +235,9 @@ def test_struct_of_arrays_rnea_equals_the_stacked_recursion(types, seed):
     robot = random_chain(rng, tuple(types))
     n = robot.n_joints
     q, qd, qdd = (rng.uniform(-2, 2, (7, n)) for _ in range(3))
-    q[3, 0] = 3.0e7  # beyond the polynomial sin/cos range: XLA's for this batch
+    revolute = [i for i, t in enumerate(types) if t == "revolute"]
+    if revolute:  # an angle beyond the polynomial sin/cos range: XLA's sin/cos for this batch
+        q[3, revolute[0]] = 3.0e7
     g = rng.normal(size=(7, 3)) * 9.81
     for dtype, tol in ((np.float64, 1e-10), (np.float32, 2e-3)):
         r = robot.astype(dtype)

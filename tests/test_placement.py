@@ -210,7 +210,11 @@ if "sweep" in MODE:
     )
     out["n"] = len(sharded["objective"])
 if "optimiser" in MODE:  # 5 starts over 4 devices (padded) vs one device
-    run = po.make_optimiser(robot, scene, pl.DEFAULT_BRANCH, free=pl.EFFECTIVE, steps=3)
+    # a tiny learning rate: Adam's first steps are ±lr per component (m/√v), so a near-zero
+    # gradient component's rounding would otherwise move z by up to 2·lr·steps
+    run = po.make_optimiser(
+        robot, scene, pl.DEFAULT_BRANCH, free=pl.EFFECTIVE, steps=3, learning_rate=1e-6
+    )
     a = run(Z[:5])
     b = run(Z[:5], devices=jax.devices()[:1])
     out["diff_opt"] = max(float(np.abs(a[k] - b[k]).max()) for k in ("z", "objective", "history"))
@@ -238,12 +242,11 @@ def test_sharded_sweep_equals_unsharded_on_4_cpu_devices():
 def test_sharded_optimiser_equals_unsharded_on_4_cpu_devices():
     res = _run_on_4_devices("optimiser")
     # equal up to floating-point reassociation (other batch shapes vectorise differently) and
-    # the LM path's stopping point: LM stops once within its 1e-12 tolerances, so a path may
-    # differ at that level between batch shapes, and Adam's normalised steps (m/√v) turn a
-    # near-zero gradient component's rounding into a step of up to the learning rate: measured
-    # 5.6e-9 and 2.4e-7 over 3 steps in two runs of the same code. A start paired with another
-    # start's result differs by ~1e-1.
-    assert res["n_opt"] == 5 and res["diff_opt"] <= 1e-5, res
+    # the LM path's stopping point (its 1e-12 tolerances), which Adam's normalised steps (m/√v)
+    # carry into z as up to 2·lr·steps: with lr 0.02 measured 5.6e-9, 2.4e-7 and 7.7e-4 in
+    # three runs, hence lr 1e-6 here. A start paired with another start's result differs by
+    # ~1e-1.
+    assert res["n_opt"] == 5 and res["diff_opt"] <= 1e-6, res
 
 
 # --------------------------------------------------------------------------------------------
