@@ -16,9 +16,6 @@ numbers, the other platform's speed.
 |               |                  |           | :mod:`jaxkin._fastmath` vectorises. GPU/TPU:     |
 |               |                  |           | sin/cos are vectorised device intrinsics; the    |
 |               |                  |           | polynomial only adds registers and a range test. |
-| `poly_atan2`  | True             | False     | the same for ``atan2`` (:func:`jaxkin._fastmath. |
-|               |                  |           | atan2`): a library call per element on the CPU,  |
-|               |                  |           | a device intrinsic on a GPU/TPU.                 |
 | `chunk_bytes` | 2 MiB            | None      | output bytes per chunk of a large FK/Jacobian    |
 |               |                  |           | batch (:mod:`jaxkin._soa`). CPU: about the L2    |
 |               |                  |           | cache, so each row pass stays in it. GPU/TPU     |
@@ -39,14 +36,10 @@ CPU-only settings outside the table: :data:`XLA_ONE_THREAD` (the CPU client's in
 is applied only by the CPU pinning of ``jaxkin bench`` (:func:`jaxkin.studies.bench.pinned_child`);
 ``jaxkin bench --gpu`` runs in its own process without it. jaxkin sets no ``jax_platforms``.
 
-Nothing here sets a flag: the table is read, never written. :func:`override` changes a
-choice for the traces made inside it (a benchmark's ablation rows); a trace keeps the choices
-it was made with, so only functions traced afresh inside it see the change.
+Nothing here sets a flag or changes a global: the table is read, never written.
 """
 
 from __future__ import annotations
-
-import contextlib
 
 import jax
 
@@ -56,7 +49,6 @@ XLA_ONE_THREAD = "--xla_cpu_multi_thread_eigen=false intra_op_parallelism_thread
 #: ``{choice: {"cpu": value, "accelerator": value}}`` (see the module docstring)
 TABLE = {
     "poly_sincos": {"cpu": True, "accelerator": False},
-    "poly_atan2": {"cpu": True, "accelerator": False},
     "chunk_bytes": {"cpu": 2 << 20, "accelerator": None},
     "lm_lanes": {"cpu": 64, "accelerator": 1 << 17},
     "sweep_chunk": {"cpu": 1000, "accelerator": 25_000},
@@ -74,27 +66,5 @@ def choice(name: str, platform_: str | None = None):
     :func:`platform`); every platform other than ``"cpu"`` takes the accelerator's value."""
     if name not in TABLE:
         raise ValueError(f"name must be one of {sorted(TABLE)}, got {name!r}")
-    if name in _OVERRIDES:
-        return _OVERRIDES[name]
     where = platform() if platform_ is None else platform_
     return TABLE[name]["cpu" if where == "cpu" else "accelerator"]
-
-
-_OVERRIDES: dict = {}
-
-
-@contextlib.contextmanager
-def override(**choices):
-    """Within the ``with`` block, :func:`choice` returns these values (keys of :data:`TABLE`)
-    on every platform: for ablation rows that trace a function afresh with one choice
-    switched. Existing traces (and the jit caches of jaxkin's functions) are not affected."""
-    bad = sorted(set(choices) - set(TABLE))
-    if bad:
-        raise ValueError(f"override takes names among {sorted(TABLE)}, got {bad}")
-    saved = dict(_OVERRIDES)
-    _OVERRIDES.update(choices)
-    try:
-        yield
-    finally:
-        _OVERRIDES.clear()
-        _OVERRIDES.update(saved)

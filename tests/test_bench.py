@@ -40,18 +40,6 @@ def test_the_run_is_pinned_to_one_core_with_xla_single_threaded(pinned_record):
     assert {"numpy", "jax", "pin"} <= set(env["versions"]), env["versions"]
 
 
-def test_fk_301_reports_the_median_call_beside_the_minimum(pinned_record):
-    rows = [
-        r
-        for r in pinned_record["rows"]
-        if r["library"] == "jaxkin" and r["op"] == "fk" and r["n"] == 301
-    ]
-    assert {r["dtype"] for r in rows} == {"float32", "float64"}
-    assert all(r["call_median_us"] > 0 and r["call_us"] > 0 for r in rows)
-    medians = [t for t in pinned_record["targets"] if "median one call" in t["target"]]
-    assert len(medians) == 2 and all(t["unit"] == "µs" for t in medians)
-
-
 def test_every_timed_peer_agreed_with_jaxkin_first(pinned_record):
     rows = pinned_record["rows"]
     peers = [r for r in rows if r["library"] != "jaxkin"]

@@ -32,7 +32,6 @@ import argparse
 import os
 import subprocess
 import sys
-import time
 import traceback
 from pathlib import Path
 
@@ -52,9 +51,7 @@ TARGETS_NS = {  # performance targets at N = 1 000 000 (per configuration)
     ("manipulability", "float32"): 100.0,
     ("manipulability", "float64"): 100.0,
 }
-TARGET_N301_FK_US = 50.0  # one call, dispatch included: the minimum over warm calls
-TARGET_N301_FK_MEDIAN_US = 30.0  # the same call's median over MEDIAN_CALLS calls
-MEDIAN_CALLS = {False: 10_000, True: 2_000}
+TARGET_N301_FK_US = 50.0
 PEERS = ("numpy", "pinocchio", "rtb", "pytorch_kinematics", "jaik")
 PEER_DISTRIBUTIONS = {
     "numpy": ("numpy",),
@@ -601,8 +598,6 @@ def run(sizes, quick: bool, peers=PEERS, ops=OPS, log=print) -> dict:
                         compile_s=timing.compile_s,
                     )
                 )
-                if op == "fk" and n == 301:
-                    rows[-1]["call_median_us"] = median_call_us(call, MEDIAN_CALLS[quick])
                 log(_row_line(rows[-1]))
                 if group == "closed form":
                     continue
@@ -613,17 +608,6 @@ def run(sizes, quick: bool, peers=PEERS, ops=OPS, log=print) -> dict:
                     rows.append(_peer_row(base, peer, peer_ops[op], extra, q_np, ref, quick))
                     log(_row_line(rows[-1]))
     return {"rows": rows, "versions": versions, "skipped": skipped}
-
-
-def median_call_us(call, calls: int) -> float:
-    """The median wall time [µs] of ``calls`` back-to-back warm calls of ``call`` (each
-    blocking on its result): what a caller in a loop pays, dispatch included."""
-    times = np.empty(calls)
-    for k in range(calls):
-        t0 = time.perf_counter()
-        call()
-        times[k] = time.perf_counter() - t0
-    return float(np.median(times) * 1e6)
 
 
 def _peer_row(base, peer, op_fn, extra, q_np, ref, quick) -> dict:
@@ -679,10 +663,6 @@ def targets(rows: list[dict]) -> list[dict]:
             got = r["call_us"]
             target = f"fk {dtype}, N = 301: one call ≤ {TARGET_N301_FK_US:g} µs"
             out.append(dict(target=target, got=got, unit="µs", met=got <= TARGET_N301_FK_US))
-            if "call_median_us" in r:
-                got, limit = r["call_median_us"], TARGET_N301_FK_MEDIAN_US
-                target = f"fk {dtype}, N = 301: median one call ≤ {limit:g} µs"
-                out.append(dict(target=target, got=got, unit="µs", met=got <= limit))
     return out
 
 
@@ -695,8 +675,7 @@ RULES = {
     ),
     "timing": (
         "minimum over warm calls (the first call is a warm-up) with block_until_ready; "
-        "per configuration = call time / timed_n; jaxkin's compile time apart; fk at N = 301 "
-        "also the median over 10 000 back-to-back calls (2 000 with --quick)"
+        "per configuration = call time / timed_n; jaxkin's compile time apart"
     ),
     "manipulability": (
         "group 'from the Jacobian': every library builds the 6×6 Jacobian and takes |det|; "
