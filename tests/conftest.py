@@ -7,6 +7,12 @@ removes it at the end), so a program that several test files compile (the painti
 plan, the LM solver on the UR5e) is compiled by XLA once per run, never taken from an earlier
 run. A study called with ``--cache-dir`` or ``--no-cache`` sets its own cache for the rest of
 that process.
+
+The suite compiles with XLA's backend (LLVM) optimisation level 0, ``XLA_FLAGS`` set here
+before JAX starts and inherited by the tests' child processes: the tests' programs are many
+and each runs a few times, so compiling them at level 0 takes about 20 % less time in all than
+compiling them optimised and running them faster. The arithmetic is the same IEEE arithmetic
+either way (no fast-math at any level); ``JAXKIN_TEST_XLA_OPT=default`` leaves XLA's default.
 """
 
 import os
@@ -15,6 +21,11 @@ import tempfile
 from pathlib import Path
 
 os.environ.setdefault("JAX_PLATFORMS", "cpu")
+_OPT_FLAG = "--xla_backend_optimization_level"
+if os.environ.get("JAXKIN_TEST_XLA_OPT") != "default" and _OPT_FLAG not in os.environ.get(
+    "XLA_FLAGS", ""
+):
+    os.environ["XLA_FLAGS"] = f"{os.environ.get('XLA_FLAGS', '')} {_OPT_FLAG}=0".strip()
 
 import jax  # noqa: E402
 import pytest  # noqa: E402

@@ -2,7 +2,20 @@
 
 from __future__ import annotations
 
+import os
+
 import numpy as np
+import pytest
+
+
+def slow(reason: str):
+    """Skip unless ``JAXKIN_SLOW_TESTS=1``: for a test whose law a cheaper test of the default
+    run already checks, and that costs tens of seconds of compilation more (``reason``)."""
+    return pytest.mark.skipif(
+        os.environ.get("JAXKIN_SLOW_TESTS") != "1",
+        reason=f"{reason}; set JAXKIN_SLOW_TESTS=1 to run",
+    )
+
 
 BATCH_SHAPES = [(), (1,), (3, 2)]
 

@@ -17,7 +17,6 @@ import tempfile
 import types
 from pathlib import Path
 
-import numpy as np
 import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
@@ -569,27 +568,3 @@ def test_read_run_detects_a_changed_or_foreign_file(tmp_path):
     (link / "extra.csv").write_bytes(b"")
     with pytest.raises(ValueError, match="extra.csv"):
         _io.read_run(link)
-
-
-# ---------------------------------------------------------------------------------------
-# the paint study, interrupted while writing
-# ---------------------------------------------------------------------------------------
-
-
-def test_paint_failing_mid_write_keeps_the_previous_run(tmp_path, cache_dir, capsys, monkeypatch):
-    """The disk fills while the NPZ is written (after the CSV): exit 2, one line naming the
-    error, and the folder still shows the previous run, whole."""
-    old_files = {"paint_report.json": b'{"feasible": true}', "paint.script": b"old program"}
-    old = _publish(tmp_path, old_files)
-
-    def disk_full(path, **arrays):
-        Path(path).write_bytes(b"PK\x03\x04 truncated")
-        raise OSError(errno.ENOSPC, "No space left on device", str(path))
-
-    monkeypatch.setattr(np, "savez_compressed", disk_full)
-    argv = ["--out", str(tmp_path), "--no-figures", "--repeats", "1", "--quiet"]
-    rc = paint_study.main(argv + ["--cache-dir", str(cache_dir)])
-    line = _one_line(capsys, "jaxkin paint")
-    assert rc == 2 and "No space left on device" in line and "paint_fine.npz" in line, line
-    assert _published(tmp_path) == (old, old_files) and not _leftovers(tmp_path)
-    assert sorted(p.name for p in (tmp_path / ".paint-runs").iterdir()) == [old]

@@ -14,7 +14,7 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 import pytest
-from helpers import dh_matrix
+from helpers import dh_matrix, slow
 from hypothesis import given, settings
 from hypothesis import strategies as st
 from jax.test_util import check_grads
@@ -319,7 +319,19 @@ def test_restart_arguments_are_checked():
 # ---------------------------------------------------------------------------------------
 
 
-@pytest.mark.parametrize("dtype", [jnp.float64, jnp.float32])
+@pytest.mark.parametrize(
+    "dtype",
+    [
+        jnp.float64,
+        pytest.param(
+            jnp.float32,
+            marks=slow(
+                "a second ~50 s of compilation; float32 derivatives of LM equal the float64 "
+                "ones in test_contract_ik.py::test_derivatives_float32"
+            ),
+        ),
+    ],
+)
 def test_seven_joint_gradients_check_grads(dtype):
     """Pose mode, the 7-joint arm: forward and reverse mode of the minimum-norm solution with
     respect to a target twist, the base position and q_ref agree with finite differences of

@@ -12,10 +12,12 @@ motion and absent for an infeasible plan.
 """
 
 import csv
+import errno
 import json
 import math
 import re
 import shutil
+from pathlib import Path
 
 import numpy as np
 import pinocchio as pin
@@ -24,6 +26,7 @@ import yaml
 from helpers import jtc_problems, urscript_problems
 from hypothesis import given, settings
 from hypothesis import strategies as st
+from test_contract_cli import _leftovers, _one_line, _publish, _published
 
 from jaxkin.painting import planner as paint
 from jaxkin.painting.scene import default_scene, robot_for
@@ -715,6 +718,28 @@ def test_infeasible_scene_writes_its_report_and_no_robot_program(
     assert "INFEASIBLE" in md and "No robot program was written" in md
     assert not (out / "paint.script").exists()  # the stale program of the old layout
     assert [p.name for p in (out / ".paint-runs").iterdir()] == [run["manifest"]["run_id"]]
+
+
+def test_paint_failing_mid_write_keeps_the_previous_run(
+    default_run, tmp_path, cache_dir, capsys, monkeypatch
+):
+    """The disk fills while the NPZ is written (after the CSV): exit 2, one line naming the
+    error, and the folder still shows the previous run, whole (after the default run: its
+    compiled program is reused)."""
+    old_files = {"paint_report.json": b'{"feasible": true}', "paint.script": b"old program"}
+    old = _publish(tmp_path, old_files)
+
+    def disk_full(path, **arrays):
+        Path(path).write_bytes(b"PK\x03\x04 truncated")
+        raise OSError(errno.ENOSPC, "No space left on device", str(path))
+
+    monkeypatch.setattr(np, "savez_compressed", disk_full)
+    argv = ["--out", str(tmp_path), "--no-figures", "--repeats", "1", "--quiet"]
+    rc = study.main(argv + ["--cache-dir", str(cache_dir)])
+    line = _one_line(capsys, "jaxkin paint")
+    assert rc == 2 and "No space left on device" in line and "paint_fine.npz" in line, line
+    assert _published(tmp_path) == (old, old_files) and not _leftovers(tmp_path)
+    assert sorted(p.name for p in (tmp_path / ".paint-runs").iterdir()) == [old]
 
 
 def test_invalid_config_gives_the_named_error_and_exit_2(tmp_path, capsys):

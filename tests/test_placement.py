@@ -4,13 +4,12 @@ differences, the optimiser against a small exhaustive grid, sharded == unsharded
 from __future__ import annotations
 
 import json
-import os
 
 import jax
 import jax.numpy as jnp
 import numpy as np
 import pytest
-from helpers import run_on_four_cpu_devices
+from helpers import run_on_four_cpu_devices, slow
 
 from jaxkin.angles import wrap
 from jaxkin.inverse import ik_analytic
@@ -149,8 +148,13 @@ def test_objective_gradient_matches_central_differences(setup):
     assert np.abs(grad[[0, 1, 2, 5]]).max() > 1e-3, grad
 
 
-def test_optimiser_decreases_objective_and_beats_the_small_grid(setup, evaluator):
-    scene, robot = setup
+#: the optimiser runs of the tests below: the effective variables, 30 Adam steps
+OPTIMISER = dict(free=pl.EFFECTIVE, steps=30, learning_rate=0.05)
+
+
+def _grid_starts(scene, evaluator):
+    """Four starts (the seed, a feasible placement, the best cell of a small grid around the
+    feasible region, the bounds' centre) and that cell's objective."""
     lo, hi = pl.bounds(scene)
     # a small grid over x, y, z (stand-off at its band's centre) around the feasible region
     g_lo, g_hi = lo.copy(), hi.copy()
@@ -162,16 +166,15 @@ def test_optimiser_decreases_objective_and_beats_the_small_grid(setup, evaluator
     assert np.isfinite(obj[k]), "no feasible grid cell"
     starts = np.stack([pl.seed_variables(scene), Z_GOOD, Z[k], 0.5 * (lo + hi)])
     starts[3, 3:] = Z_GOOD[3:]
-    # the pipeline's optimiser (LM warm-started every step) and the UR closed form's
-    kw = dict(free=pl.EFFECTIVE, steps=30, learning_rate=0.05)
-    res = po.make_optimiser(robot, scene, BRANCH, solver="lm", **kw)(starts)
-    cf = po.make_optimiser(robot, scene, BRANCH, solver="closed_form", **kw)(starts)
-    # the same optimum: LM's path equals the closed form's to its 1e-12 tolerances. Per start
-    # to 1e-5 only: the seed start sits on the mirror plane x = 0, where its x-gradient is
-    # ~1e-10 and Adam's normalised step turns rounding-level differences into ~1e-6 moves
-    assert abs(res["objective"].min() - cf["objective"].min()) < 1e-6, (res, cf)
-    assert np.abs(res["objective"] - cf["objective"]).max() < 1e-5, (res["objective"], cf)
-    assert np.abs(res["z"] - cf["z"]).max() < 1e-3, res["z"] - cf["z"]
+    return starts, obj[k]
+
+
+def test_optimiser_decreases_objective_and_beats_the_small_grid(setup, evaluator):
+    scene, robot = setup
+    lo, hi = pl.bounds(scene)
+    starts, grid_best = _grid_starts(scene, evaluator)
+    # the pipeline's optimiser (LM warm-started every step)
+    res = po.make_optimiser(robot, scene, BRANCH, solver="lm", **OPTIMISER)(starts)
     assert np.asarray(res["converged"]).all() and np.asarray(res["step_converged"]).all()
     hist = np.asarray(res["history"])  # (steps, S)
     assert np.all(np.asarray(res["objective"]) < hist[0] - 1e-6), (res["objective"], hist[0])
@@ -179,7 +182,7 @@ def test_optimiser_decreases_objective_and_beats_the_small_grid(setup, evaluator
     m = {k2: np.asarray(v) for k2, v in evaluator(best).items()}
     assert m["feasible"].any(), m["margins"]
     i = int(np.argmin(np.where(m["feasible"], m["objective"], np.inf)))
-    assert m["objective"][i] <= obj[k] + 1e-9, (m["objective"][i], obj[k])
+    assert m["objective"][i] <= grid_best + 1e-9, (m["objective"][i], grid_best)
     # the free variables stay inside the bounds, the others keep their start values
     assert np.all(best >= lo - 1e-12) and np.all(best <= hi + 1e-12)
     np.testing.assert_array_equal(best[:, ~pl.EFFECTIVE], starts[:, ~pl.EFFECTIVE])
@@ -188,6 +191,25 @@ def test_optimiser_decreases_objective_and_beats_the_small_grid(setup, evaluator
     # fewer steps than the study: the objective must improve on the seed's; that the study's
     # optimum beats the seed on both metrics is asserted on its record (tests/test_records.py)
     assert m["objective"][i] < seed["objective"], (m["objective"][i], seed["objective"])
+
+
+@slow(
+    "two more optimiser compilations (~50 s); LM's path, metrics and gradient equal the closed "
+    "form's in test_lm_path_and_metrics_equal_the_closed_forms"
+)
+def test_closed_form_optimiser_reaches_the_lm_optimum(setup, evaluator):
+    """The optimiser on the UR closed form and the pipeline's (LM) from the same starts: the
+    same optimum, LM's path equal to the closed form's to its 1e-12 tolerances."""
+    scene, robot = setup
+    starts, _ = _grid_starts(scene, evaluator)
+    res = po.make_optimiser(robot, scene, BRANCH, solver="lm", **OPTIMISER)(starts)
+    cf = po.make_optimiser(robot, scene, BRANCH, solver="closed_form", **OPTIMISER)(starts)
+    # per start to 1e-5 only: the seed start sits on the mirror plane x = 0, where its
+    # x-gradient is ~1e-10 and Adam's normalised step turns rounding-level differences into
+    # ~1e-6 moves
+    assert abs(res["objective"].min() - cf["objective"].min()) < 1e-6, (res, cf)
+    assert np.abs(res["objective"] - cf["objective"]).max() < 1e-5, (res["objective"], cf)
+    assert np.abs(res["z"] - cf["z"]).max() < 1e-3, res["z"] - cf["z"]
 
 
 _SHARDED_SWEEP = """
@@ -235,10 +257,7 @@ def test_sharded_sweep_equals_unsharded_on_4_cpu_devices():
     assert res["n"] == 9 and res["diff"] <= 1e-12, res
 
 
-@pytest.mark.skipif(
-    os.environ.get("JAXKIN_SLOW_TESTS") != "1",
-    reason="two more optimiser compilations (~40 s); set JAXKIN_SLOW_TESTS=1 to run",
-)
+@slow("two more optimiser compilations (~40 s)")
 def test_sharded_optimiser_equals_unsharded_on_4_cpu_devices():
     res = _run_on_4_devices("optimiser")
     # equal up to floating-point reassociation (other batch shapes vectorise differently) and
@@ -296,6 +315,11 @@ def test_lm_path_and_metrics_equal_the_closed_forms(setup):
     assert not m_far["converged"] and not m_far["feasible"] and m_far["margins"][0] == -1.0
 
 
+@slow(
+    "the Panda's LM objective and its gradient compile for ~60 s; the LM objective's "
+    "implicit gradient equals the closed form's on the UR5e "
+    "(test_lm_path_and_metrics_equal_the_closed_forms)"
+)
 def test_lm_objective_gradient_of_a_7_joint_arm(panda_setup):
     """Panda (7 joints, axis mode: two free motions): the warm-started objective's implicit
     gradient (reverse mode, what the optimiser uses) against central differences of the
@@ -306,17 +330,22 @@ def test_lm_objective_gradient_of_a_7_joint_arm(panda_setup):
     # each via-point nearest its warm start: at z the solution is q_star itself, so the
     # derivative of the re-solved objective there is the implicit one
     f = lambda z: pl.objective_lm(robot, scene, z, q_star)  # noqa: E731
-    vg = jax.jit(jax.value_and_grad(f, has_aux=True))
-    (f0, (q0, conv)), g = vg(z)
-    assert bool(conv) and np.abs(np.asarray(q0 - q_star)).max() < 1e-9
-    lim = np.minimum(np.asarray(q0 - robot.q_min), np.asarray(robot.q_max - q0)).min()
-    assert lim > 0.05, lim  # no joint at a limit (the held-joint rule would kink the objective)
-    g = np.asarray(g)
+    # z and the central-difference points z ± h·e_i in one batch: one compilation, one call
     h = 1e-6
-    for i in np.flatnonzero(pl.PLACEMENT):
-        e = h * jnp.eye(7)[i]
-        fd = (float(vg(z + e)[0][0]) - float(vg(z - e)[0][0])) / (2 * h)
-        assert abs(fd - g[i]) <= 1e-4 * max(1.0, abs(g[i])), (pl.VARIABLES[i], fd, g[i])
+    idx = np.flatnonzero(pl.PLACEMENT)
+    steps = h * np.eye(7)[idx]
+    pts = jnp.concatenate([z[None], z + steps, z - steps])
+    vg = jax.jit(jax.vmap(jax.value_and_grad(f, has_aux=True)))
+    (fs, (qs, convs)), gs = vg(pts)
+    q0, g = np.asarray(qs[0]), np.asarray(gs[0])
+    assert bool(convs[0]) and np.abs(q0 - np.asarray(q_star)).max() < 1e-9
+    lim = np.minimum(q0 - np.asarray(robot.q_min), np.asarray(robot.q_max) - q0).min()
+    assert lim > 0.05, lim  # no joint at a limit (the held-joint rule would kink the objective)
+    assert np.asarray(convs).all()
+    fs = np.asarray(fs)
+    fd = (fs[1 : 1 + len(idx)] - fs[1 + len(idx) :]) / (2 * h)
+    for i, d in zip(idx, fd, strict=True):
+        assert abs(d - g[i]) <= 1e-4 * max(1.0, abs(g[i])), (pl.VARIABLES[i], d, g[i])
     assert np.abs(g[pl.PLACEMENT]).max() > 1e-3, g  # not trivially zero
     assert abs(g[6]) < 1e-6, g  # axis mode: the spin of the targets does not matter
 
