@@ -8,11 +8,12 @@ plan, the LM solver on the UR5e) is compiled by XLA once per run, never taken fr
 run. A study called with ``--cache-dir`` or ``--no-cache`` sets its own cache for the rest of
 that process.
 
-The suite compiles with XLA's backend (LLVM) optimisation level 0, ``XLA_FLAGS`` set here
-before JAX starts and inherited by the tests' child processes: the tests' programs are many
-and each runs a few times, so compiling them at level 0 takes about 20 % less time in all than
-compiling them optimised and running them faster. The arithmetic is the same IEEE arithmetic
-either way (no fast-math at any level); ``JAXKIN_TEST_XLA_OPT=default`` leaves XLA's default.
+The suite compiles with XLA's backend (LLVM) optimisation level 0 and XLA's element-wise
+(not the MLIR fusion) emitters, ``XLA_FLAGS`` set here before JAX starts and inherited by the
+tests' child processes: the tests' programs are many and each runs a few times, and these
+options cut a program's compile time by about 45 % (the UR5e placement objective's gradient:
+20 -> 11 s) for a slower run. The arithmetic is IEEE either way (no fast-math);
+``JAXKIN_TEST_XLA_OPT=default`` leaves XLA's defaults.
 """
 
 import os
@@ -21,11 +22,15 @@ import tempfile
 from pathlib import Path
 
 os.environ.setdefault("JAX_PLATFORMS", "cpu")
-_OPT_FLAG = "--xla_backend_optimization_level"
-if os.environ.get("JAXKIN_TEST_XLA_OPT") != "default" and _OPT_FLAG not in os.environ.get(
-    "XLA_FLAGS", ""
-):
-    os.environ["XLA_FLAGS"] = f"{os.environ.get('XLA_FLAGS', '')} {_OPT_FLAG}=0".strip()
+#: the tests' compiler options (see the module docstring), each unless XLA_FLAGS sets it
+_XLA_TEST_FLAGS = {
+    "--xla_backend_optimization_level": "0",
+    "--xla_cpu_use_fusion_emitters": "false",
+}
+if os.environ.get("JAXKIN_TEST_XLA_OPT") != "default":
+    _flags = os.environ.get("XLA_FLAGS", "")
+    _extra = [f"{k}={v}" for k, v in _XLA_TEST_FLAGS.items() if k not in _flags]
+    os.environ["XLA_FLAGS"] = " ".join([_flags, *_extra]).strip()
 
 import jax  # noqa: E402
 import pytest  # noqa: E402
