@@ -7,6 +7,10 @@ import os
 import numpy as np
 import pytest
 
+#: XLA's own defaults of the options the suite changes (tests/conftest.py), for a test of the
+#: arithmetic users get: ``jax.jit(f).lower(x).compile(compiler_options=XLA_DEFAULTS)``
+XLA_DEFAULTS = {"xla_backend_optimization_level": 2, "xla_cpu_use_fusion_emitters": True}
+
 
 def slow(reason: str):
     """Skip unless ``JAXKIN_SLOW_TESTS=1``: for a test whose law a cheaper test of the default

@@ -278,8 +278,10 @@ def test_restarts_reseed_only_the_failing_targets():
 def test_targets_converged_without_restarts_are_never_reseeded():
     """Attempts of at most 10 iterations (so no attempt is given up for slow progress): every
     target that converges without restarts is, with 40 restarts, solved by that same first
-    attempt — bit for bit — and the others get fresh seeds, which solve at least half of them
-    (UR5e, LM alone; such short attempts leave some of the hardest targets unsolved)."""
+    attempt (the same iteration count, the same q to rounding: the two programs are compiled
+    apart, so XLA may order their arithmetic differently) and the others get fresh seeds, which
+    solve at least half of them (UR5e, LM alone; such short attempts leave some of the hardest
+    targets unsolved)."""
     robot = jk.ur5e()
     rng = np.random.default_rng(17)
     lo, hi = np.asarray(robot.q_min), np.asarray(robot.q_max)
@@ -291,7 +293,7 @@ def test_targets_converged_without_restarts_are_never_reseeded():
     c0, ck, attempts = (np.asarray(x) for x in (r0.converged, rk.converged, rk.attempts))
     assert 0 < c0.sum() < N  # some converge at once, some need restarts
     np.testing.assert_array_equal(attempts[c0], 1)
-    np.testing.assert_array_equal(np.asarray(rk.q)[c0], np.asarray(r0.q)[c0])
+    np.testing.assert_allclose(np.asarray(rk.q)[c0], np.asarray(r0.q)[c0], rtol=0, atol=1e-14)
     np.testing.assert_array_equal(np.asarray(rk.iterations)[c0], np.asarray(r0.iterations)[c0])
     assert np.all(attempts[~c0] > 1), attempts[~c0]
     assert ck.sum() >= c0.sum() + (N - c0.sum()) // 2, (c0.sum(), ck.sum())

@@ -226,9 +226,12 @@ if "sweep" in MODE:
     ev = po.make_evaluator(robot, scene, pl.DEFAULT_BRANCH)
     sharded = po.sweep(ev, Z, chunk_size=1)
     plain = jax.jit(ev)(Z)
+    # relative to max(1, |value|): an infeasible cell's penalty objective is ~1e9
     out["diff"] = max(
-        float(np.abs(np.asarray(plain[k], float) - np.asarray(sharded[k], float)).max())
-        for k in po.SWEEP_FIELDS
+        float((np.abs(a - b) / np.maximum(1.0, np.abs(a))).max())
+        for a, b in (
+            (np.asarray(plain[k], float), np.asarray(sharded[k], float)) for k in po.SWEEP_FIELDS
+        )
     )
     out["n"] = len(sharded["objective"])
 if "optimiser" in MODE:  # 5 starts over 4 devices (padded) vs one device
