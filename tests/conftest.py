@@ -21,15 +21,14 @@ import shutil
 import tempfile
 from pathlib import Path
 
+from helpers import XLA_TEST_OPTIONS
+
 os.environ.setdefault("JAX_PLATFORMS", "cpu")
-#: the tests' compiler options (see the module docstring), each unless XLA_FLAGS sets it
-_XLA_TEST_FLAGS = {
-    "--xla_backend_optimization_level": "0",
-    "--xla_cpu_use_fusion_emitters": "false",
-}
-if os.environ.get("JAXKIN_TEST_XLA_OPT") != "default":
+if os.environ.get("JAXKIN_TEST_XLA_OPT") != "default":  # each option unless XLA_FLAGS sets it
     _flags = os.environ.get("XLA_FLAGS", "")
-    _extra = [f"{k}={v}" for k, v in _XLA_TEST_FLAGS.items() if k not in _flags]
+    _extra = [
+        f"--{k}={str(v).lower()}" for k, v in XLA_TEST_OPTIONS.items() if f"--{k}" not in _flags
+    ]
     os.environ["XLA_FLAGS"] = " ".join([_flags, *_extra]).strip()
 
 import jax  # noqa: E402

@@ -7,8 +7,10 @@ import os
 import numpy as np
 import pytest
 
-#: XLA's own defaults of the options the suite changes (tests/conftest.py), for a test of the
-#: arithmetic users get: ``jax.jit(f).lower(x).compile(compiler_options=XLA_DEFAULTS)``
+#: the XLA options the suite compiles with (``XLA_FLAGS``, set by tests/conftest.py) ...
+XLA_TEST_OPTIONS = {"xla_backend_optimization_level": 0, "xla_cpu_use_fusion_emitters": False}
+#: ... and XLA's own defaults of the same options, for a test of the arithmetic users get:
+#: ``jax.jit(f).lower(x).compile(compiler_options=XLA_DEFAULTS)``
 XLA_DEFAULTS = {"xla_backend_optimization_level": 2, "xla_cpu_use_fusion_emitters": True}
 
 

@@ -228,13 +228,12 @@ if "sweep" in MODE:
     ev = po.make_evaluator(robot, scene, pl.DEFAULT_BRANCH)
     sharded = po.sweep(ev, Z, chunk_size=1)
     plain = jax.jit(ev)(Z)
-    # relative to max(1, |value|): an infeasible cell's penalty objective is ~1e9
-    out["diff"] = max(
-        float((np.abs(a - b) / np.maximum(1.0, np.abs(a))).max())
-        for a, b in (
-            (np.asarray(plain[k], float), np.asarray(sharded[k], float)) for k in po.SWEEP_FIELDS
-        )
-    )
+
+    def rel_diff(k):  # relative to max(1, |value|): an infeasible cell's objective is ~1e9
+        a, b = np.asarray(plain[k], float), np.asarray(sharded[k], float)
+        return float((np.abs(a - b) / np.maximum(1.0, np.abs(a))).max())
+
+    out["diff"] = max(rel_diff(k) for k in po.SWEEP_FIELDS)
     out["n"] = len(sharded["objective"])
 if "optimiser" in MODE:  # 5 starts over 4 devices (padded) vs one device
     # a tiny learning rate: Adam's first steps are ±lr per component (m/√v), so a near-zero
