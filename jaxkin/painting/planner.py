@@ -521,7 +521,7 @@ def verify(scene: Scene, p: Plan, robots: Robot, *, law: str | None = None, p_id
         p: the plan.
         robots: ``(robot with the scene payload, robot with the rated payload)``.
         p_ideal: optional ``(T, 3)`` ideal nozzle positions on the fine grid (default from
-            ``law``; :func:`plan_and_verify` passes them to vmap over laws).
+            ``law``; :func:`plan_and_verify` passes them, one law after the other).
     Returns:
         ``(metrics, checks)``: ``metrics`` a dict of arrays over the fine grid ``t (T,)``
         (``q``, ``qd``, ``qdd``, ``qddd``, ``tau``, ``tau_rated``, ``tau_static``,
@@ -543,7 +543,10 @@ def verify(scene: Scene, p: Plan, robots: Robot, *, law: str | None = None, p_id
 def plan_and_verify(scene: Scene, robot: Robot, robot_rated: Robot, hold_spin: bool = False):
     """The study's whole computation: plan and verify the scene's law and the seed's baseline.
 
-    Both timing laws go through the same pipeline as one batched (vmapped) computation.
+    Both timing laws go through the same pipeline, one after the other in one
+    ``jax.lax.map``: one traced copy of the pipeline, traced without a batching layer (a
+    ``vmap`` over the two laws would batch every primitive and every inner ``jit`` again,
+    which more than doubles the tracing time of this large program).
 
     Args:
         scene: the scene; robot / robot_rated: the arm with the scene's / the rated payload.
@@ -558,8 +561,13 @@ def plan_and_verify(scene: Scene, robot: Robot, robot_rated: Robot, hold_spin: b
     targets = jnp.stack([task.tool_targets(scene, t_via, law=law) for law in laws])
     ideal = jnp.stack([task.nozzle_position(scene, t_fine, law=law) for law in laws])
     robots = (robot, robot_rated)
-    plans = jax.vmap(lambda tg: plan_from_targets(scene, robot, tg, hold_spin))(targets)
-    metrics, checks = jax.vmap(lambda p, pi: verify(scene, p, robots, p_ideal=pi))(plans, ideal)
+
+    def one(args):
+        tg, pi = args
+        p = plan_from_targets(scene, robot, tg, hold_spin)
+        return (p, *verify(scene, p, robots, p_ideal=pi))
+
+    plans, metrics, checks = jax.lax.map(one, (targets, ideal))
 
     def pick(k):
         return jax.tree_util.tree_map(lambda x: x[k], (plans, metrics, checks))
