@@ -31,6 +31,13 @@ numbers, the other platform's speed.
 |               |                  |           | cache-sized steps. GPU/TPU: fewer, larger steps  |
 |               |                  |           | (a few GB of intermediates for the UR5e's 301    |
 |               |                  |           | via-points).                                     |
+| `xla_options` | MLIR fusion      | none      | XLA compile options of jaxkin's own one-shot     |
+|               | emitters off     |           | programs (the painting study's plan + verify).   |
+|               |                  |           | CPU: XLA's element-wise emitters instead of its  |
+|               |                  |           | MLIR fusion emitters (``xla_cpu_use_fusion_      |
+|               |                  |           | emitters=False``): that program compiles in 15 s |
+|               |                  |           | instead of 24 s and runs in 18 ms, not 25 ms.    |
+|               |                  |           | GPU/TPU: the backend's defaults.                 |
 
 CPU-only settings outside the table: :data:`XLA_ONE_THREAD` (the CPU client's intra-op pool off)
 is applied only by the CPU pinning of ``jaxkin bench`` (:func:`jaxkin.studies.bench.pinned_child`);
@@ -52,6 +59,7 @@ TABLE = {
     "chunk_bytes": {"cpu": 2 << 20, "accelerator": None},
     "lm_lanes": {"cpu": 64, "accelerator": 1 << 17},
     "sweep_chunk": {"cpu": 1000, "accelerator": 25_000},
+    "xla_options": {"cpu": {"xla_cpu_use_fusion_emitters": False}, "accelerator": {}},
 }
 
 
@@ -67,4 +75,5 @@ def choice(name: str, platform_: str | None = None):
     if name not in TABLE:
         raise ValueError(f"name must be one of {sorted(TABLE)}, got {name!r}")
     where = platform() if platform_ is None else platform_
-    return TABLE[name]["cpu" if where == "cpu" else "accelerator"]
+    value = TABLE[name]["cpu" if where == "cpu" else "accelerator"]
+    return dict(value) if isinstance(value, dict) else value  # the table is never written
