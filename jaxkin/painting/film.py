@@ -23,6 +23,7 @@ y the signed distance behind the surface (the surface is ``y = 0``, the nozzle a
 from __future__ import annotations
 
 import dataclasses
+import functools
 from typing import Any
 
 import jax
@@ -394,9 +395,10 @@ def film_metrics(
         ``mean`` (V1, V2, V3), ``corner_buildup_max``.
     """
     model = SprayModel() if model is None else model
-    sigma = float(model.sigma_at(scene.standoff_nominal))
-    band = sigma if band is None else band
-    corner_radius = 3 * sigma if corner_radius is None else corner_radius
+    if band is None or corner_radius is None:
+        sigma = float(model.sigma_at(scene.standoff_nominal))
+        band = sigma if band is None else band
+        corner_radius = 3 * sigma if corner_radius is None else corner_radius
     thickness = jnp.asarray(thickness)
     line = centre_line(scene, dtype=thickness.dtype)
     V = task.triangle_vertices(scene, thickness.dtype)
@@ -430,6 +432,14 @@ def film_metrics(
     )
 
 
+@functools.partial(jax.jit, static_argnames=("band", "corner_radius"))
+def _map_and_metrics(scene, model, grid, motion, *, band: float, corner_radius: float):
+    """:func:`film_of_motion` and :func:`film_metrics` of it, as one program (one compilation
+    instead of one per operation; ``motion`` already cut to the spray window)."""
+    h = film_of_motion(scene, motion, model, grid)
+    return h, film_metrics(scene, grid, h, band=band, corner_radius=corner_radius, model=model)
+
+
 def film_report(scene: Scene, m: dict, model: SprayModel | None = None, grid=None) -> dict:
     """The film of a verified motion for a report: plain floats and the map.
 
@@ -446,9 +456,10 @@ def film_report(scene: Scene, m: dict, model: SprayModel | None = None, grid=Non
     """
     model = SprayModel() if model is None else model
     grid = door_grid(scene, dtype=jnp.asarray(m["p_nozzle"]).dtype) if grid is None else grid
-    h = film_of_motion(scene, m, model, grid)
-    met = film_metrics(scene, grid, h, model=model)
     sigma = float(model.sigma_at(scene.standoff_nominal))
+    k = _spray_slice(m["spray"])
+    motion = {key: jnp.asarray(m[key][k]) for key in ("t", "spray", "p_nozzle", "z_nozzle")}
+    h, met = _map_and_metrics(scene, model, grid, motion, band=sigma, corner_radius=3 * sigma)
     um = 1e6
     return dict(
         mean_um=float(met["mean"]) * um,
