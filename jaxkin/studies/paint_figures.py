@@ -524,11 +524,15 @@ def fig_robot_snapshots(
 
 
 def animate(scene, chain_t, t_frames, p_nozzle_t, door_origin, path: Path, fps: int = 15):
-    """GIF of the robot painting the moving door (PillowWriter); ``chain_t (F, 8, 3)``."""
-    from matplotlib.animation import FuncAnimation, PillowWriter
+    """GIF of the robot painting the moving door; ``chain_t (F, 8, 3)``.
+
+    The layout is computed once (constrained, on the first frame) and then frozen, and each
+    frame is drawn once and taken from the canvas (Pillow writes the GIF): a 3D axes' layout
+    and draw dominate, and a ``FuncAnimation`` save draws every frame three times."""
+    from PIL import Image
 
     plt = pyplot()
-    fig = plt.figure(figsize=(4.2, 3.6), layout="constrained")
+    fig = plt.figure(figsize=(4.2, 3.6), layout="constrained", dpi=90)
     ax = fig.add_subplot(projection="3d")
     pts_all = np.vstack([chain_t.reshape(-1, 3), _door_corners(scene, float(scene.x0))])
     _set_equal_3d(ax, pts_all)
@@ -559,10 +563,20 @@ def animate(scene, chain_t, t_frames, p_nozzle_t, door_origin, path: Path, fps: 
 
     from jaxkin.studies._io import atomic_path
 
-    anim = FuncAnimation(fig, update, frames=len(t_frames), blit=False)
+    def frame(k):
+        update(k)
+        fig.canvas.draw()
+        return Image.fromarray(np.asarray(fig.canvas.buffer_rgba())).convert("RGB")
+
     try:
+        images = [frame(0)]
+        fig.set_layout_engine("none")  # keep the first frame's layout
+        images += [frame(k) for k in range(1, len(t_frames))]
         with atomic_path(path) as tmp:
-            anim.save(tmp, writer=PillowWriter(fps=fps), dpi=90)
+            images[0].save(
+                tmp, format="GIF", save_all=True, append_images=images[1:],
+                duration=int(1000 / fps), loop=0,
+            )  # fmt: skip
     finally:
         plt.close(fig)
     return Path(path)
