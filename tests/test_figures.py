@@ -146,3 +146,28 @@ def test_convergence_labels_every_start_and_marks_the_best():
     assert [s for s in starts if "← best" in s] == [starts[1]]
     assert "(infeasible)" in starts[2] and "(infeasible)" not in starts[0]
     pf.pyplot().close(fig)
+
+
+def test_animation_one_gif_frame_per_time_the_robot_moves(scene, tmp_path):
+    """animate: one GIF frame per time at the given rate, looping, the layout of the first
+    frame kept (every frame the same size), and frames that differ where the robot moved."""
+    from PIL import Image, ImageChops
+
+    t = np.array([-0.5, 0.5, 1.5, 2.5])
+    base = np.stack([np.zeros(8), np.linspace(-0.3, 0.0, 8), np.linspace(0.0, 0.8, 8)], -1)
+    chain = np.stack([base + [0.1 * k, 0.0, 0.0] for k in range(len(t))])  # (F, 8, 3)
+
+    def door_origin(tk):
+        return np.array([float(scene.x0) + 0.1 * tk, float(scene.door_y), 0.0])
+
+    path = viz.animate(scene, chain, t, chain[:, -1], door_origin, tmp_path / "a.gif", fps=10)
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["a.gif"]  # nothing left beside it
+    with Image.open(path) as im:
+        assert im.n_frames == len(t) and im.info["loop"] == 0 and im.info["duration"] == 100
+        frames = []
+        for k in range(im.n_frames):
+            im.seek(k)
+            frames.append(im.convert("RGB"))
+    assert len({f.size for f in frames}) == 1
+    for a, b in zip(frames[:-1], frames[1:], strict=True):
+        assert ImageChops.difference(a, b).getbbox() is not None  # the robot moved

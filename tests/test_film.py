@@ -164,6 +164,28 @@ def test_film_of_motion_is_the_door_frame_film():
     assert float(jnp.max(h)) > 1e-6
 
 
+def test_report_is_the_map_and_metrics_of_the_spray_window():
+    """film_report (one compiled program, samples cut to the open valve) gives the map and
+    the metrics of film_of_motion + film_metrics over the whole, uncut motion (zero weight
+    outside the valve window)."""
+    scene = default_scene()
+    grid = film.door_grid(scene, cell=0.02)
+    t = jnp.linspace(-0.5, scene.T + 0.5, 201)
+    spray = (t >= 0.0) & (t <= scene.T)
+    p = task.nozzle_position(scene, jnp.clip(t, 0.0, scene.T))
+    axis = jnp.broadcast_to(jnp.asarray([0.0, 1.0, 0.0]), p.shape)
+    m = dict(t=t, spray=spray, p_nozzle=p, z_nozzle=axis)
+    rep = film.film_report(scene, {k: np.asarray(v) for k, v in m.items()}, grid=grid)
+    h = jax.jit(lambda m: film.film_of_motion(scene, m, grid=grid))(m)  # traced: not cut
+    met = film.film_metrics(scene, grid, h)
+    np.testing.assert_allclose(rep["thickness_um"], 1e6 * np.asarray(h), rtol=1e-9, atol=1e-9)
+    assert rep["mean_um"] == pytest.approx(1e6 * float(met["mean"]), rel=1e-9)
+    assert rep["band_cv"] == pytest.approx(float(met["band_cv"]), rel=1e-9)
+    np.testing.assert_allclose(rep["corner_buildup"], met["corner_buildup"], rtol=1e-9)
+    assert rep["thickness_um"].shape == (grid.z.shape[0], grid.x.shape[0])
+    assert 10.0 < rep["mean_um"] < 100.0
+
+
 def test_metrics_of_a_uniform_and_a_corner_map():
     scene = default_scene()
     grid = film.door_grid(scene, cell=0.005)
