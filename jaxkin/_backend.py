@@ -11,11 +11,11 @@ numbers, the other platform's speed.
 | choice        | cpu              | gpu / tpu | why                                              |
 | ------------- | ---------------- | --------- | ------------------------------------------------ |
 | `poly_sincos` | True             | False     | CPU: XLA's sin/cos are scalar library calls      |
-|               |                  |           | (about 5 ns each, re-run in every fused          |
-|               |                  |           | consumer); the polynomial of                     |
-|               |                  |           | :mod:`jaxkin._fastmath` vectorises. GPU/TPU:     |
-|               |                  |           | sin/cos are vectorised device intrinsics; the    |
-|               |                  |           | polynomial only adds registers and a range test. |
+|               |                  |           | (about 28 ns per sin/cos pair, re-run in every   |
+|               |                  |           | fused consumer); the polynomial of               |
+|               |                  |           | :mod:`jaxkin._fastmath` vectorises (2.6 ns).     |
+|               |                  |           | GPU/TPU: sin/cos are vectorised device           |
+|               |                  |           | intrinsics; the polynomial only adds registers.  |
 | `chunk_bytes` | 2 MiB            | None      | output bytes per chunk of a large FK/Jacobian    |
 |               |                  |           | batch (:mod:`jaxkin._soa`). CPU: about the L2    |
 |               |                  |           | cache, so each row pass stays in it. GPU/TPU     |

@@ -1,33 +1,34 @@
 """Polynomial ``sin``/``cos`` in plain ``jnp`` arithmetic (internal).
 
-XLA's CPU backend evaluates ``jnp.sin``/``jnp.cos`` through a scalar library call (about 5 ns
-per element) and re-evaluates them in every fused consumer. :func:`sincos` instead reduces the
-argument once (Cody–Waite, ``x = k·π/2 + r`` with ``|r| ≤ π/4``) and evaluates two short
-polynomials on ``r``, sharing the reduction between sine and cosine; XLA vectorises it like any
-other multiply–add chain.
+XLA's CPU backend evaluates ``jnp.sin``/``jnp.cos`` through a scalar library call (about
+28 ns per element for the pair, float64) and re-evaluates them in every fused consumer.
+:func:`sincos` instead reduces the argument once (Cody–Waite, ``x = k·π/2 + r`` with
+``|r| ≤ π/4``) and evaluates two short polynomials on ``r``, sharing the reduction between
+sine and cosine; XLA vectorises it like any other multiply–add chain.
 
 Range: the reduction is exact (every product ``k·c`` of ``k`` with a part ``c`` of π/2 is
 exact) for ``|x| ≤`` :data:`FAST_RANGE`: 2²⁰ rad in float64 (π/2 split 33 + 33 + 53 bits) and
-2¹³ rad in float32 (8 + 11 + 24 bits). :func:`dispatch` runs a computation with the polynomial
-when every angle of it is in that range, and otherwise with :func:`sincos_mixed`, which takes
-XLA's ``jnp.sin``/``jnp.cos`` (a full-precision reduction for every finite argument; NaN for
-NaN and ±inf) for the elements beyond. The choice is made in Python where the angles are
-concrete and by one ``lax.cond`` under ``jit``, so ordinary angles pay one reduction over the
-input. Under ``vmap`` the range test answers for the whole batch (a custom batching rule), so
-it stays a branch instead of becoming a select that runs both paths.
+2¹³ rad in float32 (8 + 11 + 24 bits). An angle beyond it is rejected, never reduced wrongly:
+:func:`check_range` raises a ``ValueError`` for concrete angles (the public functions call it
+on their inputs), and under ``jit`` the sine and cosine of such an angle are NaN, as for a NaN
+or infinite one. There is no slower path for huge angles: one code path means one traced and
+compiled copy of every kinematic kernel (a run-time branch between two paths doubled the
+programs and their compilation time). 2¹³ rad is 1 300 turns; a float32 angle that large is
+itself spaced 1e-3 rad apart, so such a joint value needs wrapping (or float64) anyway.
 
 Accuracy (asserted in ``tests/test_fastmath.py`` against ``numpy.sin``/``numpy.cos`` in float64
-of the same floating-point values, at every magnitude up to the largest float): within
-4.5e-16 (float64) / 2e-7 (float32) absolute, and where ``|value| > 1e-3`` within 1.5·eps·|value|
-(fdlibm's kernel polynomials, degree 13/14, in float64; Cephes' ``sinf``/``cosf``, degree 7/8,
-in float32). Only float32 and float64 are supported.
+of the same floating-point values, over the whole range): within 4.5e-16 (float64) / 2e-7
+(float32) absolute, and where ``|value| > 1e-3`` within 1.5·eps·|value| (fdlibm's kernel
+polynomials, degree 13/14, in float64; Cephes' ``sinf``/``cosf``, degree 7/8, in float32).
+Only float32 and float64 are supported.
 
 Backend: the polynomial is the CPU's choice (:mod:`jaxkin._backend`, ``poly_sincos``). On a GPU
 or TPU, where ``sin``/``cos`` are vectorised device intrinsics, :func:`dispatch` hands ``fn``
-:func:`sincos_xla` (XLA's own, every finite argument) and no range test runs.
+:func:`sincos_xla` (XLA's own, with the same range: NaN beyond it, so that every backend
+gives the same answers).
 
-Derivatives: :func:`sincos` has a custom JVP (``d sin = cos·dx``, ``d cos = −sin·dx``), so
-gradients of any order are the analytic ones, evaluated with the same function.
+Derivatives: both have a custom JVP (``d sin = cos·dx``, ``d cos = −sin·dx``), so gradients of
+any order are the analytic ones, evaluated with the same function.
 """
 
 from __future__ import annotations
@@ -92,16 +93,20 @@ def _fast(x):
 
 
 def _beyond(x):
-    """Elements the polynomial path cannot reduce: ``|x| > FAST_RANGE``, NaN, ±inf."""
+    """Elements no path reduces: ``|x| > FAST_RANGE``, NaN, ±inf."""
     return ~(jnp.abs(x) <= FAST_RANGE[np.dtype(x.dtype)])
 
 
-def _mixed(x):
-    """The polynomial path where it is exact, XLA's ``sin``/``cos`` elsewhere."""
-    far = _beyond(x)
-    s, c = _fast(jnp.where(far, jnp.zeros_like(x), x))
-    x_far = jnp.where(far, x, jnp.zeros_like(x))
-    return jnp.where(far, jnp.sin(x_far), s), jnp.where(far, jnp.cos(x_far), c)
+def _in_range(impl):
+    """``impl`` with NaN for the elements beyond :data:`FAST_RANGE` (and NaN, ±inf)."""
+
+    def f(x):
+        s, c = impl(x)
+        far = _beyond(x)
+        nan = jnp.full_like(s, jnp.nan)
+        return jnp.where(far, nan, s), jnp.where(far, nan, c)
+
+    return f
 
 
 def _with_jvp(impl):
@@ -118,66 +123,46 @@ def _with_jvp(impl):
     return f
 
 
-sincos_fast = _with_jvp(_fast)
-sincos_mixed = _with_jvp(_mixed)
-sincos_xla = _with_jvp(lambda x: (jnp.sin(x), jnp.cos(x)))
+sincos_fast = _with_jvp(_in_range(_fast))
+sincos_xla = _with_jvp(_in_range(lambda x: (jnp.sin(x), jnp.cos(x))))
 
 
-@jax.custom_batching.custom_vmap
-def _all_in_range(x):
-    return jnp.all(jnp.abs(x) <= FAST_RANGE[np.dtype(x.dtype)])  # False for NaN
+def dispatch(fn):
+    """``fn(sc)`` with ``sc`` the backend's sin/cos: :func:`sincos_fast` on the CPU
+    (``poly_sincos`` of :mod:`jaxkin._backend`), :func:`sincos_xla` elsewhere. Both give NaN
+    beyond :data:`FAST_RANGE`; check concrete angles with :func:`check_range` first."""
+    return fn(sincos_fast if _backend.choice("poly_sincos") else sincos_xla)
 
 
-@_all_in_range.def_vmap
-def _all_in_range_vmap(axis_size, in_batched, x):
-    # one answer for the whole batch, so that a cond on it stays a branch under vmap
-    return _all_in_range(x), False
-
-
-def in_fast_range(x) -> jax.Array:
-    """Scalar bool: every element of ``x`` lies in :data:`FAST_RANGE` (False for NaN/±inf).
-
-    Under ``vmap`` the answer is the one for the whole batch (not per batch element), so that a
-    ``lax.cond`` on it stays a branch instead of becoming a select that runs both sides.
-    """
-    return _all_in_range(jax.lax.stop_gradient(x))
-
-
-def dispatch(fn, x, fast: bool | None = None):
-    """``fn(sc)`` with ``sc`` the fastest sin/cos that is exact for every element of ``x``.
-
-    Off the CPU (``poly_sincos`` of :mod:`jaxkin._backend` false) ``fn`` receives
-    :func:`sincos_xla` and nothing else is decided. On the CPU ``fn`` receives
-    :func:`sincos_fast` when :func:`in_fast_range` ``(x)``, else :func:`sincos_mixed`.
-    ``fast`` (a Python bool) states the answer when the caller knows it; otherwise, where it
-    is concrete (eager calls, also under an eager ``grad`` or ``vmap``), Python picks, and
-    under ``jit`` one ``lax.cond`` does. Wrap the whole computation that consumes the sines
-    and cosines, up to its outputs, so that it stays one fused program.
-    """
-    if not _backend.choice("poly_sincos"):
-        return fn(sincos_xla)
-    if fast is None:
-        fast = concrete_in_fast_range(x)
-    if fast is None:  # traced: decided at run time
-        return jax.lax.cond(in_fast_range(x), lambda: fn(sincos_fast), lambda: fn(sincos_mixed))
-    return fn(sincos_fast if fast else sincos_mixed)
-
-
-def concrete_in_fast_range(x) -> bool | None:
-    """:func:`in_fast_range` as a Python bool, or ``None`` where ``x`` is traced."""
-    try:
-        return bool(in_fast_range(x))
-    except jax.errors.ConcretizationTypeError:
-        return None
+def check_range(x, name: str = "q") -> None:
+    """Raise a ``ValueError`` if a concrete ``x`` (angles [rad]) holds an angle beyond
+    :data:`FAST_RANGE` for its dtype; NaN and ±inf are left to the callers' finiteness
+    checks. Traced ``x`` (under ``jit``) is not checked: the sin/cos are NaN there."""
+    if isinstance(x, jax.core.Tracer):
+        return
+    a = np.asarray(x)
+    if a.dtype not in FAST_RANGE:
+        return
+    lim = FAST_RANGE[a.dtype]
+    big = np.isfinite(a) & (np.abs(a) > lim)
+    if np.any(big):
+        worst = float(np.max(np.abs(a[big])))
+        bits = 20 if a.dtype == np.float64 else 13
+        raise ValueError(
+            f"{name}: joint angles must satisfy |angle| <= 2**{bits} rad in {a.dtype} "
+            f"({lim:.0f} rad, where the sin/cos reduce exactly), got |angle| = {worst:.6g}; "
+            "wrap revolute joint values into a few turns (jaxkin.angles.wrap)"
+            + ("" if a.dtype == np.float64 else " or compute in float64")
+        )
 
 
 def sincos(x: jax.Array) -> tuple[jax.Array, jax.Array]:
     """``(sin x, cos x)`` elementwise, for float32 or float64 ``x`` of any shape [rad].
 
-    Returns two arrays of ``x``'s shape and dtype; correct for every finite ``x``, NaN where
-    ``x`` is NaN or ±inf. See the module docstring for the accuracy and the fast range.
+    Returns two arrays of ``x``'s shape and dtype; NaN where ``x`` is NaN, ±inf or beyond
+    :data:`FAST_RANGE` (see the module docstring for the accuracy and the range).
     """
     x = jnp.asarray(x)
     if np.dtype(x.dtype) not in FAST_RANGE:
         raise ValueError(f"sincos needs float32 or float64, got dtype {x.dtype}")
-    return dispatch(lambda sc: sc(x), x)
+    return dispatch(lambda sc: sc(x))

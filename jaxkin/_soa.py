@@ -11,11 +11,11 @@ What makes forward kinematics and Jacobians fast on XLA's CPU backend:
   rotates two columns, a prismatic one moves the origin, and each fixed link is one dense
   transform applied to the columns.
 * ``sin``/``cos`` of each joint angle come once from a polynomial in plain ``jnp`` arithmetic
-  (:mod:`jaxkin._fastmath`; XLA's own ``sin``/``cos`` are scalar library calls, about 5 ns
-  each, and are re-evaluated in every fused consumer). Its argument reduction is exact for
-  ``|θ| ≤ 2¹³`` rad (float32) / ``2²⁰`` rad (float64); a call with any angle beyond (or NaN
-  under ``jit``) computes with XLA's ``sin``/``cos`` for those angles instead — one
-  ``lax.cond`` around the whole computation, so every finite angle gives its true pose.
+  (:mod:`jaxkin._fastmath`; XLA's own ``sin``/``cos`` are scalar library calls, about 14 ns
+  each in float64, and are re-evaluated in every fused consumer). Its argument reduction is
+  exact for ``|θ| ≤ 2¹³`` rad (float32) / ``2²⁰`` rad (float64); an angle beyond is rejected
+  (a ``ValueError`` from the public functions' checks, NaN under ``jit``), so there is one
+  code path and every kernel is traced and compiled once.
 * For the UR family the Jacobian uses the closed-form planar structure of joints 2–4
   (cylindrical coordinates about joint 1); the tool point is materialised once.
 * Results are assembled row by row (XLA writes each row of a ``(..., 4, 4)`` in its own
@@ -338,10 +338,10 @@ def _jacobian_rows_for(robot: Robot, q, T_world_base, sincos, frames=None):
 
 
 def _with_sincos(robot: Robot, q, body):
-    """``body(sincos)`` with the polynomial sin/cos when every joint angle is in its exact range
-    (one ``lax.cond`` over the whole computation, so it stays one fused program), else with the
-    one that falls back to XLA's ``sin``/``cos`` for the others (see :mod:`jaxkin._fastmath`)."""
-    return dispatch(body, _angles(robot, q))
+    """``body(sincos)`` with the backend's sin/cos (:func:`jaxkin._fastmath.dispatch`: the
+    polynomial on the CPU; NaN for an angle beyond its exact range)."""
+    del robot, q
+    return dispatch(body)
 
 
 def _angles(robot: Robot, q: jax.Array) -> jax.Array:

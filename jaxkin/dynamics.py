@@ -32,8 +32,14 @@ import jax.numpy as jnp
 import numpy as np
 
 from jaxkin._fastmath import dispatch
-from jaxkin._soa import _angles, _cross, _dot, _frames, _full, _lin, _vadd, _vsub
-from jaxkin.kinematics import check_batch_shapes, check_pose, check_q, fk_frames_reference
+from jaxkin._soa import _cross, _dot, _frames, _full, _lin, _vadd, _vsub
+from jaxkin.kinematics import (
+    check_angles,
+    check_batch_shapes,
+    check_pose,
+    check_q,
+    fk_frames_reference,
+)
 from jaxkin.robot import Robot, validate_robot
 
 #: standard gravity in the world frame [m/s²] (world z up)
@@ -69,6 +75,7 @@ def _prepare(robot: Robot, q, qd, qdd, T_world_base, gravity):
     qd = _check_like_q(qd, "qd", dtype, n)
     qdd = _check_like_q(qdd, "qdd", dtype, n)
     robot = robot.astype(dtype) if robot.dtype != dtype else robot
+    check_angles(robot, q)
     g = _check_gravity(gravity, dtype)
     shapes = dict(q=(q.shape, 1), qd=(qd.shape, 1), qdd=(qdd.shape, 1), gravity=(g.shape, 1))
     if T_world_base is not None:
@@ -143,11 +150,7 @@ def _rnea(robot: Robot, q, qd, qdd, g_base):
 
 @jax.custom_jvp
 def _rnea_fast(robot: Robot, q, qd, qdd, g_base):
-    # the range-tested sin/cos are evaluated on their own (a small (..., n) pair), so that the
-    # recursion is traced once, not once per branch of the test
-    angles = _angles(robot, q)
-    s, c = dispatch(lambda sincos: sincos(angles), angles)
-    return _rnea_soa(robot, q, qd, qdd, g_base, lambda _: (s, c))
+    return dispatch(lambda sincos: _rnea_soa(robot, q, qd, qdd, g_base, sincos))
 
 
 @_rnea_fast.defjvp

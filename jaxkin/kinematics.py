@@ -10,10 +10,12 @@ outermost computation.
 How it is computed fast is :mod:`jaxkin._soa` (``jaxkin bench`` measures it).
 
 Inputs (see the failure contract in the docs): ``q`` float32 or float64 ``(..., n)`` (Python
-sequences become the default float dtype), finite when concrete; ``T_world_base`` a rigid
-transform when concrete (:func:`jaxkin.lie.check_rigid`, the rule ``ik`` applies to its poses);
-batch shapes that broadcast. Results are in ``q``'s dtype. Under ``jit`` values are not checked:
-a NaN angle gives NaN in the outputs that depend on it, a non-rigid base pose is applied as given.
+sequences become the default float dtype), finite when concrete, and every revolute angle
+``q + θ_off`` within 2²⁰ rad (float64) / 2¹³ rad (float32) (:func:`check_angles`);
+``T_world_base`` a rigid transform when concrete (:func:`jaxkin.lie.check_rigid`, the rule
+``ik`` applies to its poses); batch shapes that broadcast. Results are in ``q``'s dtype. Under
+``jit`` values are not checked: a NaN angle, or one beyond that range, gives NaN in the outputs
+that depend on it; a non-rigid base pose is applied as given.
 
 For family ``"ur"`` the structural constants are taken from the family, not from the traced
 ``robot.alpha``: gradients with respect to ``alpha`` (or the zero ``a``/``d`` entries) are not
@@ -26,8 +28,9 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
-from jaxkin import lie
+from jaxkin import _fastmath, lie
 from jaxkin._soa import (
+    _angles,
     _apply_tool,
     _batch_shape,
     _frames,
@@ -82,6 +85,16 @@ def check_q(q, name: str = "q", n: int = N_JOINTS) -> jax.Array:
     return q
 
 
+def check_angles(robot: Robot, q, name: str = "q") -> None:
+    """Raise a ``ValueError`` when concrete joint values put a revolute joint's angle (``q +
+    θ_off`` for a DH arm) beyond the exact range of the sin/cos: 2²⁰ rad in float64, 2¹³ rad
+    in float32 (:mod:`jaxkin._fastmath`). Under ``jit`` nothing is checked: the sin/cos of
+    such an angle are NaN, as for a NaN angle."""
+    th = _angles(robot, q)
+    if _concrete(th):
+        _fastmath.check_range(np.asarray(th)[..., robot.revolute], name)
+
+
 def check_pose(T, name: str = "T_world_base") -> jax.Array:
     """Validate a pose: float32/float64 ``(..., 4, 4)``; when concrete, finite and rigid.
 
@@ -117,6 +130,7 @@ def _prepare(robot: Robot, q, T_world_base):
     validate_robot(robot)
     q = check_q(q, n=robot.n_joints)
     robot = robot.astype(q.dtype) if robot.dtype != q.dtype else robot
+    check_angles(robot, q)
     if T_world_base is not None:
         T_world_base = check_pose(T_world_base).astype(q.dtype)
         check_batch_shapes(q=(q.shape, 1), T_world_base=(T_world_base.shape, 2))
@@ -140,7 +154,7 @@ def fk(robot: Robot, q, T_world_base=None) -> jax.Array:
     """
     robot, q, T_world_base = _prepare(robot, q, T_world_base)
 
-    def run(sincos):  # the range test once for the whole batch, outside the chunks
+    def run(sincos):  # the backend's sin/cos, chosen once for the whole batch
         def kernel(q, T_world_base):
             tool = _apply_tool(robot, _frames(robot, q, T_world_base, sincos)[-1])
             return (_to_matrix(tool, _batch_shape(q, T_world_base), q.dtype),)
@@ -163,7 +177,7 @@ def fk_frames(robot: Robot, q, T_world_base=None) -> jax.Array:
     """
     robot, q, T_world_base = _prepare(robot, q, T_world_base)
 
-    def run(sincos):  # the range test once for the whole batch, outside the chunks
+    def run(sincos):  # the backend's sin/cos, chosen once for the whole batch
         def kernel(q, T_world_base):
             shape = _batch_shape(q, T_world_base)
             frames = _frames(robot, q, T_world_base, sincos)
@@ -190,7 +204,7 @@ def fk_points(robot: Robot, q, T_world_base=None) -> jax.Array:
     """
     robot, q, T_world_base = _prepare(robot, q, T_world_base)
 
-    def run(sincos):  # the range test once for the whole batch, outside the chunks
+    def run(sincos):  # the backend's sin/cos, chosen once for the whole batch
         def kernel(q, T_world_base):
             shape = _batch_shape(q, T_world_base)
             frames = _frames(robot, q, T_world_base, sincos)
@@ -210,7 +224,7 @@ def fk_and_jacobian(robot: Robot, q, T_world_base=None) -> tuple[jax.Array, jax.
     """
     robot, q, T_world_base = _prepare(robot, q, T_world_base)
 
-    def run(sincos):  # the range test once for the whole batch, outside the chunks
+    def run(sincos):  # the backend's sin/cos, chosen once for the whole batch
         def kernel(q, T_world_base):
             frames = _frames(robot, q, T_world_base, sincos)
             tool = _apply_tool(robot, frames[-1])
@@ -238,7 +252,7 @@ def jacobian(robot: Robot, q, T_world_base=None) -> jax.Array:
     """
     robot, q, T_world_base = _prepare(robot, q, T_world_base)
 
-    def run(sincos):  # the range test once for the whole batch, outside the chunks
+    def run(sincos):  # the backend's sin/cos, chosen once for the whole batch
         def kernel(q, T_world_base):
             rows = _jacobian_rows_for(robot, q, T_world_base, sincos)
             return (_stack_rows(rows, _batch_shape(q, T_world_base), q.dtype),)

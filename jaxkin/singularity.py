@@ -63,7 +63,6 @@ Everything here is pure and batched over leading dimensions; sweeps run through
 from __future__ import annotations
 
 import dataclasses
-import functools
 import math
 
 import jax
@@ -71,8 +70,8 @@ import jax.numpy as jnp
 import numpy as np
 
 from jaxkin import inverse, lie
-from jaxkin._fastmath import concrete_in_fast_range, dispatch
-from jaxkin.kinematics import check_pose, check_q, singular_values
+from jaxkin._fastmath import check_range, dispatch
+from jaxkin.kinematics import check_angles, check_pose, check_q, singular_values
 from jaxkin.robot import Robot, check_float_dtype, validate_robot
 from jaxkin.sharding import sharded_map
 
@@ -120,6 +119,7 @@ def _prepare(robot: Robot, q):
     _check_ur(robot)
     q = check_q(q)
     robot = robot.astype(q.dtype) if robot.dtype != q.dtype else robot
+    check_angles(robot, q)
     # the static label would make every preset its own compilation; only `family` matters here
     return dataclasses.replace(robot, name="ur"), q
 
@@ -166,7 +166,7 @@ def _factors_jit(robot: Robot, q):
         w, e, s, _ = _factors_th(robot, *_theta(robot, q), sincos)
         return w, e, s
 
-    return dispatch(body, q + robot.theta_offset)
+    return dispatch(body)
 
 
 @jax.jit
@@ -176,7 +176,7 @@ def _distances_jit(robot: Robot, q):
         _, _, s, grad = _factors_th(robot, *th, sincos)
         return _distances_th(th[1], th[3], s, grad)
 
-    return dispatch(body, q + robot.theta_offset)
+    return dispatch(body)
 
 
 def singularity_factors(robot: Robot, q) -> tuple[jax.Array, jax.Array, jax.Array]:
@@ -224,11 +224,13 @@ def _classify(robot: Robot, q, sigma_min: bool) -> Singularity:
         dist = _distances_th(th[1], th[3], s, grad)
         det = robot.a[1] * robot.a[2] * w * e * s
         nearest = _argmin3(dist[..., 0], dist[..., 1], dist[..., 2])
-        # a non-finite angle (only possible under jit) has NaN distances: no family, no guess
-        nearest = jnp.where(jnp.any(jnp.isnan(dist), axis=-1), -1, nearest).astype(jnp.int32)
+        # a non-finite angle, or one beyond the sin/cos range (only possible under jit), has NaN
+        # factors (and, if non-finite, distances): no family, no guess
+        unknown = jnp.any(jnp.isnan(dist), axis=-1) | jnp.isnan(det)
+        nearest = jnp.where(unknown, -1, nearest).astype(jnp.int32)
         return w, e, s, det, dist, nearest
 
-    w, e, s, det, dist, nearest = dispatch(body, q + robot.theta_offset)
+    w, e, s, det, dist, nearest = dispatch(body)
     sig = singular_values(robot, q)[..., -1] if sigma_min else None
     return Singularity(w, e, s, det, dist, nearest, sig)
 
@@ -318,13 +320,12 @@ def joint_sweep(
             any_ = jnp.sum(jnp.any(near, axis=-2), axis=(1, 2, 3), dtype=jnp.int32)  # (B, K)
             return count, any_, jnp.min(dist, axis=(1, 2, 3))
 
-        return dispatch(body, t2, fast)
+        return dispatch(body)
 
-    # the grid is known here: whether the polynomial sin/cos covers every angle of it
     grid = [
         np.asarray(x) + o for x, o in zip(axes, np.asarray(robot.theta_offset)[1:5], strict=True)
     ]
-    fast = concrete_in_fast_range(jnp.asarray(np.concatenate(grid)))
+    check_range(np.concatenate(grid), "the joint grid")
 
     count, any_, dmin = sharded_map(
         rows, axes[0], chunk_size=chunk_size, devices=devices, progress=progress
@@ -366,7 +367,7 @@ class CartesianMap:
     q: jax.Array
 
 
-def _best_branches(robot: Robot, q_branches, valid, fast=None) -> CartesianMap:
+def _best_branches(robot: Robot, q_branches, valid) -> CartesianMap:
     """Reduce ``q (N, 8, 6)``, ``valid (N, 8)`` to the per-cell :class:`CartesianMap`."""
     q_safe = jnp.where(valid[..., None], q_branches, 0.0)
 
@@ -391,23 +392,16 @@ def _best_branches(robot: Robot, q_branches, valid, fast=None) -> CartesianMap:
             q=jnp.sum(jnp.where(pick[..., None], q_safe, 0.0), axis=-2),
         )
 
-    return dispatch(body, q_safe + robot.theta_offset, fast)
+    return dispatch(body)
 
 
-def _cartesian_cells(robot: Robot, R, T_world_base, p, fast=None):
+def _cartesian_cells(robot: Robot, R, T_world_base, p):
     """One chunk of :func:`cartesian_sweep`: ``p (B, 3)`` → :class:`CartesianMap` of ``(B,)``."""
     n = p.shape[0]
     T = jnp.zeros((n, 4, 4), p.dtype)
     T = T.at[:, :3, :3].set(R).at[:, :3, 3].set(p).at[:, 3, 3].set(1.0)
     q, valid = inverse.ik_analytic(robot, T, T_world_base)
-    return _best_branches(robot, q, valid, fast)
-
-
-# ik_analytic's angles lie inside the joint limits (or are zeros): whether the polynomial sin/cos
-# covers them is known before the sweep; one function object per answer, so each compiles once
-_CARTESIAN_CELLS = {
-    fast: functools.partial(_cartesian_cells, fast=fast) for fast in (True, False, None)
-}
+    return _best_branches(robot, q, valid)
 
 
 def cartesian_sweep(
@@ -456,10 +450,8 @@ def cartesian_sweep(
         )
     robot = dataclasses.replace(robot.astype(p.dtype), name="ur")
     Tb = None if T_world_base is None else check_pose(T_world_base).astype(p.dtype)
-    reach = np.maximum(np.abs(np.asarray(robot.q_min)), np.abs(np.asarray(robot.q_max)))
-    fast = concrete_in_fast_range(jnp.asarray(reach + np.abs(np.asarray(robot.theta_offset))))
     return sharded_map(
-        _CARTESIAN_CELLS[fast],
+        _cartesian_cells,
         p,
         consts=(robot, jnp.asarray(R), Tb),
         chunk_size=chunk_size,

@@ -43,10 +43,11 @@ def _fk_jaxpr(n: int) -> str:
     return str(jax.make_jaxpr(lambda q: jk.fk(robot, q))(shape))
 
 
-def test_large_fk_is_chunked_with_a_range_test_on_cpu_and_one_kernel_on_gpu(monkeypatch):
+def test_large_fk_is_chunked_on_cpu_and_one_kernel_on_gpu(monkeypatch):
     n = 200_000  # well above 4 chunks on the CPU
     on_cpu = _fk_jaxpr(n)
-    assert "cond[" in on_cpu and ("scan[" in on_cpu or "while[" in on_cpu)
+    assert "cond[" not in on_cpu and ("scan[" in on_cpu or "while[" in on_cpu)
+    assert " sin " not in on_cpu and " cos " not in on_cpu  # the polynomial
     monkeypatch.setattr(_backend, "platform", lambda: "gpu")
     on_gpu = _fk_jaxpr(n)
     for primitive in ("cond[", "scan[", "while["):
@@ -82,10 +83,12 @@ def test_gpu_choices_give_the_cpu_numbers(on_gpu):
 
 @pytest.mark.parametrize("dtype, tol", [(np.float64, 1e-15), (np.float32, 2e-7)])
 def test_gpu_sincos_is_xlas_with_the_analytic_derivatives(on_gpu, dtype, tol):
-    x = RNG.uniform(-1e5, 1e5, 4_000).astype(dtype)
+    lim = _fastmath.FAST_RANGE[np.dtype(dtype)]
+    x = RNG.uniform(-lim, lim, 4_000).astype(dtype)
     s, c = _fastmath.sincos(jnp.asarray(x))
     np.testing.assert_allclose(s, np.sin(x.astype(np.float64)), rtol=0, atol=tol)
     np.testing.assert_allclose(c, np.cos(x.astype(np.float64)), rtol=0, atol=tol)
-    assert np.all(np.isnan(_fastmath.sincos(jnp.asarray([np.inf, np.nan], dtype))[0]))
+    beyond = jnp.asarray([np.inf, np.nan, 2 * lim, -1e30], dtype)  # the CPU's range as well
+    assert np.all(np.isnan(_fastmath.sincos(beyond)[0]))
     if dtype == np.float64:
         check_grads(lambda v: jnp.stack(_fastmath.sincos(v)), (jnp.asarray(x[:8]),), 2)

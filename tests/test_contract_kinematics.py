@@ -3,10 +3,12 @@
 Each test covers a class of bad (or merely unusual) input over the whole class, in float32 and
 float64, eagerly and under ``jit``, with batch sizes 0 and 1 among the shapes:
 
-* huge finite joint angles give the pose of that angle (against NumPy's libm in float64 of the
-  same floating-point values), for every function that takes sines of joint angles;
-* NaN/±inf angles: a ``ValueError`` eagerly; under ``jit`` NaN in the outputs that depend on
-  the angle (the rotation block of the pose, every Jacobian entry), other configurations intact;
+* large joint angles up to the exact range of the sin/cos (2²⁰ rad in float64, 2¹³ rad in
+  float32) give the pose of that angle (against NumPy's libm in float64 of the same
+  floating-point values), for every function that takes sines of joint angles;
+* NaN/±inf angles and finite ones beyond that range: a ``ValueError`` eagerly; under ``jit``
+  NaN in the outputs that depend on the angle (the rotation block of the pose, every Jacobian
+  entry), other configurations intact;
 * float16/bfloat16 and integer arrays: a ``ValueError`` naming the argument and the dtype,
   eagerly and under ``jit`` (dtypes are static); Python lists work like arrays;
 * non-rigid base poses: the one rule of :func:`jaxkin.lie.check_rigid` — the same poses that
@@ -33,6 +35,7 @@ import jaxkin as jk
 from jaxkin import dynamics, lie
 from jaxkin import inverse as ik
 from jaxkin import singularity as sg
+from jaxkin._fastmath import FAST_RANGE
 
 DTYPES = [np.float64, np.float32]
 N = 8  # configurations per property example: one compiled shape per dtype
@@ -139,25 +142,26 @@ def _calls_q_only(robot, q):
 
 
 def _angles(dtype):
-    """Angles of every finite magnitude: sign · (1..10) · 10^e, e up to the dtype's range."""
-    top = int(np.log10(np.finfo(dtype).max)) - 1
+    """Angles of every magnitude inside the exact range: sign · (1..10) · 10^e, at most half the
+    range (the DH offsets are added to them)."""
+    lim = float(FAST_RANGE[np.dtype(dtype)]) / 2
     return st.builds(
-        lambda m, e, neg: dtype((-1.0 if neg else 1.0) * (1.0 + 9.0 * m) * 10.0**e),
+        lambda m, e, neg: dtype((-1.0 if neg else 1.0) * min((1.0 + 9.0 * m) * 10.0**e, lim)),
         st.floats(0.0, 1.0),
-        st.integers(-3, top),
+        st.integers(-3, int(np.log10(lim))),
         st.booleans(),
     )
 
 
 # ---------------------------------------------------------------------------------------
-# huge finite angles
+# large angles: exact up to the range, rejected beyond it
 # ---------------------------------------------------------------------------------------
 
 
 @pytest.mark.parametrize("dtype", DTYPES)
 @settings(max_examples=10, deadline=None)
 @given(data=st.data())
-def test_huge_angles_give_the_pose_of_that_angle(dtype, data):
+def test_large_angles_give_the_pose_of_that_angle(dtype, data):
     q = data.draw(hnp.arrays(dtype, (N, 6), elements=_angles(dtype)))
     robot = ROBOTS[dtype]
     Tb = random_pose(np.random.default_rng(0)).astype(dtype)
@@ -171,9 +175,10 @@ def test_huge_angles_give_the_pose_of_that_angle(dtype, data):
 
 
 @pytest.mark.parametrize("dtype", DTYPES)
-def test_huge_angles_eagerly_batch_sizes_0_and_1_and_gradients(dtype):
+def test_large_angles_eagerly_batch_sizes_0_and_1_and_gradients(dtype):
     robot = ROBOTS[dtype]
-    big = np.array([[1e10, -3e8, 2.5e15, 1e20, -7e25, 1e30]], dtype)
+    lim = float(FAST_RANGE[np.dtype(dtype)])
+    big = np.array([[0.9 * lim, -0.7 * lim, 0.5 * lim, 1e3, -0.99 * lim, 0.3 * lim]], dtype)
     Tb = np.eye(4, dtype=dtype)
     tol = 1e-12 if dtype == np.float64 else 5e-6
     ref = _reference(robot, big, Tb)
@@ -182,7 +187,7 @@ def test_huge_angles_eagerly_batch_sizes_0_and_1_and_gradients(dtype):
     np.testing.assert_allclose(jk.jacobian(robot, big), ref["jacobian"], atol=tol)
     assert jk.fk(robot, big[:0]).shape == (0, 4, 4)
     assert jax.jit(jk.jacobian)(robot, big[:0]).shape == (0, 6, 6)
-    # derivatives at a huge angle equal those at the same angle reduced by libm
+    # derivatives at a large angle equal those at the same angle reduced by libm
     reduced = np.arctan2(np.sin(big[0].astype(np.float64)), np.cos(big[0].astype(np.float64)))
     for jac in (jax.jacfwd, jax.jacrev):
         d = jax.jit(jac(lambda x: jk.fk(robot, x)))
@@ -194,6 +199,27 @@ def test_huge_angles_eagerly_batch_sizes_0_and_1_and_gradients(dtype):
     np.testing.assert_allclose(w, np.sin(theta[:, 4]), atol=tol)
     np.testing.assert_allclose(e, np.sin(theta[:, 2]), atol=tol)
     assert np.all(np.isfinite(np.asarray(s)))
+
+
+def _beyond(dtype) -> list:
+    """Finite angles beyond the exact range of ``dtype``: just past it, far past it."""
+    lim = FAST_RANGE[np.dtype(dtype)]
+    return [float(np.nextafter(dtype(lim), dtype(np.inf))), -3.0 * lim, 1e30]
+
+
+@pytest.mark.parametrize("dtype", DTYPES)
+def test_angles_beyond_the_range_are_rejected_eagerly(dtype):
+    """Every public function that takes sines of joint angles names the range and the fix."""
+    for bad in _beyond(dtype):
+        q = np.zeros((1, 6), dtype)
+        q[0, 2] = bad
+        for name, call in {**_calls(ROBOTS[dtype], q), **_calls_q_only(ROBOTS[dtype], q)}.items():
+            _assert_raises(call, name, r"joint angles must satisfy \|angle\| <= 2\*\*(20|13) rad")
+    # the limit itself is inside the range: no error, the pose of that angle
+    q = np.zeros((1, 6), dtype)
+    q[0, 5] = FAST_RANGE[np.dtype(dtype)]
+    ref = _reference(ROBOTS[dtype], q, np.eye(4, dtype=dtype))["fk"]
+    np.testing.assert_allclose(jk.fk(ROBOTS[dtype], q), ref, atol=5e-6)
 
 
 # ---------------------------------------------------------------------------------------
@@ -215,11 +241,14 @@ def test_non_finite_angles_are_rejected_eagerly(dtype, bad):
 @given(
     row=st.integers(0, N - 1),
     joint=st.integers(0, 5),
-    bad=st.sampled_from([np.nan, np.inf, -np.inf]),
+    bad=st.sampled_from([np.nan, np.inf, -np.inf, "beyond", "far"]),
 )
 def test_non_finite_angles_under_jit_give_nan_in_that_configuration(dtype, row, joint, bad):
-    """Under jit nothing can raise: the pose of that configuration has NaN in its rotation
-    block, its Jacobian NaN entries, and every other configuration is computed as usual."""
+    """Under jit nothing can raise: a NaN, infinite or finite angle beyond the exact range gives
+    NaN in the rotation block of that configuration's pose and in its Jacobian, and every other
+    configuration is computed as usual (one code path: bit for bit up to a few eps)."""
+    if isinstance(bad, str):
+        bad = _beyond(dtype)[0 if bad == "beyond" else 2]
     robot = ROBOTS[dtype]
     q = np.random.default_rng(row).uniform(-3, 3, (N, 6)).astype(dtype)
     Tb = jnp.eye(4, dtype=dtype)

@@ -10,7 +10,7 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 from jax.test_util import check_grads
 
-from jaxkin._fastmath import FAST_RANGE, in_fast_range, sincos
+from jaxkin._fastmath import FAST_RANGE, check_range, sincos
 
 # asserted accuracy against numpy.sin/cos in float64 of the same floating-point values: absolute,
 # and relative in units of eps·|value| where |value| > 1e-3 (measured: float64 1.41 and 2.2e-16,
@@ -18,30 +18,34 @@ from jaxkin._fastmath import FAST_RANGE, in_fast_range, sincos
 TOLERANCES = [(np.float64, 4.5e-16, 1.5), (np.float32, 2e-7, 1.5)]
 
 
-def _samples(rng) -> np.ndarray:
-    """Joint-angle range densely, far arguments sparsely, and the quadrant boundaries."""
+def _samples(rng, dtype) -> np.ndarray:
+    """Joint-angle range densely, the rest of the exact range sparsely, its edge, and the
+    quadrant boundaries."""
+    lim = FAST_RANGE[np.dtype(dtype)]
     return np.concatenate(
         [
             rng.uniform(-7.0, 7.0, 200_000),
-            rng.uniform(-1e4, 1e4, 50_000),
+            rng.uniform(-1e4, 1e4, 50_000).clip(-lim, lim),
+            10.0 ** rng.uniform(0.0, np.log10(lim), 5_000) * np.sign(rng.uniform(-1, 1, 5_000)),
+            [lim, -lim, np.nextafter(dtype(lim), dtype(0))],
             np.arange(-64, 65) * (np.pi / 4),
             np.nextafter(np.arange(-16, 17) * (np.pi / 4), np.inf),
             [0.0, -0.0, 1e-300, -1e-30, 5e-8],
         ]
-    )
+    ).astype(dtype)
 
 
-def _huge(rng, dtype) -> np.ndarray:
-    """Every magnitude from 1 to the largest finite value, both signs, and both sides of the
-    fast range's edge."""
+def _beyond(rng, dtype) -> np.ndarray:
+    """Every magnitude past the exact range up to the largest finite value, both signs, and the
+    first float past the edge."""
     top = np.finfo(dtype).max
-    exps = rng.uniform(0.0, np.log10(top), 20_000)
+    lim = FAST_RANGE[np.dtype(dtype)]
+    exps = rng.uniform(np.log10(lim), np.log10(top), 20_000)
     x = np.sign(rng.uniform(-1, 1, exps.size)) * 10.0**exps
-    edge = FAST_RANGE[np.dtype(dtype)]
-    near = [edge, np.nextafter(edge, np.inf), np.nextafter(edge, 0), 2 * edge, top, -top]
-    x = np.concatenate([x, np.asarray(near + [-edge], np.float64).astype(dtype)])
-    x = x.astype(dtype)
-    assert np.all(np.isfinite(x))
+    past = np.nextafter(dtype(lim), dtype(np.inf))
+    x = np.concatenate([x.clip(-top, top), [past, -past, 2 * lim, top, -top]]).astype(dtype)
+    x = x[np.abs(x) > lim]
+    assert np.all(np.isfinite(x)) and x.size > 19_000
     return x
 
 
@@ -63,43 +67,41 @@ _sincos_vmap = jax.jit(jax.vmap(sincos))
 
 @pytest.mark.parametrize(("dtype", "abs_tol", "ulp_tol"), TOLERANCES)
 def test_matches_libm(dtype, abs_tol, ulp_tol):
-    x = _samples(np.random.default_rng(0)).astype(dtype)
+    x = _samples(np.random.default_rng(0), dtype)
     s, c = _sincos_jit(jnp.asarray(x))
     _assert_matches_libm(x, s, c, dtype, abs_tol, ulp_tol)
 
 
-@pytest.mark.parametrize(("dtype", "abs_tol", "ulp_tol"), TOLERANCES)
-def test_huge_arguments_are_reduced_correctly(dtype, abs_tol, ulp_tol):
-    """Every finite argument, up to the largest float: beyond the polynomial's exact range the
-    call falls back to XLA's sin/cos (eagerly, under jit and under vmap alike)."""
-    x = _huge(np.random.default_rng(1), dtype)
-    assert not bool(in_fast_range(jnp.asarray(x)))
+@pytest.mark.parametrize("dtype", [np.float64, np.float32])
+def test_beyond_the_range_is_nan_never_a_wrong_number(dtype):
+    """Past the exact range no angle is reduced: NaN (eagerly, under jit and under vmap), and
+    check_range rejects it, naming the bound."""
+    x = _beyond(np.random.default_rng(1), dtype)
     for f in (sincos, _sincos_jit, _sincos_vmap):
         s, c = f(jnp.asarray(x))
-        _assert_matches_libm(x, s, c, dtype, abs_tol, ulp_tol)
+        assert np.all(np.isnan(np.asarray(s))) and np.all(np.isnan(np.asarray(c)))
+    bits = 20 if dtype == np.float64 else 13
+    with pytest.raises(ValueError, match=rf"\|angle\| <= 2\*\*{bits} rad in {np.dtype(dtype)}"):
+        check_range(x[:3], "q")
+    check_range(_samples(np.random.default_rng(0), dtype), "q")  # the range itself passes
+    check_range(np.array([np.nan, np.inf], dtype), "q")  # finiteness is the callers' check
 
 
 @pytest.mark.parametrize("dtype", [np.float64, np.float32])
-def test_one_far_argument_leaves_the_others_unchanged(dtype):
-    """The fallback changes only the elements it is for: the others keep the polynomial's
-    values (to rounding: the two branches are compiled apart), and non-finite elements give
-    NaN without touching their neighbours."""
+def test_one_bad_argument_leaves_the_others_unchanged(dtype):
+    """One code path: an angle beyond the range, NaN or ±inf gives NaN for that element alone,
+    and every other element keeps its value bit for bit."""
     x = np.random.default_rng(2).uniform(-7, 7, 257).astype(dtype)
     ref = _sincos_jit(jnp.asarray(x))
-    eps = float(np.finfo(dtype).eps)
-    for bad in (1e30, -3e9, np.nan, np.inf, -np.inf):
+    for bad in (1e30, -3e9, float(np.nextafter(dtype(FAST_RANGE[np.dtype(dtype)]), dtype(np.inf))),
+                np.nan, np.inf, -np.inf):  # fmt: skip
         y = x.copy()
         y[100] = dtype(bad)
         got = _sincos_jit(jnp.asarray(y))
-        for g, r, f in zip(got, ref, (np.sin, np.cos), strict=True):
+        for g, r in zip(got, ref, strict=True):
             g = np.asarray(g)
-            np.testing.assert_allclose(
-                np.delete(g, 100), np.delete(np.asarray(r), 100), rtol=0, atol=eps
-            )
-            if np.isfinite(y[100]):
-                assert abs(float(g[100]) - f(np.float64(y[100]))) <= 2e-7
-            else:
-                assert np.isnan(g[100])
+            np.testing.assert_array_equal(np.delete(g, 100), np.delete(np.asarray(r), 100))
+            assert np.isnan(g[100])
 
 
 @settings(max_examples=40, deadline=None)
@@ -110,14 +112,21 @@ def test_one_far_argument_leaves_the_others_unchanged(dtype):
     st.booleans(),
 )
 def test_property_any_magnitude(dtype, mantissa, exponent, negative):
-    """sin/cos of one float of any magnitude, in a fixed-shape batch of ordinary angles."""
+    """sin/cos of one float of any magnitude, in a fixed-shape batch of ordinary angles: libm's
+    value inside the exact range, NaN beyond it; the ordinary angles unaffected."""
     top = np.log10(np.finfo(dtype).max)
     value = (1.0 + 9.0 * mantissa) * 10.0 ** min(exponent, int(top) - 1)
     value = dtype(-value if negative else value)
     x = np.linspace(-3, 3, 8).astype(dtype)
     x[3] = value
     s, c = _sincos_jit(jnp.asarray(x))
-    _assert_matches_libm(x, s, c, dtype, 4.5e-16 if dtype == np.float64 else 2e-7, 1.5)
+    tol = 4.5e-16 if dtype == np.float64 else 2e-7
+    if abs(float(value)) <= FAST_RANGE[np.dtype(dtype)]:
+        _assert_matches_libm(x, s, c, dtype, tol, 1.5)
+    else:
+        assert np.isnan(float(s[3])) and np.isnan(float(c[3]))
+        keep = np.arange(8) != 3
+        _assert_matches_libm(x[keep], np.asarray(s)[keep], np.asarray(c)[keep], dtype, tol, 1.5)
 
 
 def test_unsupported_dtypes_are_rejected():
@@ -126,13 +135,17 @@ def test_unsupported_dtypes_are_rejected():
             sincos(jnp.zeros(3, dtype))
 
 
-def test_vmap_keeps_one_branch_not_a_select_of_both():
-    """Under vmap the range test covers the whole batch, so the polynomial path is not run
-    beside XLA's sin/cos (a per-element select would run both for every element)."""
-    hlo = jax.jit(jax.vmap(sincos)).lower(jnp.zeros((4, 3))).as_text()
-    assert "stablehlo.case" in hlo
-    grad_hlo = jax.jit(jax.vmap(jax.grad(lambda t: sincos(t)[0]))).lower(jnp.zeros(4)).as_text()
-    assert "stablehlo.case" in grad_hlo
+def test_one_code_path_no_branch_in_the_programs():
+    """No run-time branch between two sin/cos paths: the programs of sincos, of its vmap and
+    gradient, and of the kinematics hold no conditional (each kernel is compiled once)."""
+    import jaxkin as jk
+
+    for hlo in (
+        jax.jit(jax.vmap(sincos)).lower(jnp.zeros((4, 3))).as_text(),
+        jax.jit(jax.vmap(jax.grad(lambda t: sincos(t)[0]))).lower(jnp.zeros(4)).as_text(),
+        jax.jit(jk.fk_and_jacobian).lower(jk.ur5e(), jnp.zeros((5, 6))).as_text(),
+    ):
+        assert "stablehlo.case" not in hlo and "stablehlo.if" not in hlo
 
 
 def test_exact_values_and_signs():
@@ -160,8 +173,9 @@ def test_derivatives_are_cos_and_minus_sin():
 
 
 @pytest.mark.parametrize("dtype", [np.float64, np.float32])
-def test_derivatives_at_huge_angles(dtype):
-    x = jnp.asarray(np.array([1e6, -3e12, 1e30, 7.0], dtype))
+def test_derivatives_at_large_angles(dtype):
+    lim = FAST_RANGE[np.dtype(dtype)]
+    x = jnp.asarray(np.array([0.95 * lim, -0.6 * lim, lim, 7.0], dtype))
     ref = np.asarray(x, np.float64)
     tol = 5e-16 if dtype == np.float64 else 2e-7
     ds = jax.grad(lambda t: jnp.sum(sincos(t)[0]))(x)
@@ -169,6 +183,9 @@ def test_derivatives_at_huge_angles(dtype):
     assert ds.dtype == dtype
     np.testing.assert_allclose(ds, np.cos(ref), atol=tol)
     np.testing.assert_allclose(np.diag(dc), -np.sin(ref), atol=tol)
+    beyond = jnp.asarray(np.array([2.0 * lim, 7.0], dtype))
+    g = jax.grad(lambda t: jnp.sum(sincos(t)[0]))(beyond)
+    assert np.isnan(float(g[0])) and float(g[1]) == pytest.approx(np.cos(7.0), abs=tol)
 
 
 def test_check_grads():
