@@ -37,7 +37,6 @@ import jax.numpy as jnp
 import numpy as np
 
 from jaxkin import _backend
-from jaxkin._fastmath import dispatch
 from jaxkin.robot import Robot
 
 # ---------------------------------------------------------------------------------------
@@ -335,13 +334,6 @@ def _jacobian_rows_for(robot: Robot, q, T_world_base, sincos, frames=None):
         return _ur_jacobian_rows(robot, q, T_world_base, sincos)
     frames = _frames(robot, q, T_world_base, sincos) if frames is None else frames
     return _jacobian_rows(frames, _apply_tool(robot, frames[-1]), robot.joint_types)
-
-
-def _with_sincos(robot: Robot, q, body):
-    """``body(sincos)`` with the backend's sin/cos (:func:`jaxkin._fastmath.dispatch`: the
-    polynomial on the CPU; NaN for an angle beyond its exact range)."""
-    del robot, q
-    return dispatch(body)
 
 
 def _angles(robot: Robot, q: jax.Array) -> jax.Array:

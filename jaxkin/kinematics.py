@@ -38,7 +38,6 @@ from jaxkin._soa import (
     _map_chunks,
     _stack_rows,
     _to_matrix,
-    _with_sincos,
 )
 from jaxkin.robot import FLOAT_DTYPES, N_JOINTS, Robot, dh_links, validate_robot
 
@@ -161,7 +160,7 @@ def fk(robot: Robot, q, T_world_base=None) -> jax.Array:
 
         return _map_chunks(kernel, q, T_world_base, [(4, 4)])[0]
 
-    return _with_sincos(robot, q, run)
+    return _fastmath.dispatch(run)
 
 
 def fk_frames(robot: Robot, q, T_world_base=None) -> jax.Array:
@@ -185,7 +184,7 @@ def fk_frames(robot: Robot, q, T_world_base=None) -> jax.Array:
 
         return _map_chunks(kernel, q, T_world_base, [(robot.n_joints + 1, 4, 4)])[0]
 
-    return _with_sincos(robot, q, run)
+    return _fastmath.dispatch(run)
 
 
 def fk_points(robot: Robot, q, T_world_base=None) -> jax.Array:
@@ -213,7 +212,7 @@ def fk_points(robot: Robot, q, T_world_base=None) -> jax.Array:
 
         return _map_chunks(kernel, q, T_world_base, [(robot.n_joints + 2, 3)])[0]
 
-    return _with_sincos(robot, q, run)
+    return _fastmath.dispatch(run)
 
 
 def fk_and_jacobian(robot: Robot, q, T_world_base=None) -> tuple[jax.Array, jax.Array]:
@@ -234,7 +233,7 @@ def fk_and_jacobian(robot: Robot, q, T_world_base=None) -> tuple[jax.Array, jax.
 
         return _map_chunks(kernel, q, T_world_base, [(4, 4), (6, robot.n_joints)])
 
-    return _with_sincos(robot, q, run)
+    return _fastmath.dispatch(run)
 
 
 def jacobian(robot: Robot, q, T_world_base=None) -> jax.Array:
@@ -259,7 +258,7 @@ def jacobian(robot: Robot, q, T_world_base=None) -> jax.Array:
 
         return _map_chunks(kernel, q, T_world_base, [(6, robot.n_joints)])[0]
 
-    return _with_sincos(robot, q, run)
+    return _fastmath.dispatch(run)
 
 
 def jacobian_autodiff(robot: Robot, q, T_world_base=None) -> jax.Array:
@@ -317,7 +316,7 @@ def jacobian_det(robot: Robot, q) -> jax.Array:
         a2, a3, d5 = robot.a[1], robot.a[2], robot.d[4]
         return (a2 * a3) * (s3 * s5) * (a2 * c2 + a3 * c23 + d5 * s234)
 
-    return _with_sincos(robot, q, body)
+    return _fastmath.dispatch(body)
 
 
 _MEASURES = (
