@@ -35,8 +35,8 @@ numbers, the other platform's speed.
 |               | emitters off     |           | programs (the painting study's plan + verify).   |
 |               |                  |           | CPU: XLA's element-wise emitters instead of its  |
 |               |                  |           | MLIR fusion emitters (``xla_cpu_use_fusion_      |
-|               |                  |           | emitters=False``): that program compiles in 15 s |
-|               |                  |           | instead of 24 s and runs in 18 ms, not 25 ms.    |
+|               |                  |           | emitters=False``): that program compiles in 14 s |
+|               |                  |           | instead of 24 s and runs in 21 ms, not 25 ms.    |
 |               |                  |           | GPU/TPU: the backend's defaults.                 |
 
 CPU-only settings outside the table: :data:`XLA_ONE_THREAD` (the CPU client's intra-op pool off)

@@ -147,7 +147,7 @@ def check_range(x, name: str = "q") -> None:
     big = np.isfinite(a) & (np.abs(a) > lim)
     if np.any(big):
         worst = float(np.max(np.abs(a[big])))
-        bits = 20 if a.dtype == np.float64 else 13
+        bits = int(np.log2(lim))
         raise ValueError(
             f"{name}: joint angles must satisfy |angle| <= 2**{bits} rad in {a.dtype} "
             f"({lim:.0f} rad, where the sin/cos reduce exactly), got |angle| = {worst:.6g}; "

@@ -367,6 +367,13 @@ def sample_map(grid: DoorGrid, thickness, xz) -> jax.Array:
     return map_coordinates(thickness, [iz, ix], order=1, mode="nearest")
 
 
+def _zones(scene: Scene, model: SprayModel) -> tuple[float, float]:
+    """The default ``(band, corner_radius)`` [m] of :func:`film_metrics`: the footprint σ at
+    the nominal stand-off, and 3σ (needs a concrete ``model``)."""
+    sigma = float(model.sigma_at(scene.standoff_nominal))
+    return sigma, 3 * sigma
+
+
 def film_metrics(
     scene: Scene,
     grid: DoorGrid,
@@ -396,9 +403,9 @@ def film_metrics(
     """
     model = SprayModel() if model is None else model
     if band is None or corner_radius is None:
-        sigma = float(model.sigma_at(scene.standoff_nominal))
-        band = sigma if band is None else band
-        corner_radius = 3 * sigma if corner_radius is None else corner_radius
+        default_band, default_radius = _zones(scene, model)
+        band = default_band if band is None else band
+        corner_radius = default_radius if corner_radius is None else corner_radius
     thickness = jnp.asarray(thickness)
     line = centre_line(scene, dtype=thickness.dtype)
     V = task.triangle_vertices(scene, thickness.dtype)
@@ -456,10 +463,10 @@ def film_report(scene: Scene, m: dict, model: SprayModel | None = None, grid=Non
     """
     model = SprayModel() if model is None else model
     grid = door_grid(scene, dtype=jnp.asarray(m["p_nozzle"]).dtype) if grid is None else grid
-    sigma = float(model.sigma_at(scene.standoff_nominal))
+    band, corner_radius = _zones(scene, model)
     k = _spray_slice(m["spray"])
     motion = {key: jnp.asarray(m[key][k]) for key in ("t", "spray", "p_nozzle", "z_nozzle")}
-    h, met = _map_and_metrics(scene, model, grid, motion, band=sigma, corner_radius=3 * sigma)
+    h, met = _map_and_metrics(scene, model, grid, motion, band=band, corner_radius=corner_radius)
     um = 1e6
     return dict(
         mean_um=float(met["mean"]) * um,
@@ -473,8 +480,8 @@ def film_report(scene: Scene, m: dict, model: SprayModel | None = None, grid=Non
         peak_stripe_um=float(
             model.peak_stripe(task.nominal_speed(scene), scene.standoff_nominal) * um
         ),
-        band_m=sigma,
-        corner_radius_m=3 * sigma,
+        band_m=band,
+        corner_radius_m=corner_radius,
         x=np.asarray(grid.x),
         z=np.asarray(grid.z),
         thickness_um=np.asarray(h) * um,
