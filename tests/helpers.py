@@ -2,7 +2,9 @@
 
 from __future__ import annotations
 
+import errno
 import os
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -324,3 +326,53 @@ def urscript_problems(text: str) -> list[str]:
     ):
         out.append(f"the program does not end by calling its def: {lines[-1:]!r}")
     return out
+
+
+# ---------------------------------------------------------------------------------------
+# the command line's published runs (tests/test_contract_cli.py, tests/test_paint.py)
+# ---------------------------------------------------------------------------------------
+
+
+def _one_line(capsys, prog: str) -> str:
+    """The single stderr line of a failed command (no traceback)."""
+    err = capsys.readouterr().err
+    lines = err.splitlines()
+    assert len(lines) == 1 and lines[0].startswith(f"{prog}: "), err
+    assert "Traceback" not in err
+    return lines[0]
+
+
+def _publish(parent, files: dict, *, fail_in_body_after=None, name="paint", legacy=()):
+    """One run writing ``files`` (name → bytes), optionally raising after some of them."""
+    from jaxkin.studies import _io
+
+    with _io.RunFolder(parent, name, meta=dict(study="test"), legacy=legacy) as run:
+        for k, (filename, data) in enumerate(files.items()):
+            if fail_in_body_after == k:
+                raise OSError(errno.ENOSPC, "No space left on device")
+            with open(run.path(filename), "wb") as fh:
+                fh.write(data[: len(data) // 2])
+                fh.flush()
+                fh.write(data[len(data) // 2 :])
+    return run.run_id
+
+
+def _published(parent, name="paint"):
+    """(run id, {file: bytes}) of the run published at ``parent/name`` (manifest checked)."""
+    from jaxkin.studies import _io
+
+    link = Path(parent) / name
+    if not os.path.lexists(link):
+        return None, {}
+    manifest = _io.read_run(link)
+    files = {f: (link / f).read_bytes() for f in manifest["files"]}
+    return manifest["run_id"], files
+
+
+def _leftovers(parent, name="paint"):
+    runs = Path(parent) / f".{name}-runs"
+    partial = (
+        [p.name for p in runs.iterdir() if p.name.endswith(".partial")] if runs.exists() else []
+    )
+    links = [p.name for p in Path(parent).glob(f".{name}.*.link")]
+    return partial + links

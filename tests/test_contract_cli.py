@@ -18,6 +18,7 @@ import types
 from pathlib import Path
 
 import pytest
+from helpers import _leftovers, _one_line, _publish, _published
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
@@ -28,15 +29,6 @@ from jaxkin.studies import arms as arms_study
 from jaxkin.studies import paint as paint_study
 from jaxkin.studies import place as place_study
 from jaxkin.studies import singularities as sing_study
-
-
-def _one_line(capsys, prog: str) -> str:
-    """The single stderr line of a failed command (no traceback)."""
-    err = capsys.readouterr().err
-    lines = err.splitlines()
-    assert len(lines) == 1 and lines[0].startswith(f"{prog}: "), err
-    assert "Traceback" not in err
-    return lines[0]
 
 
 @pytest.fixture
@@ -395,38 +387,6 @@ def test_atomic_file_is_complete_or_untouched(tmp_path):
     plain = tmp_path / "plain"
     plain.write_text("x")
     assert path.stat().st_mode == plain.stat().st_mode  # the usual permissions, not 0600
-
-
-def _publish(parent, files: dict, *, fail_in_body_after=None, name="paint", legacy=()):
-    """One run writing ``files`` (name → bytes), optionally raising after some of them."""
-    with _io.RunFolder(parent, name, meta=dict(study="test"), legacy=legacy) as run:
-        for k, (filename, data) in enumerate(files.items()):
-            if fail_in_body_after == k:
-                raise OSError(errno.ENOSPC, "No space left on device")
-            with open(run.path(filename), "wb") as fh:
-                fh.write(data[: len(data) // 2])
-                fh.flush()
-                fh.write(data[len(data) // 2 :])
-    return run.run_id
-
-
-def _published(parent, name="paint"):
-    """(run id, {file: bytes}) of the run published at ``parent/name`` (manifest checked)."""
-    link = Path(parent) / name
-    if not os.path.lexists(link):
-        return None, {}
-    manifest = _io.read_run(link)
-    files = {f: (link / f).read_bytes() for f in manifest["files"]}
-    return manifest["run_id"], files
-
-
-def _leftovers(parent, name="paint"):
-    runs = Path(parent) / f".{name}-runs"
-    partial = (
-        [p.name for p in runs.iterdir() if p.name.endswith(".partial")] if runs.exists() else []
-    )
-    links = [p.name for p in Path(parent).glob(f".{name}.*.link")]
-    return partial + links
 
 
 def test_run_folder_publishes_replaces_and_keeps_only_the_current_run(tmp_path):

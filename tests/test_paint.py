@@ -23,10 +23,9 @@ import numpy as np
 import pinocchio as pin
 import pytest
 import yaml
-from helpers import jtc_problems, urscript_problems
+from helpers import _leftovers, _one_line, _publish, _published, jtc_problems, urscript_problems
 from hypothesis import given, settings
 from hypothesis import strategies as st
-from test_contract_cli import _leftovers, _one_line, _publish, _published
 
 from jaxkin.painting import planner as paint
 from jaxkin.painting.scene import default_scene, robot_for
