@@ -26,40 +26,75 @@ numbers, the other platform's speed.
 |               |                  |           | lanes' state stays in the cache. GPU/TPU: each   |
 |               |                  |           | iteration is a few kernel launches, so as many   |
 |               |                  |           | lanes as targets × seeds (up to 2¹⁷) share them. |
-| `sweep_chunk` | 1000             | 25000     | placement-sweep candidates per device per step   |
-|               |                  |           | (``jaxkin place --chunk``). CPU: bounded memory, |
-|               |                  |           | cache-sized steps. GPU/TPU: fewer, larger steps  |
-|               |                  |           | (a few GB of intermediates for the UR5e's 301    |
-|               |                  |           | via-points).                                     |
-| `xla_options` | MLIR fusion      | none      | XLA compile options of jaxkin's own one-shot     |
-|               | emitters off     |           | programs (the painting study's plan + verify).   |
-|               |                  |           | CPU: XLA's element-wise emitters instead of its  |
-|               |                  |           | MLIR fusion emitters (``xla_cpu_use_fusion_      |
-|               |                  |           | emitters=False``): that program compiles in 14 s |
-|               |                  |           | instead of 24 s and runs in 21 ms, not 25 ms.    |
+| `sweep_chunk` | 128              | 25000     | placement-sweep candidates per device per step   |
+|               |                  |           | (``jaxkin place --chunk``). CPU: one step's      |
+|               |                  |           | per-via-point arrays (128 × 301 float64, 300 kB) |
+|               |                  |           | stay in the core's 512 kB L2 cache: the 10⁵      |
+|               |                  |           | sweep takes 13.5 s in steps of 128, 15.6 s in    |
+|               |                  |           | steps of 64, 22 s in steps of 256 (with the      |
+|               |                  |           | ``placement_xla_options`` below; with XLA's      |
+|               |                  |           | defaults 41 s in steps of 100–150, 61 s in steps |
+|               |                  |           | of 1000).                                        |
+|               |                  |           | GPU/TPU: fewer, larger steps (a few GB of        |
+|               |                  |           | intermediates for the UR5e's 301 via-points).    |
+| `placement_   | YNNPACK fusions  | none      | XLA compile options of the placement sweep's     |
+| xla_options`  | off              |           | program (:func:`jaxkin.painting.optimiser.       |
+|               |                  |           | sweep`). CPU: XLA's YNNPACK library              |
+|               |                  |           | fusions off (``xla_cpu_experimental_ynn_fusion_  |
+|               |                  |           | type`` empty). They take the small reductions    |
+|               |                  |           | (4 × 4 products, 3-vector dot products) out of   |
+|               |                  |           | XLA's fused loops into library calls, which cost |
+|               |                  |           | more than the arithmetic: the 10⁵ sweep takes    |
+|               |                  |           | 13.5 s instead of 43 s (steps of 128) and its    |
+|               |                  |           | step compiles in 4.5 s instead of 8.3 s. (The    |
+|               |                  |           | singularity maps keep XLA's defaults, about 20 % |
+|               |                  |           | faster with the YNNPACK fusions.) GPU/TPU: the   |
+|               |                  |           | backend's defaults.                              |
+| `paint_xla_   | YNNPACK fusions  | none      | the same for the painting study's one program    |
+| options`      | and MLIR fusion  |           | (plan + verify). CPU: also XLA's element-wise    |
+|               | emitters off     |           | emitters instead of its MLIR fusion emitters     |
+|               |                  |           | (``xla_cpu_use_fusion_emitters=False``): that    |
+|               |                  |           | program compiles in 14 s instead of 24 s and     |
+|               |                  |           | runs in 21 ms, not 25 ms; without the YNNPACK    |
+|               |                  |           | fusions in 17.5 ms. (The sweep keeps the fusion  |
+|               |                  |           | emitters: 15 s with them, 17 s without.)         |
 |               |                  |           | GPU/TPU: the backend's defaults.                 |
+
+:func:`compile_options` returns an options choice less any option the installed XLA does not
+know (an older jaxlib has neither), so a program never fails to compile over a speed setting.
 
 CPU-only settings outside the table: :data:`XLA_ONE_THREAD` (the CPU client's intra-op pool off)
 is applied only by the CPU pinning of ``jaxkin bench`` (:func:`jaxkin.studies.bench.pinned_child`);
 ``jaxkin bench --gpu`` runs in its own process without it. jaxkin sets no ``jax_platforms``.
 
-Nothing here sets a flag or changes a global: the table is read, never written.
+Nothing here sets a flag or changes a global: the table is read, never written (the one memo
+is which compile options the installed XLA accepts).
 """
 
 from __future__ import annotations
 
+import functools
+
 import jax
+import numpy as np
 
 #: XLA flags that turn the CPU client's intra-op thread pool off (one core for a pinned benchmark)
 XLA_ONE_THREAD = "--xla_cpu_multi_thread_eigen=false intra_op_parallelism_threads=1"
+
+#: XLA's YNNPACK library fusions off (an empty list of fusion types)
+_NO_YNN = {"xla_cpu_experimental_ynn_fusion_type": ""}
 
 #: ``{choice: {"cpu": value, "accelerator": value}}`` (see the module docstring)
 TABLE = {
     "poly_sincos": {"cpu": True, "accelerator": False},
     "chunk_bytes": {"cpu": 2 << 20, "accelerator": None},
     "lm_lanes": {"cpu": 64, "accelerator": 1 << 17},
-    "sweep_chunk": {"cpu": 1000, "accelerator": 25_000},
-    "xla_options": {"cpu": {"xla_cpu_use_fusion_emitters": False}, "accelerator": {}},
+    "sweep_chunk": {"cpu": 128, "accelerator": 25_000},
+    "placement_xla_options": {"cpu": dict(_NO_YNN), "accelerator": {}},
+    "paint_xla_options": {
+        "cpu": {**_NO_YNN, "xla_cpu_use_fusion_emitters": False},
+        "accelerator": {},
+    },
 }
 
 
@@ -77,3 +112,23 @@ def choice(name: str, platform_: str | None = None):
     where = platform() if platform_ is None else platform_
     value = TABLE[name]["cpu" if where == "cpu" else "accelerator"]
     return dict(value) if isinstance(value, dict) else value  # the table is never written
+
+
+@functools.cache
+def _known(option: str, value) -> bool:
+    """Whether the installed XLA accepts the compile option (one trivial compile per option)."""
+    try:
+        jax.jit(lambda x: x + 1).lower(np.float32(0)).compile(compiler_options={option: value})
+    except Exception:  # an unknown option: XlaRuntimeError / JaxRuntimeError by jax version
+        return False
+    return True
+
+
+def compile_options(name: str) -> dict:
+    """The XLA compile options of the choice ``name`` (``"placement_xla_options"`` or
+    ``"paint_xla_options"``) on the default platform, less those the installed XLA does not
+    know: pass them as ``compiler_options`` to ``jax.jit`` or ``Lowered.compile``."""
+    options = choice(name)
+    if not isinstance(options, dict):
+        raise ValueError(f"name must name a dict of XLA options, got {name!r}")
+    return {k: v for k, v in options.items() if _known(k, v)}

@@ -158,6 +158,7 @@ def sharded_map(
     vectorized: bool = True,
     progress: Callable[[int, int], None] | None = None,
     across_processes: bool = True,
+    compiler_options: dict | None = None,
 ):
     """Evaluate ``fn`` over the leading axis of ``batched_args`` on all devices, in chunks.
 
@@ -191,6 +192,8 @@ def sharded_map(
             returns the whole result (see the module docstring); every process must then make
             the same calls with the same inputs. ``False``: this process sweeps all ``N``
             alone.
+        compiler_options: XLA compile options of the step's program (``jax.jit``'s
+            ``compiler_options``; default XLA's own).
     Returns:
         The pytree ``fn`` returns, leaves NumPy arrays of shape ``(N, ...)`` — equal to
         ``fn(*batched_args)`` up to floating-point reassociation — or ``None`` with a
@@ -233,7 +236,8 @@ def sharded_map(
     batched_fn = (
         fn if vectorized else _vmapped(fn, in_axes=(None,) * n_consts + (0,) * len(batched_args))
     )
-    jitted = jax.jit(batched_fn)  # compiled once per function and chunk shape
+    # compiled once per function, options and chunk shape
+    jitted = jax.jit(batched_fn, compiler_options=compiler_options or None)
     replicated = jax.device_put(consts, NamedSharding(mesh, PartitionSpec()))
 
     def call(flat):
@@ -266,6 +270,8 @@ def sharded_map(
         local = jax.tree_util.tree_map(lambda *ys: np.concatenate(ys, axis=0), *collected)
     else:  # an empty share: shapes of the output from an empty batch
         empty = [np.zeros((0,) + x.shape[1:], x.dtype) for x in host]
-        shapes = jax.eval_shape(lambda flat: call(flat), empty)
+        shapes = jax.eval_shape(
+            lambda flat: batched_fn(*consts, *jax.tree_util.tree_unflatten(treedef, flat)), empty
+        )
         local = jax.tree_util.tree_map(lambda s: np.zeros(s.shape, s.dtype), shapes)
     return local if count == 1 else _gather_shares(local, n_all, count)

@@ -92,3 +92,25 @@ def test_gpu_sincos_is_xlas_with_the_analytic_derivatives(on_gpu, dtype, tol):
     assert np.all(np.isnan(_fastmath.sincos(beyond)[0]))
     if dtype == np.float64:
         check_grads(lambda v: jnp.stack(_fastmath.sincos(v)), (jnp.asarray(x[:8]),), 2)
+
+
+def test_compile_options_keep_what_xla_knows_and_drop_the_rest(monkeypatch):
+    """On the CPU both option sets turn XLA's YNNPACK fusions off (the painting program's also
+    its MLIR fusion emitters) and compile; an option the installed XLA does not know is dropped,
+    not passed on to fail the compilation; a choice that is not a dict of options is refused."""
+    sweep = _backend.compile_options("placement_xla_options")
+    paint = _backend.compile_options("paint_xla_options")
+    assert sweep == {"xla_cpu_experimental_ynn_fusion_type": ""}
+    assert paint == {**sweep, "xla_cpu_use_fusion_emitters": False}
+    for options in (sweep, paint):
+        x = jnp.arange(12.0).reshape(4, 3)
+        f = jax.jit(lambda v: jnp.sum(v * v, axis=-1), compiler_options=options)
+        np.testing.assert_array_equal(f(x), np.sum(np.asarray(x) ** 2, axis=-1))
+    table = {
+        **_backend.TABLE,
+        "placement_xla_options": {"cpu": {"xla_no_such_option": True, **sweep}},
+    }
+    monkeypatch.setattr(_backend, "TABLE", table)
+    assert _backend.compile_options("placement_xla_options") == sweep
+    with pytest.raises(ValueError, match="dict of XLA options"):
+        _backend.compile_options("lm_lanes")

@@ -175,3 +175,20 @@ def test_consts_are_passed_unbatched_and_do_not_recompile():
     np.testing.assert_allclose(per, x @ A.T, rtol=1e-13)
     with pytest.raises(ValueError, match="consts"):
         sharded_map(_affine, x, consts=[A, b])
+
+
+def test_compile_options_reach_the_compiler():
+    """The step's program is compiled with ``compiler_options`` (an option XLA rejects fails the
+    sweep), by default with the backend's choice, and ``{}`` gives XLA's defaults with the same
+    numbers."""
+    x = np.linspace(-1.0, 1.0, 12).reshape(6, 2)
+    with pytest.raises(Exception, match="xla_cpu_experimental_ynn_fusion_type|compile option"):
+        sharded_map(
+            lambda v: v * v,
+            x,
+            compiler_options={"xla_cpu_experimental_ynn_fusion_type": "NO_SUCH_TYPE"},
+        )
+    default = sharded_map(lambda v: jnp.sum(v * v, axis=-1), x, chunk_size=4)
+    plain = sharded_map(lambda v: jnp.sum(v * v, axis=-1), x, chunk_size=4, compiler_options={})
+    np.testing.assert_allclose(default, np.sum(x * x, axis=-1), rtol=1e-15)
+    np.testing.assert_allclose(plain, default, rtol=1e-15)

@@ -755,7 +755,7 @@ def _run(args, argv, clock, log, scene, out_dir, renderers, cache_path) -> int:
     with _common.Stopwatch() as compiling:
         lowered = fn.lower(scene, robot, rated, hold_spin=hold_spin, servo_hz=args.servo_hz)
         done("trace_lower")
-        compiled = lowered.compile(compiler_options=_backend.choice("xla_options"))
+        compiled = lowered.compile(compiler_options=_backend.compile_options("paint_xla_options"))
         done("xla_compile")
     compile_s, compile_cpu_s = compiling.wall_s, compiling.cpu_s
     log(f"compiled plan + verify in {compile_s:.2f} s ({compile_cpu_s:.2f} s CPU)")

@@ -66,7 +66,7 @@ def _parser() -> argparse.ArgumentParser:
     p.add_argument(
         "--chunk",
         type=int,
-        help="sweep candidates per device per step (default: 1000 on a CPU, 25000 on a GPU/TPU)",
+        help="sweep candidates per device per step (default: 128 on a CPU, 25000 on a GPU/TPU)",
     )
     p.add_argument("--branch", type=int, default=None, help="closed-form branch 0..7 (UR)")
     p.add_argument(
