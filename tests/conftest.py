@@ -8,13 +8,12 @@ plan, the LM solver on the UR5e) is compiled by XLA once per run, never taken fr
 run. A study called with ``--cache-dir`` or ``--no-cache`` sets its own cache for the rest of
 that process.
 
-The suite compiles with XLA's backend (LLVM) optimisation level 0, XLA's element-wise (not
-the MLIR fusion) emitters and without XLA's YNNPACK library fusions, ``XLA_FLAGS`` set here
-before JAX starts and inherited by the tests' child processes: the tests' programs are many
-and each runs a few times, and these options cut a program's compile time by about 45 % (the
-UR5e placement objective's gradient: 20 -> 11 s) for a slower run; without the YNNPACK
-fusions ``tests/test_ik.py`` takes 74 s instead of 84 s. The arithmetic is IEEE either way
-(no fast-math); ``JAXKIN_TEST_XLA_OPT=default`` leaves XLA's defaults.
+The suite compiles with XLA's backend (LLVM) optimisation level 0 and XLA's element-wise
+(not the MLIR fusion) emitters, ``XLA_FLAGS`` set here before JAX starts and inherited by the
+tests' child processes: the tests' programs are many and each runs a few times, and these
+options cut a program's compile time by about 45 % (the UR5e placement objective's gradient:
+20 -> 11 s) for a slower run. The arithmetic is IEEE either way (no fast-math);
+``JAXKIN_TEST_XLA_OPT=default`` leaves XLA's defaults.
 """
 
 import os

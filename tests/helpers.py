@@ -10,22 +10,10 @@ import numpy as np
 import pytest
 
 #: the XLA options the suite compiles with (``XLA_FLAGS``, set by tests/conftest.py) ...
-XLA_TEST_OPTIONS = {
-    "xla_backend_optimization_level": 0,
-    "xla_cpu_use_fusion_emitters": False,
-    "xla_cpu_experimental_ynn_fusion_type": "",
-}
+XLA_TEST_OPTIONS = {"xla_backend_optimization_level": 0, "xla_cpu_use_fusion_emitters": False}
 #: ... and XLA's own defaults of the same options, for a test of the arithmetic users get:
-#: ``jax.jit(f).lower(x).compile(compiler_options=XLA_DEFAULTS)`` (the YNNPACK fusion types
-#: are jaxlib 0.10's default list: it compiles the placement sweep to the same program as no
-#: option does)
-XLA_DEFAULTS = {
-    "xla_backend_optimization_level": 2,
-    "xla_cpu_use_fusion_emitters": True,
-    "xla_cpu_experimental_ynn_fusion_type": (
-        "LIBRARY_FUSION_TYPE_INDIVIDUAL_DOT,LIBRARY_FUSION_TYPE_REDUCE"
-    ),
-}
+#: ``jax.jit(f).lower(x).compile(compiler_options=XLA_DEFAULTS)``
+XLA_DEFAULTS = {"xla_backend_optimization_level": 2, "xla_cpu_use_fusion_emitters": True}
 
 
 def slow(reason: str):
