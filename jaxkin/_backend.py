@@ -30,35 +30,37 @@ numbers, the other platform's speed.
 |               |                  |           | (``jaxkin place --chunk``). CPU: one step's      |
 |               |                  |           | per-via-point arrays (128 × 301 float64, 300 kB) |
 |               |                  |           | stay in the core's 512 kB L2 cache: the 10⁵      |
-|               |                  |           | sweep takes 13.5 s in steps of 128, 15.6 s in    |
-|               |                  |           | steps of 64, 22 s in steps of 256 (with the      |
-|               |                  |           | ``placement_xla_options`` below; with XLA's      |
-|               |                  |           | defaults 41 s in steps of 100–150, 61 s in steps |
-|               |                  |           | of 1000).                                        |
-|               |                  |           | GPU/TPU: fewer, larger steps (a few GB of        |
+|               |                  |           | sweep takes 13.5–17 s in steps of 128, 15.6 s in |
+|               |                  |           | steps of 64, 22 s of 256, 24 s of 1000 (without  |
+|               |                  |           | YNNPACK reductions, see below; with XLA's        |
+|               |                  |           | defaults 41 s in steps of 100–150, 61 s of       |
+|               |                  |           | 1000). GPU/TPU: fewer, larger steps (a few GB of |
 |               |                  |           | intermediates for the UR5e's 301 via-points).    |
-| `placement_   | YNNPACK fusions  | none      | XLA compile options of the placement sweep's     |
-| xla_options`  | off              |           | program (:func:`jaxkin.painting.optimiser.       |
-|               |                  |           | sweep`). CPU: XLA's YNNPACK library              |
-|               |                  |           | fusions off (``xla_cpu_experimental_ynn_fusion_  |
-|               |                  |           | type`` empty). They take the small reductions    |
-|               |                  |           | (4 × 4 products, 3-vector dot products) out of   |
-|               |                  |           | XLA's fused loops into library calls, which cost |
-|               |                  |           | more than the arithmetic: the 10⁵ sweep takes    |
-|               |                  |           | 13.5 s instead of 43 s (steps of 128) and its    |
-|               |                  |           | step compiles in 4.5 s instead of 8.3 s. (The    |
+| `placement_   | YNNPACK          | none      | XLA compile options of the placement sweep's     |
+| xla_options`  | reduction        |           | program (:func:`jaxkin.painting.optimiser.       |
+|               | fusions off      |           | sweep`). CPU: XLA's YNNPACK reduction fusions    |
+|               |                  |           | off (``xla_cpu_experimental_ynn_fusion_type``    |
+|               |                  |           | ``INDIVIDUAL_DOT`` only). They take the small    |
+|               |                  |           | reductions (4 × 4 products, 3-vector dot         |
+|               |                  |           | products) out of XLA's fused loops into library  |
+|               |                  |           | calls, which cost more than the arithmetic: the  |
+|               |                  |           | 10⁵ sweep takes 17 s instead of 52 s (steps of   |
+|               |                  |           | 128) and its step compiles in 5 s instead of     |
+|               |                  |           | 9 s. (The                                        |
 |               |                  |           | singularity maps keep XLA's defaults, about 20 % |
 |               |                  |           | faster with the YNNPACK fusions.) GPU/TPU: the   |
 |               |                  |           | backend's defaults.                              |
-| `paint_xla_   | YNNPACK fusions  | none      | the same for the painting study's one program    |
-| options`      | and MLIR fusion  |           | (plan + verify). CPU: also XLA's element-wise    |
-|               | emitters off     |           | emitters instead of its MLIR fusion emitters     |
+| `paint_xla_   | YNNPACK          | none      | the same for the painting study's one program    |
+| options`      | reduction        |           | (plan + verify). CPU: also XLA's element-wise    |
+|               | fusions and MLIR |           | emitters instead of its MLIR fusion emitters     |
+|               | fusion emitters  |           |                                                  |
+|               | off              |           |                                                  |
 |               |                  |           | (``xla_cpu_use_fusion_emitters=False``): that    |
 |               |                  |           | program compiles in 14 s instead of 24 s and     |
 |               |                  |           | runs in 21 ms, not 25 ms; without the YNNPACK    |
-|               |                  |           | fusions in 17.5 ms. (The sweep keeps the fusion  |
-|               |                  |           | emitters: 15 s with them, 17 s without.)         |
-|               |                  |           | GPU/TPU: the backend's defaults.                 |
+|               |                  |           | reduction fusions in 17.5 ms. (The sweep keeps   |
+|               |                  |           | the fusion emitters: 15 s with them, 17 s        |
+|               |                  |           | without.) GPU/TPU: the backend's defaults.       |
 
 :func:`compile_options` returns an options choice less any option the installed XLA does not
 know (an older jaxlib has neither), so a program never fails to compile over a speed setting.
@@ -81,8 +83,10 @@ import numpy as np
 #: XLA flags that turn the CPU client's intra-op thread pool off (one core for a pinned benchmark)
 XLA_ONE_THREAD = "--xla_cpu_multi_thread_eigen=false intra_op_parallelism_threads=1"
 
-#: XLA's YNNPACK library fusions off (an empty list of fusion types)
-_NO_YNN = {"xla_cpu_experimental_ynn_fusion_type": ""}
+#: XLA's YNNPACK reduction fusions off: jaxlib 0.10's default list of YNNPACK fusion types
+#: is ``INDIVIDUAL_DOT,REDUCE``; this keeps the dots (an empty list, every YNNPACK fusion off,
+#: made the placement optimiser's program hang: every XLA thread idle, the result never ready)
+_NO_YNN_REDUCE = {"xla_cpu_experimental_ynn_fusion_type": "LIBRARY_FUSION_TYPE_INDIVIDUAL_DOT"}
 
 #: ``{choice: {"cpu": value, "accelerator": value}}`` (see the module docstring)
 TABLE = {
@@ -90,9 +94,9 @@ TABLE = {
     "chunk_bytes": {"cpu": 2 << 20, "accelerator": None},
     "lm_lanes": {"cpu": 64, "accelerator": 1 << 17},
     "sweep_chunk": {"cpu": 128, "accelerator": 25_000},
-    "placement_xla_options": {"cpu": dict(_NO_YNN), "accelerator": {}},
+    "placement_xla_options": {"cpu": dict(_NO_YNN_REDUCE), "accelerator": {}},
     "paint_xla_options": {
-        "cpu": {**_NO_YNN, "xla_cpu_use_fusion_emitters": False},
+        "cpu": {**_NO_YNN_REDUCE, "xla_cpu_use_fusion_emitters": False},
         "accelerator": {},
     },
 }

@@ -95,12 +95,13 @@ def test_gpu_sincos_is_xlas_with_the_analytic_derivatives(on_gpu, dtype, tol):
 
 
 def test_compile_options_keep_what_xla_knows_and_drop_the_rest(monkeypatch):
-    """On the CPU both option sets turn XLA's YNNPACK fusions off (the painting program's also
-    its MLIR fusion emitters) and compile; an option the installed XLA does not know is dropped,
-    not passed on to fail the compilation; a choice that is not a dict of options is refused."""
+    """On the CPU both option sets keep only the dots of XLA's YNNPACK fusions (the painting
+    program's also turn its MLIR fusion emitters off) and compile; an option the installed XLA
+    does not know is dropped, not passed on to fail the compilation; a choice that is not a dict
+    of options is refused."""
     sweep = _backend.compile_options("placement_xla_options")
     paint = _backend.compile_options("paint_xla_options")
-    assert sweep == {"xla_cpu_experimental_ynn_fusion_type": ""}
+    assert sweep == {"xla_cpu_experimental_ynn_fusion_type": "LIBRARY_FUSION_TYPE_INDIVIDUAL_DOT"}
     assert paint == {**sweep, "xla_cpu_use_fusion_emitters": False}
     for options in (sweep, paint):
         x = jnp.arange(12.0).reshape(4, 3)

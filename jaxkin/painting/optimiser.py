@@ -103,8 +103,9 @@ def sweep(evaluator, Z, *, chunk_size: int | None = None, devices=None, progress
     The candidate axis is split over every local device with
     :func:`jaxkin.sharding.sharded_map` (a 1-D ``Mesh`` and ``NamedSharding``), ``chunk_size``
     candidates per device per step, compiled with the backend's placement options (on the CPU
-    without XLA's YNNPACK fusions, three times faster); ``progress(done, N)``, if given, is
-    called on the host after each step. Returns a dict of NumPy arrays with leading axis ``N``.
+    without XLA's YNNPACK reduction fusions, three times faster); ``progress(done, N)``, if
+    given, is called on the host after each step. Returns a dict of NumPy arrays with leading
+    axis ``N``.
     """
     Z = np.asarray(Z)
     if Z.ndim != 2 or Z.shape[1] != N_VARS:
