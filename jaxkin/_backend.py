@@ -37,26 +37,24 @@ numbers, the other platform's speed.
 |               |                  |           | 1000). GPU/TPU: fewer, larger steps (a few GB of |
 |               |                  |           | intermediates for the UR5e's 301 via-points).    |
 | `placement_   | YNNPACK          | none      | XLA compile options of the placement sweep's     |
-| xla_options`  | reduction        |           | program (:func:`jaxkin.painting.optimiser.       |
-|               | fusions off      |           | sweep`). CPU: XLA's YNNPACK reduction fusions    |
-|               |                  |           | off (``xla_cpu_experimental_ynn_fusion_type``    |
+| xla_options`  | reduction        |           | program                                          |
+|               | fusions off      |           | (:func:`jaxkin.painting.optimiser.sweep`). CPU:  |
+|               |                  |           | XLA's YNNPACK reduction fusions off              |
+|               |                  |           | (``xla_cpu_experimental_ynn_fusion_type``        |
 |               |                  |           | ``INDIVIDUAL_DOT`` only). They take the small    |
 |               |                  |           | reductions (4 × 4 products, 3-vector dot         |
 |               |                  |           | products) out of XLA's fused loops into library  |
 |               |                  |           | calls, which cost more than the arithmetic: the  |
 |               |                  |           | 10⁵ sweep takes 17 s instead of 52 s (steps of   |
-|               |                  |           | 128) and its step compiles in 5 s instead of     |
-|               |                  |           | 9 s. (The                                        |
-|               |                  |           | singularity maps keep XLA's defaults, about 20 % |
-|               |                  |           | faster with the YNNPACK fusions.) GPU/TPU: the   |
-|               |                  |           | backend's defaults.                              |
+|               |                  |           | 128) and its step compiles in 5 s instead of 9   |
+|               |                  |           | s. (The singularity maps keep XLA's defaults,    |
+|               |                  |           | about 20 % faster with the YNNPACK fusions.)     |
+|               |                  |           | GPU/TPU: the backend's defaults.                 |
 | `paint_xla_   | YNNPACK          | none      | the same for the painting study's one program    |
 | options`      | reduction        |           | (plan + verify). CPU: also XLA's element-wise    |
 |               | fusions and MLIR |           | emitters instead of its MLIR fusion emitters     |
-|               | fusion emitters  |           |                                                  |
-|               | off              |           |                                                  |
-|               |                  |           | (``xla_cpu_use_fusion_emitters=False``): that    |
-|               |                  |           | program compiles in 14 s instead of 24 s and     |
+|               | fusion emitters  |           | (``xla_cpu_use_fusion_emitters=False``): that    |
+|               | off              |           | program compiles in 14 s instead of 24 s and     |
 |               |                  |           | runs in 21 ms, not 25 ms; without the YNNPACK    |
 |               |                  |           | reduction fusions in 17.5 ms. (The sweep keeps   |
 |               |                  |           | the fusion emitters: 15 s with them, 17 s        |

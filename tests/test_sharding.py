@@ -12,6 +12,7 @@ import numpy as np
 import pytest
 from helpers import run_on_four_cpu_devices
 
+from jaxkin import _backend
 from jaxkin.sharding import device_mesh, process_slice, shard_rows, sharded_map
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -179,8 +180,7 @@ def test_consts_are_passed_unbatched_and_do_not_recompile():
 
 def test_compile_options_reach_the_compiler():
     """The step's program is compiled with ``compiler_options`` (an option XLA rejects fails the
-    sweep), by default with the backend's choice, and ``{}`` gives XLA's defaults with the same
-    numbers."""
+    sweep), by default with XLA's own; the placement sweep's options give the same numbers."""
     x = np.linspace(-1.0, 1.0, 12).reshape(6, 2)
     with pytest.raises(Exception, match="xla_cpu_experimental_ynn_fusion_type|compile option"):
         sharded_map(
@@ -189,6 +189,9 @@ def test_compile_options_reach_the_compiler():
             compiler_options={"xla_cpu_experimental_ynn_fusion_type": "NO_SUCH_TYPE"},
         )
     default = sharded_map(lambda v: jnp.sum(v * v, axis=-1), x, chunk_size=4)
-    plain = sharded_map(lambda v: jnp.sum(v * v, axis=-1), x, chunk_size=4, compiler_options={})
+    options = _backend.compile_options("placement_xla_options")
+    tuned = sharded_map(
+        lambda v: jnp.sum(v * v, axis=-1), x, chunk_size=4, compiler_options=options
+    )
     np.testing.assert_allclose(default, np.sum(x * x, axis=-1), rtol=1e-15)
-    np.testing.assert_allclose(plain, default, rtol=1e-15)
+    np.testing.assert_allclose(tuned, default, rtol=1e-15)
