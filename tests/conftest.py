@@ -14,8 +14,13 @@ tests' child processes: the tests' programs are many and each runs a few times, 
 options cut a program's compile time by about 45 % (the UR5e placement objective's gradient:
 20 -> 11 s) for a slower run. The arithmetic is IEEE either way (no fast-math);
 ``JAXKIN_TEST_XLA_OPT=default`` leaves XLA's defaults.
+
+``JAXKIN_TEST_COMPILE_LOG=<folder>`` (set by the speed benchmark's suite row) makes every test
+process write, at its end, the seconds JAX spent tracing, lowering and compiling with XLA
+(JAX's own duration events) into ``<folder>/<pid>.json``: what the suite's time is made of.
 """
 
+import json
 import os
 import shutil
 import tempfile
@@ -52,7 +57,29 @@ def pytest_configure(config):
     jax.config.update("jax_persistent_cache_min_compile_time_secs", 1.0)
 
 
+_COMPILE_ENV = "JAXKIN_TEST_COMPILE_LOG"
+#: JAX's duration events (jax._src.dispatch) -> the key written for them
+COMPILE_EVENTS = {
+    "/jax/core/compile/jaxpr_trace_duration": "trace_s",
+    "/jax/core/compile/jaxpr_to_mlir_module_duration": "lower_s",
+    "/jax/core/compile/backend_compile_duration": "xla_compile_s",
+}
+_compile_seconds = dict.fromkeys(COMPILE_EVENTS.values(), 0.0)
+
+
+def _on_duration(event: str, duration: float, **_) -> None:
+    if event in COMPILE_EVENTS:
+        _compile_seconds[COMPILE_EVENTS[event]] += float(duration)
+
+
+if os.environ.get(_COMPILE_ENV):
+    jax.monitoring.register_event_duration_secs_listener(_on_duration)
+
+
 def pytest_unconfigure(config):
+    if os.environ.get(_COMPILE_ENV):
+        path = Path(os.environ[_COMPILE_ENV]) / f"{os.getpid()}.json"
+        path.write_text(json.dumps(_compile_seconds))
     for path in _created:
         shutil.rmtree(path, ignore_errors=True)
 

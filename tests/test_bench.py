@@ -216,11 +216,15 @@ def test_speed_rows_check_the_peers_and_render(monkeypatch):
     fk = bench_speed.fk_rows(calls=10, log=lambda *_: None)
     numpy_row = {r["library"]: r for r in fk}["NumPy"]
     assert numpy_row["check_max_abs"] <= 1e-12 and numpy_row["median_us"] > 0
+    sync = bench_speed.sync_rows(calls=10, rows=("fk",))  # a child with synchronous dispatch
+    assert sync["async_dispatch"] is False and set(sync) == {"fk", "async_dispatch"}
+    sync_numpy = {r["library"]: r for r in sync["fk"]}["NumPy"]
+    assert sync_numpy["check_max_abs"] <= 1e-12 and sync["fk"][0]["median_us"] > 0
     dyn = bench_speed.dynamics_rows(n=500, log=lambda *_: None)
     assert dyn[1]["max_abs_diff_nm"] <= 1e-10 and dyn[0]["ns_per_config"] > 0
     sweep = dict(candidates=100_000, via_points=301, chunk=1000, devices=1, first_chunk_s=2.0,
                  seconds=29.0, cpu_seconds=50.0, feasible=7)  # fmt: skip
-    data = dict(closed_form=cf, fk=fk, dynamics=dyn, sweep=sweep)
+    data = dict(closed_form=cf, fk=fk, sync=sync, dynamics=dyn, sweep=sweep)
     data["targets"] = bench_speed.targets(data)
     sweep_target = data["targets"][-1]
     assert sweep_target["met"] and sweep_target["measured"] == 29.0
@@ -229,4 +233,26 @@ def test_speed_rows_check_the_peers_and_render(monkeypatch):
                   environment=_common.environment())  # fmt: skip
     md = tables_bench.bench_speed({"bench_speed": record})
     assert "100 000 candidates × 301 via-points" in md and "| 29.0 |" in md
-    assert md.count("\n|") >= 9 and "inverse dynamics, 500 UR5e configurations" in md
+    assert md.count("\n|") >= 11 and "inverse dynamics, 500 UR5e configurations" in md
+    assert "FK, one call on 301 configurations [µs], median (min), synchronous CPU dispatch" in md
+    assert "(median), synchronous CPU dispatch: ≤ 30 µs" in md
+
+
+def test_suite_processes_report_their_compile_seconds(tmp_path):
+    """``JAXKIN_TEST_COMPILE_LOG`` (the speed benchmark's suite row): a test process writes the
+    seconds JAX spent tracing, lowering and compiling (here one small test, no cache)."""
+    import os
+    import subprocess
+    import sys
+    from pathlib import Path
+
+    root = Path(__file__).resolve().parents[1]
+    env = dict(os.environ, JAXKIN_TEST_COMPILE_LOG=str(tmp_path), JAXKIN_TEST_CACHE="off")
+    test = "tests/test_fastmath.py::test_exact_values_and_signs"
+    proc = subprocess.run([sys.executable, "-m", "pytest", "-q", "-n", "0", "-p",
+                           "no:cacheprovider", test], cwd=root, env=env, capture_output=True,
+                          text=True)  # fmt: skip
+    assert proc.returncode == 0, proc.stdout[-2000:]
+    (part,) = [json.loads(p.read_text()) for p in tmp_path.glob("*.json")]
+    assert set(part) == {"trace_s", "lower_s", "xla_compile_s"}
+    assert part["xla_compile_s"] > 0 and part["trace_s"] > 0 and part["lower_s"] > 0

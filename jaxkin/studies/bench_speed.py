@@ -13,6 +13,11 @@ work, the peer's time on the same inputs in the same run:
   dispatch included: the median (the target) and the minimum over ``CALLS`` calls, beside
   jaik's ``jit(vmap(fk))`` and NumPy's batched DH products; each checked against jaxkin's
   poses (1e-9).
+* **synchronous dispatch** — the closed-form and FK rows again, peers included, in a child
+  process whose CPU client runs each call on the calling thread
+  (``jax_cpu_enable_async_dispatch=False``, :func:`sync_rows`): JAX's default hands every call
+  to a dispatch thread, which costs tens of µs on a call this small. A caller that makes
+  single small calls and waits on each can choose it (before JAX's first computation).
 * **inverse dynamics** — ``jk.inverse_dynamics`` on 30 100 UR5e configurations (float64, 2 kg
   payload) beside the same recursion written with stacked arrays and prefix sums (the
   implementation it replaced; the tests keep it as their second implementation), per
@@ -190,6 +195,34 @@ def fk_rows(calls: int, log=print) -> list[dict]:
     return rows
 
 
+ASYNC_FLAG = "jax_cpu_enable_async_dispatch"
+_SYNC_CHILD = """
+import json, sys
+import jax
+jax.config.update({flag!r}, False)
+from jaxkin.studies import _common, bench_speed
+_common.enable_x64()
+log = lambda *a: print(*a, file=sys.stderr)
+out = {{k: getattr(bench_speed, k + "_rows")({calls}, log=log) for k in {rows!r}}}
+out["async_dispatch"] = bool(jax.config.read({flag!r}))
+print(json.dumps(out))
+"""
+
+
+def sync_rows(calls: int, rows=("closed_form", "fk"), root: Path = ROOT) -> dict:
+    """:func:`closed_form_rows` and :func:`fk_rows` (``rows``) in a child process with
+    synchronous CPU dispatch (``jax_cpu_enable_async_dispatch=False``: read once, when the CPU
+    client is created, hence the child): ``{row: [rows], "async_dispatch": False}``."""
+    code = _SYNC_CHILD.format(flag=ASYNC_FLAG, calls=int(calls), rows=tuple(rows))
+    env = dict(os.environ, PYTHONPATH=str(root))
+    proc = subprocess.run([sys.executable, "-c", code], env=env, cwd=root, capture_output=True,
+                          text=True)  # fmt: skip
+    if proc.returncode != 0:
+        raise RuntimeError(f"the synchronous-dispatch child failed ({proc.returncode}):\n"
+                           f"{proc.stderr[-4000:]}")  # fmt: skip
+    return json.loads(proc.stdout.strip().splitlines()[-1])
+
+
 def dynamics_rows(n: int = 30_100, log=print) -> list[dict]:
     """Inverse dynamics of ``n`` UR5e configurations (float64, 2 kg payload): the unrolled
     struct-of-arrays recursion every caller gets, beside the same sums with stacked
@@ -291,14 +324,25 @@ def paint_row(log=print) -> dict:
 
 
 def suite_row(log=print) -> dict:
-    """``python -m pytest -q`` (the README's test command) in a subprocess, wall time."""
-    t0 = time.perf_counter()
-    proc = subprocess.run(
-        [sys.executable, "-m", "pytest", "-q"], cwd=ROOT, capture_output=True, text=True
-    )
+    """``python -m pytest -q`` (the README's test command) in a subprocess: wall time, CPU
+    time (every process of the run), and the seconds the test processes spent in JAX's trace,
+    lowering and XLA compilation (summed over the processes, from the suite's
+    ``JAXKIN_TEST_COMPILE_LOG``; the tests' own child processes are in the CPU time only)."""
+    with tempfile.TemporaryDirectory(prefix="jaxkin-suite-compile-") as logs:
+        env = dict(os.environ, JAXKIN_TEST_COMPILE_LOG=logs)
+        cpu0 = resource.getrusage(resource.RUSAGE_CHILDREN)
+        t0 = time.perf_counter()
+        proc = subprocess.run([sys.executable, "-m", "pytest", "-q"], cwd=ROOT, env=env,
+                              capture_output=True, text=True)  # fmt: skip
+        wall = time.perf_counter() - t0
+        cpu1 = resource.getrusage(resource.RUSAGE_CHILDREN)
+        parts = [json.loads(p.read_text()) for p in Path(logs).glob("*.json")]
     lines = proc.stdout.strip().splitlines()
     row = dict(
-        seconds=time.perf_counter() - t0,
+        seconds=wall,
+        cpu_s=(cpu1.ru_utime - cpu0.ru_utime) + (cpu1.ru_stime - cpu0.ru_stime),
+        processes=len(parts),
+        **{k: sum(p.get(k, 0.0) for p in parts) for k in ("trace_s", "lower_s", "xla_compile_s")},
         exit_code=proc.returncode,
         summary=lines[-1] if lines else "",
     )
@@ -320,6 +364,15 @@ def targets(data: dict) -> list[dict]:
     if "fk" in data:
         add("FK, one call on 301 configurations (median, dispatch included)",
             data["fk"][0]["median_us"], TARGETS["fk_dispatch_us"], "µs")  # fmt: skip
+    if "sync" in data:
+        sync = data["sync"]
+        if "closed_form" in sync:
+            ms = sync["closed_form"][0]["median_us"] / 1e3
+            add("closed form, one call (median), synchronous CPU dispatch", ms,
+                TARGETS["closed_form_ms"], "ms")  # fmt: skip
+        if "fk" in sync:
+            add("FK, one call on 301 configurations (median), synchronous CPU dispatch",
+                sync["fk"][0]["median_us"], TARGETS["fk_dispatch_us"], "µs")  # fmt: skip
     if "sweep" in data:
         add("placement sweep, 10⁵ candidates × 301 via-points", data["sweep"]["seconds"],
             TARGETS["sweep_s"], "s")  # fmt: skip
@@ -331,7 +384,7 @@ def targets(data: dict) -> list[dict]:
     return out
 
 
-ROWS = ("closed_form", "fk", "dynamics", "sweep", "paint")
+ROWS = ("closed_form", "fk", "sync", "dynamics", "sweep", "paint")
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -354,6 +407,8 @@ def main(argv: list[str] | None = None) -> int:
         data["closed_form"] = closed_form_rows(args.calls)
     if "fk" in args.rows:
         data["fk"] = fk_rows(args.calls)
+    if "sync" in args.rows:
+        data["sync"] = sync_rows(args.calls)
     if "dynamics" in args.rows:
         data["dynamics"] = dynamics_rows()
     if "sweep" in args.rows:

@@ -466,6 +466,14 @@ def bench_speed(records: dict) -> str:
         us = _speed_peer_cells(d["fk"], "median_us", 1.0, lambda x: f"{x:.1f}")
         rows.append(["FK, one call on 301 configurations, dispatch included [µs], median (min)",
                      us[0].split(": ", 1)[1], "; ".join(us[1:]) or "—"])  # fmt: skip
+    for key, label, scale, fmt in (
+        ("closed_form", "closed form, one call [ms], median (min)", 1e-3, "{:.3f}"),
+        ("fk", "FK, one call on 301 configurations [µs], median (min)", 1.0, "{:.1f}"),
+    ):
+        if key in d.get("sync", {}):
+            cells = _speed_peer_cells(d["sync"][key], "median_us", scale, fmt.format)
+            rows.append([f"{label}, synchronous CPU dispatch", cells[0].split(": ", 1)[1],
+                         "; ".join(cells[1:]) or "—"])  # fmt: skip
     if "dynamics" in d:
         fast, ref = d["dynamics"]
         rows.append([
@@ -490,7 +498,14 @@ def bench_speed(records: dict) -> str:
         rows.append(["`jaxkin paint`, whole command, filled compilation cache [s]",
                      f"{p['warm']['wall_s']:.1f}", "—"])  # fmt: skip
     if "suite" in d:
-        rows.append(["test suite, `python -m pytest -q` [s]", f"{d['suite']['seconds']:.0f}", "—"])
+        t = d["suite"]
+        label = "test suite, `python -m pytest -q` [s]"
+        if "xla_compile_s" in t:
+            jax_s = t["trace_s"] + t["lower_s"]
+            label += (f" ({t['cpu_s']:.0f} CPU-s; in the test processes, "
+                      f"{t['xla_compile_s']:.0f} s of XLA compilation and "
+                      f"{jax_s:.0f} s of JAX tracing and lowering)")  # fmt: skip
+        rows.append([label, f"{t['seconds']:.0f}", "—"])
     table = markdown_table(["work", "jaxkin", "peers, same inputs, same run"], rows, "lrl")
     targets = markdown_table(
         ["target", "measured", "met"],
