@@ -16,6 +16,9 @@ numbers, the other platform's speed.
 |               |                  |           | :mod:`jaxkin._fastmath` vectorises (2.6 ns).     |
 |               |                  |           | GPU/TPU: sin/cos are vectorised device           |
 |               |                  |           | intrinsics; the polynomial only adds registers.  |
+| `poly_atan2`  | True             | False     | the same for ``atan2`` (:func:`jaxkin._fastmath. |
+|               |                  |           | atan2`): a library call per element on the CPU,  |
+|               |                  |           | a device intrinsic on a GPU/TPU.                 |
 | `chunk_bytes` | 2 MiB            | None      | output bytes per chunk of a large FK/Jacobian    |
 |               |                  |           | batch (:mod:`jaxkin._soa`). CPU: about the L2    |
 |               |                  |           | cache, so each row pass stays in it. GPU/TPU     |
@@ -67,12 +70,15 @@ CPU-only settings outside the table: :data:`XLA_ONE_THREAD` (the CPU client's in
 is applied only by the CPU pinning of ``jaxkin bench`` (:func:`jaxkin.studies.bench.pinned_child`);
 ``jaxkin bench --gpu`` runs in its own process without it. jaxkin sets no ``jax_platforms``.
 
-Nothing here sets a flag or changes a global: the table is read, never written (the one memo
-is which compile options the installed XLA accepts).
+Nothing here sets a flag: the table is read, never written (the one memo is which compile
+options the installed XLA accepts). :func:`override` changes a choice for the traces made
+inside it (a benchmark's ablation rows); a trace keeps the choices it was made with, so only
+functions traced afresh inside it see the change.
 """
 
 from __future__ import annotations
 
+import contextlib
 import functools
 
 import jax
@@ -89,6 +95,7 @@ _NO_YNN_REDUCE = {"xla_cpu_experimental_ynn_fusion_type": "LIBRARY_FUSION_TYPE_I
 #: ``{choice: {"cpu": value, "accelerator": value}}`` (see the module docstring)
 TABLE = {
     "poly_sincos": {"cpu": True, "accelerator": False},
+    "poly_atan2": {"cpu": True, "accelerator": False},
     "chunk_bytes": {"cpu": 2 << 20, "accelerator": None},
     "lm_lanes": {"cpu": 64, "accelerator": 1 << 17},
     "sweep_chunk": {"cpu": 128, "accelerator": 25_000},
@@ -111,6 +118,8 @@ def choice(name: str, platform_: str | None = None):
     :func:`platform`); every platform other than ``"cpu"`` takes the accelerator's value."""
     if name not in TABLE:
         raise ValueError(f"name must be one of {sorted(TABLE)}, got {name!r}")
+    if name in _OVERRIDES:
+        return _OVERRIDES[name]
     where = platform() if platform_ is None else platform_
     value = TABLE[name]["cpu" if where == "cpu" else "accelerator"]
     return dict(value) if isinstance(value, dict) else value  # the table is never written
@@ -134,3 +143,23 @@ def compile_options(name: str) -> dict:
     if not isinstance(options, dict):
         raise ValueError(f"name must name a dict of XLA options, got {name!r}")
     return {k: v for k, v in options.items() if _known(k, v)}
+
+
+_OVERRIDES: dict = {}
+
+
+@contextlib.contextmanager
+def override(**choices):
+    """Within the ``with`` block, :func:`choice` returns these values (keys of :data:`TABLE`)
+    on every platform: for ablation rows that trace a function afresh with one choice
+    switched. Existing traces (and the jit caches of jaxkin's functions) are not affected."""
+    bad = sorted(set(choices) - set(TABLE))
+    if bad:
+        raise ValueError(f"override takes names among {sorted(TABLE)}, got {bad}")
+    saved = dict(_OVERRIDES)
+    _OVERRIDES.update(choices)
+    try:
+        yield
+    finally:
+        _OVERRIDES.clear()
+        _OVERRIDES.update(saved)

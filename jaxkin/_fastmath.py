@@ -166,3 +166,111 @@ def sincos(x: jax.Array) -> tuple[jax.Array, jax.Array]:
     if np.dtype(x.dtype) not in FAST_RANGE:
         raise ValueError(f"sincos needs float32 or float64, got dtype {x.dtype}")
     return dispatch(lambda sc: sc(x))
+
+
+# ---------------------------------------------------------------------------------------
+# atan2
+# ---------------------------------------------------------------------------------------
+
+# fdlibm's atan polynomial (s_atan.c, |t| < 7/16) and Cephes' atanf (|t| ≤ tan π/8)
+_ATAN_64 = (
+    3.33333333333329318027e-01,
+    -1.99999999998764832476e-01,
+    1.42857142725034663711e-01,
+    -1.11111104054623557880e-01,
+    9.09088713343650656196e-02,
+    -7.69187620504482999495e-02,
+    6.66107313738753120669e-02,
+    -5.83357013379057348645e-02,
+    4.97687799461593236017e-02,
+    -3.65315727442169155270e-02,
+    1.62858201153657823623e-02,
+)
+_ATAN_32 = (-3.33329491539e-1, 1.99777106478e-1, -1.38776856032e-1, 8.05374449538e-2)
+_TAN_PI_8 = 0.41421356237309504880
+
+
+def _split(x: float, dtype):
+    """``x`` as ``hi + lo`` in ``dtype`` (``hi`` = ``x`` rounded, ``lo`` the rest rounded)."""
+    hi = np.asarray(x, dtype)
+    return float(hi), float(np.asarray(x - float(hi), dtype))
+
+
+# π/4, π/2, π as (hi, lo) pairs per dtype (the float64 ones are fdlibm's atanhi/atanlo, pi_lo)
+_PI_PARTS = {
+    np.dtype(np.float64): {
+        "pio4": (7.85398163397448278999e-01, 3.06161699786838301793e-17),
+        "pio2": (1.57079632679489655800e00, 6.12323399573676603587e-17),
+        "pi": (3.1415926535897931160e00, 1.2246467991473531772e-16),
+    },
+    np.dtype(np.float32): {
+        k: _split(v, np.float32)
+        for k, v in (("pio4", np.pi / 4), ("pio2", np.pi / 2), ("pi", np.pi))
+    },
+}
+
+
+def _atan2_poly(y, x):
+    """``atan2(y, x)`` from one reduction to ``|t| ≤ tan(π/8)`` and one polynomial, every
+    quadrant and the IEEE special values by selects (no branch, no library call)."""
+    wide = x.dtype == jnp.float64
+    parts = _PI_PARTS[np.dtype(x.dtype)]
+    ax, ay = jnp.abs(x), jnp.abs(y)
+    both_inf = jnp.isinf(ax) & jnp.isinf(ay)
+    ax = jnp.where(both_inf, 1.0, ax)
+    ay = jnp.where(both_inf, 1.0, ay)
+    swap = ay > ax
+    num, den = jnp.minimum(ax, ay), jnp.maximum(ax, ay)  # 0 ≤ num ≤ den
+    den_safe = jnp.where(den > 0, den, 1.0)
+    mid = num > _TAN_PI_8 * den  # atan(num/den) = π/4 + atan((num − den)/(num + den))
+    big = den > (2.0**1000 if wide else 2.0**120)  # scaled by 1/4 (exact) so num + den is finite
+    n4, d4 = jnp.where(big, 0.25 * num, num), jnp.where(big, 0.25 * den, den)
+    t = jnp.where(mid, (n4 - d4) / jnp.where(mid, n4 + d4, 1.0), num / den_safe)
+    z = t * t
+    if wide:
+        w = z * z  # fdlibm's even/odd split of the polynomial
+        c = _ATAN_64
+        s1 = z * (c[0] + w * (c[2] + w * (c[4] + w * (c[6] + w * (c[8] + w * c[10])))))
+        s2 = w * (c[1] + w * (c[3] + w * (c[5] + w * (c[7] + w * c[9]))))
+        r = t - t * (s1 + s2)
+    else:
+        r = t + (t * z) * _horner(z, _ATAN_32)
+    hi, lo = parts["pio4"]
+    a = jnp.where(mid, hi + (r + lo), r)  # atan(num / den) in [0, π/4]
+    hi, lo = parts["pio2"]
+    a = jnp.where(swap, (hi - a) + lo, a)  # atan(ay / ax) in [0, π/2]
+    hi, lo = parts["pi"]
+    a = jnp.where(jnp.signbit(x), (hi - a) + lo, a)  # x < 0 or x = −0: π − that
+    a = jnp.where(jnp.isnan(x) | jnp.isnan(y), jnp.nan, a)
+    return jnp.where(jnp.signbit(y), -a, a)
+
+
+@jax.custom_jvp
+def atan2_poly(y, x):
+    """:func:`atan2` by the polynomial, whatever the backend (see :func:`atan2`)."""
+    return _atan2_poly(y, x)
+
+
+@atan2_poly.defjvp
+def _atan2_poly_jvp(primals, tangents):
+    (y, x), (dy, dx) = primals, tangents
+    r2 = x * x + y * y  # the derivative of jnp.arctan2 (NaN at the origin, as there)
+    return atan2_poly(y, x), (x * dy - y * dx) / r2
+
+
+def atan2(y, x) -> jax.Array:
+    """``atan2(y, x)`` elementwise [rad, in ``[−π, π]``] for float32 or float64 arrays of one
+    shape and dtype (broadcast first).
+
+    On the CPU (``poly_atan2`` of :mod:`jaxkin._backend`), where XLA's ``atan2`` is a scalar
+    library call, a vectorisable polynomial: the quotient of the smaller by the larger of
+    ``|x|, |y|`` is reduced to ``|t| ≤ tan(π/8)`` (``π/4 + atan((n − d)/(n + d))`` above it),
+    ``atan t`` is fdlibm's degree-23 odd polynomial (float64) or Cephes' ``atanf`` (float32),
+    and the octant is restored with π/4, π/2 and π in two parts each. Within 2 ulp of
+    ``numpy.arctan2`` (asserted in ``tests/test_fastmath.py`` over every quadrant and
+    magnitude), and equal to it for ±0, ±inf and NaN. Elsewhere ``jnp.arctan2``. Derivatives:
+    ``(x·dy − y·dx) / (x² + y²)`` either way.
+    """
+    if not _backend.choice("poly_atan2"):
+        return jnp.arctan2(y, x)
+    return atan2_poly(y, x)

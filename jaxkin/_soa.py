@@ -166,11 +166,21 @@ def _dh_frames(robot: Robot, q: jax.Array, T_world_base, sincos):
     joint (:func:`jaxkin._fastmath.sincos`).
     """
     s, c = sincos(q + robot.theta_offset)
+    n = robot.n_joints
+    return _dh_frames_cs(
+        robot, [c[..., i] for i in range(n)], [s[..., i] for i in range(n)], T_world_base
+    )
+
+
+def _dh_frames_cs(robot: Robot, c, s, T_world_base):
+    """:func:`_dh_frames` from ``cos θ_i``, ``sin θ_i`` given as two lists of ``n`` scalars
+    (arrays of the batch shape, ``θ = q + θ_offset``): the DH chain's one law, also fed by a
+    closed form that already holds each joint's cosine and sine."""
     frame = _base_frame(T_world_base)
     frames = [frame]
     for i, (sa, ca, a, d) in enumerate(_dh_structure(robot)):
         x, y, z, o = frame
-        ci, si = c[..., i], s[..., i]
+        ci, si = c[i], s[i]
         u = _lin((ci, x), (si, y))
         w = _lin((ci, y), (_neg(si), x))
         frame = (

@@ -36,6 +36,16 @@ def test_the_cpu_takes_the_cpu_column_and_the_rest_the_accelerator_column(monkey
         _backend.choice("chunk")
 
 
+def test_override_switches_a_choice_inside_and_restores_it():
+    with _backend.override(poly_atan2=False):
+        assert _backend.choice("poly_atan2") is False
+        assert "stablehlo.atan2" in jax.jit(_fastmath.atan2).lower(Q[:, 0], Q[:, 1]).as_text()
+    assert _backend.choice("poly_atan2") is True
+    with pytest.raises(ValueError, match="override takes names among"):
+        with _backend.override(poly_atan=False):
+            pass
+
+
 def _fk_jaxpr(n: int) -> str:
     """The jaxpr of FK of ``n`` float32 configurations, traced afresh."""
     robot = ROBOT.astype(jnp.float32)

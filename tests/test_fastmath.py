@@ -10,7 +10,8 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 from jax.test_util import check_grads
 
-from jaxkin._fastmath import FAST_RANGE, check_range, sincos
+from jaxkin import _backend
+from jaxkin._fastmath import FAST_RANGE, atan2, atan2_poly, check_range, sincos
 
 # asserted accuracy against numpy.sin/cos in float64 of the same floating-point values: absolute,
 # and relative in units of eps·|value| where |value| > 1e-3 (measured: float64 1.41 and 2.2e-16,
@@ -249,3 +250,71 @@ def test_chunked_large_batches_match_per_configuration(dtype):
     assert T.shape == (1, n, 4, 4) and J.shape == (1, n, 6, 6)
     np.testing.assert_allclose(T[0, -5:], jk.fk(robot, q[0, -5:]), atol=tol)
     np.testing.assert_allclose(J[0, :5], jk.jacobian(robot, q[0, :5]), atol=tol)
+
+
+# ---------------------------------------------------------------------------------------
+# atan2
+# ---------------------------------------------------------------------------------------
+
+_atan2_jit = jax.jit(atan2_poly)
+# asserted accuracy against numpy.arctan2 of the same floating-point values, in ulp of the
+# result's dtype where the result is a normal number (measured: float64 2.0, float32 3.0 —
+# numpy's own float32 arctan2 is 1.4 ulp from the float64 one)
+ATAN2_ULP = [(np.float64, 2.0), (np.float32, 3.0)]
+
+
+def _atan2_samples(rng, dtype) -> tuple[np.ndarray, np.ndarray]:
+    """Every quadrant and octant at ordinary magnitudes, quotients near tan(π/8), 1 and 0,
+    and pairs at every magnitude up to the largest float (no subnormals: XLA's CPU code
+    flushes them to zero)."""
+    n = 20_000
+    y, x = rng.normal(size=(2, n))
+    t = np.tan(np.pi / 8) * (1 + rng.uniform(-1e-6, 1e-6, n))
+    e = np.log10(np.finfo(dtype).max) - 0.01
+    lo = np.log10(np.finfo(dtype).tiny) + 0.01
+    mag = 10.0 ** rng.uniform(lo, e, (2, n)) * rng.choice([-1.0, 1.0], (2, n))
+    ys = np.concatenate([y, t * x, x, 1e-9 * x, mag[0], [1e308, 3e38, 1.0]])
+    xs = np.concatenate([x, x, x * (1 + 1e-12), x, mag[1], [0.9e308, 2.7e38, -1.0]])
+    with np.errstate(over="ignore"):
+        return ys.astype(dtype), xs.astype(dtype)
+
+
+@pytest.mark.parametrize("dtype, ulp_tol", ATAN2_ULP)
+def test_atan2_matches_numpy(dtype, ulp_tol):
+    y, x = _atan2_samples(np.random.default_rng(3), dtype)
+    finite = np.isfinite(y) & np.isfinite(x)
+    y, x = y[finite], x[finite]
+    got = np.asarray(_atan2_jit(jnp.asarray(y), jnp.asarray(x)))
+    assert got.dtype == dtype
+    ref = np.arctan2(y.astype(np.float64), x.astype(np.float64))
+    normal = np.abs(ref) >= np.finfo(dtype).tiny
+    ulp = np.spacing(np.abs(ref[normal]).astype(dtype)).astype(np.float64)
+    err = np.abs(got[normal].astype(np.float64) - ref[normal]) / ulp
+    assert err.max() <= ulp_tol, f"max error {err.max():.2f} ulp"
+    assert np.all(np.abs(got[~normal]) <= np.finfo(dtype).tiny)  # flushed to ±0
+
+
+@pytest.mark.parametrize("dtype", [np.float64, np.float32])
+def test_atan2_special_values_are_numpys(dtype):
+    vals = np.array([0.0, -0.0, 1.0, -1.0, 2.5, np.inf, -np.inf, np.nan], dtype)
+    y, x = (a.ravel() for a in np.meshgrid(vals, vals))
+    got = np.asarray(_atan2_jit(jnp.asarray(y), jnp.asarray(x)))
+    ref = np.arctan2(y, x)
+    nan = np.isnan(ref)
+    assert np.array_equal(np.isnan(got), nan)
+    np.testing.assert_allclose(got[~nan], ref[~nan], rtol=2 * np.finfo(dtype).eps, atol=0)
+    assert np.array_equal(np.signbit(got[~nan]), np.signbit(ref[~nan]))  # ±0, ±π
+
+
+def test_atan2_derivatives_and_backend_choice():
+    rng = np.random.default_rng(4)
+    y, x = (jnp.asarray(v) for v in rng.normal(size=(2, 16)))
+    dy, dx = jax.vmap(jax.grad(atan2_poly, argnums=(0, 1)))(y, x)
+    r2 = np.asarray(x * x + y * y)
+    np.testing.assert_allclose(dy, np.asarray(x) / r2, rtol=1e-14)
+    np.testing.assert_allclose(dx, -np.asarray(y) / r2, rtol=1e-14)
+    check_grads(atan2_poly, (y, x), order=2, modes=("fwd", "rev"))
+    # the CPU takes the polynomial, an accelerator XLA's own (both the same numbers here)
+    expected = _backend.choice("poly_atan2")
+    hlo = jax.jit(atan2).lower(y, x).as_text()
+    assert ("stablehlo.atan2" in hlo) != expected

@@ -243,7 +243,15 @@ if "optimiser" in MODE:  # 5 starts over 4 devices (padded) vs one device
     )
     a = run(Z[:5])
     b = run(Z[:5], devices=jax.devices()[:1])
-    out["diff_opt"] = max(float(np.abs(a[k] - b[k]).max()) for k in ("z", "objective", "history"))
+
+    def rel(k):  # relative to max(1, |value|): an unconverged step's objective is ~1e5 (penalties)
+        x, y = np.asarray(a[k], float), np.asarray(b[k], float)
+        assert np.array_equal(np.isinf(x), np.isinf(y)), k  # a start with no converged step: inf
+        x, y = np.where(np.isinf(x), 0.0, x), np.where(np.isinf(y), 0.0, y)
+        return float((np.abs(x - y) / np.maximum(1.0, np.abs(x))).max())
+
+    out["diff_opt"] = max(rel(k) for k in ("z", "objective", "history"))
+    out["same_converged"] = bool(np.array_equal(a["step_converged"], b["step_converged"]))
     out["n_opt"] = len(a["z"])
 print(json.dumps(out))
 """
@@ -266,10 +274,11 @@ def test_sharded_optimiser_equals_unsharded_on_4_cpu_devices():
     res = _run_on_4_devices("optimiser")
     # equal up to floating-point reassociation (other batch shapes vectorise differently) and
     # the LM path's stopping point (its 1e-12 tolerances), which Adam's normalised steps (m/√v)
-    # carry into z as up to 2·lr·steps: with lr 0.02 measured 5.6e-9, 2.4e-7 and 7.7e-4 in
-    # three runs, hence lr 1e-6 here. A start paired with another start's result differs by
-    # ~1e-1.
-    assert res["n_opt"] == 5 and res["diff_opt"] <= 1e-6, res
+    # carry into z as up to 2·lr·steps, hence lr 1e-6 here. Relative to max(1, |value|): two of
+    # the five starts never converge, and their penalised objectives (~7e5) come from LM
+    # iterates that stopped short, where rounding is amplified (measured 1.2e-8 relative, 8e-3
+    # absolute). A start paired with another start's result differs by ~1e-1.
+    assert res["n_opt"] == 5 and res["same_converged"] and res["diff_opt"] <= 1e-6, res
 
 
 # --------------------------------------------------------------------------------------------

@@ -64,6 +64,8 @@ def _as_float(x, name: str) -> jax.Array:
             raise ValueError(
                 f"{name} must be an array (or a nested list of numbers): {err}"
             ) from None
+    elif isinstance(x, jax.Array) and np.dtype(x.dtype) in _FLOAT_DTYPES:
+        return x  # the common case, without a copy or a conversion
     elif not isinstance(x, jax.Array):
         x = np.asarray(x)
         if x.dtype == object:
@@ -84,18 +86,25 @@ def _is_concrete(x) -> bool:
 
 def _rigidity_errors(T: jax.Array):
     """``(|R·Rᵀ − I|_max, |det R − 1|, |last row − (0, 0, 0, 1)|_max)``, each ``(...)``: the
-    traced (jnp) form of :func:`jaxkin.lie.rigid_errors`."""
-    R = T[..., :3, :3]
-    err_orth = jnp.max(
-        jnp.abs(_mm(R, jnp.swapaxes(R, -1, -2)) - jnp.eye(3, dtype=T.dtype)), (-2, -1)
-    )
+    traced (jnp) form of :func:`jaxkin.lie.rigid_errors`, written entry by entry (XLA fuses it
+    into one elementwise loop; a batched 3×3 product becomes a library call per block)."""
+    R = [[T[..., i, j] for j in range(3)] for i in range(3)]
+    errs = []
+    for i in range(3):
+        for j in range(i, 3):  # R·Rᵀ is symmetric
+            g = R[i][0] * R[j][0] + R[i][1] * R[j][1] + R[i][2] * R[j][2]
+            errs.append(jnp.abs(g - 1.0) if i == j else jnp.abs(g))
     det = (
-        R[..., 0, 0] * (R[..., 1, 1] * R[..., 2, 2] - R[..., 1, 2] * R[..., 2, 1])
-        - R[..., 0, 1] * (R[..., 1, 0] * R[..., 2, 2] - R[..., 1, 2] * R[..., 2, 0])
-        + R[..., 0, 2] * (R[..., 1, 0] * R[..., 2, 1] - R[..., 1, 1] * R[..., 2, 0])
+        R[0][0] * (R[1][1] * R[2][2] - R[1][2] * R[2][1])
+        - R[0][1] * (R[1][0] * R[2][2] - R[1][2] * R[2][0])
+        + R[0][2] * (R[1][0] * R[2][1] - R[1][1] * R[2][0])
     )
-    err_row = jnp.max(jnp.abs(T[..., 3, :] - jnp.asarray([0.0, 0.0, 0.0, 1.0], T.dtype)), -1)
-    return err_orth, jnp.abs(det - 1.0), err_row
+    row = [jnp.abs(T[..., 3, k] - (1.0 if k == 3 else 0.0)) for k in range(4)]
+    return (
+        functools.reduce(jnp.maximum, errs),
+        jnp.abs(det - 1.0),
+        functools.reduce(jnp.maximum, row),
+    )
 
 
 def _rigid(T: jax.Array) -> jax.Array:
@@ -107,16 +116,31 @@ def _rigid(T: jax.Array) -> jax.Array:
     return (e1 <= atol) & (e2 <= atol) & (e3 <= atol) & jnp.all(jnp.isfinite(T), axis=(-2, -1))
 
 
-def _check_target(T, name: str = "T_target") -> jax.Array:
-    """Dtype and shape checks always; for concrete input :func:`jaxkin.lie.check_rigid` (every
-    finite block a rigid transform; NaN blocks are allowed: they are reported through the
-    failure flags). Traced input is checked by :func:`_rigid` inside the solvers instead."""
+def _check_target(T, name: str = "T_target", *, rigid: bool = True) -> jax.Array:
+    """Dtype and shape checks always; for concrete input and ``rigid``
+    :func:`jaxkin.lie.check_rigid` (every finite block a rigid transform; NaN blocks are
+    allowed: they are reported through the failure flags). Traced input is checked by
+    :func:`_rigid` inside the solvers instead; a solver that returns that check's verdict calls
+    :func:`_raise_if_not_rigid` after the solve and passes ``rigid=False`` here."""
     T = _as_float(T, name)
     if T.ndim < 2 or T.shape[-2:] != (4, 4):
         raise ValueError(f"{name} must have shape (..., 4, 4), got {tuple(T.shape)}")
-    if _is_concrete(T):
+    if rigid and _is_concrete(T):
         lie.check_rigid(T, name, skip_non_finite=True)
     return T
+
+
+def _not_rigid_any(T: jax.Array, rigid: jax.Array) -> jax.Array:
+    """Scalar bool: some finite block of ``T`` fails :func:`_rigid` (whose result is ``rigid``)."""
+    return jnp.any(jnp.all(jnp.isfinite(T), axis=(-2, -1)) & ~rigid)
+
+
+def _raise_if_not_rigid(T, not_rigid, name: str = "T_target") -> None:
+    """The deferred :func:`_check_target` of concrete ``T``: where the solve found a finite
+    non-rigid block (``not_rigid``, from :func:`_not_rigid_any`), :func:`jaxkin.lie.check_rigid`
+    names it. Waits for the solve (one scalar read) only for concrete ``T``."""
+    if _is_concrete(T) and bool(not_rigid):
+        lie.check_rigid(T, name, skip_non_finite=True)
 
 
 def _n_joints(robot: Robot) -> int:

@@ -2,24 +2,27 @@
 
 from __future__ import annotations
 
+import functools
 import math
 
 import jax
 import jax.numpy as jnp
 import numpy as np
 
+from jaxkin._fastmath import atan2
+from jaxkin._soa import _UR_SIN_COS_ALPHA, _add, _apply_tool, _dh_frames_cs, _mul, _neg
 from jaxkin.angles import wrap as _wrap
 from jaxkin.angles import wrap_into_limits as _wrap_into_limits
 from jaxkin.inverse._common import (
     _as_float,
-    _base_target,
     _broadcast_batches,
     _check_q_like,
     _check_robot,
     _check_target,
     _is_concrete,
     _jit,
-    _mm,
+    _not_rigid_any,
+    _raise_if_not_rigid,
     _require_ur,
     _rigid,
 )
@@ -40,25 +43,40 @@ BRANCH_LABELS: tuple[str, ...] = tuple(
 _BRANCH_SIGNS = tuple((s, w, e) for s in (1.0, -1.0) for w in (1.0, -1.0) for e in (1.0, -1.0))
 
 
-def _soa_dh(c, s, d, a, alpha):
-    """A DH transform from ``cos θ, sin θ`` as a struct-of-arrays pair (rows of R, p)."""
-    ca, sa = jnp.cos(alpha), jnp.sin(alpha)
-    zero = jnp.zeros_like(c)
-    R = ((c, -s * ca, s * sa), (s, c * ca, -c * sa), (zero, sa + zero, ca + zero))
-    return R, (a * c, a * s, d + zero)
+def _soa_dh(c, s, d, a, i):
+    """DH transform ``i`` (0-based) of the UR family from ``cos θ, sin θ`` as a struct-of-arrays
+    pair (rows of R, p); the family's structural ``(sin α, cos α)`` (:mod:`jaxkin._soa`) are
+    Python numbers, so their zeros and ones fold at trace time."""
+    sa, ca = _UR_SIN_COS_ALPHA[i]
+    R = (
+        (c, _neg(_mul(s, ca)), _mul(s, sa)),
+        (s, _mul(c, ca), _neg(_mul(c, sa))),
+        (0.0, sa, ca),
+    )
+    return R, (_mul(a, c), _mul(a, s), d)
 
 
 def _soa_mul(A, B):
     (Ra, pa), (Rb, pb) = A, B
-    R = tuple(tuple(sum(Ra[i][k] * Rb[k][j] for k in range(3)) for j in range(3)) for i in range(3))
-    p = tuple(sum(Ra[i][k] * pb[k] for k in range(3)) + pa[i] for i in range(3))
+    R = tuple(
+        tuple(_dot3([Ra[i][k] for k in range(3)], [Rb[k][j] for k in range(3)]) for j in range(3))
+        for i in range(3)
+    )
+    p = tuple(_add(_dot3(Ra[i], pb), pa[i]) for i in range(3))
     return R, p
+
+
+def _dot3(u, v):
+    acc = 0.0
+    for a, b in zip(u, v, strict=True):
+        acc = _add(acc, _mul(a, b))
+    return acc
 
 
 def _soa_inv(A):
     R, p = A
     Rt = tuple(tuple(R[j][i] for j in range(3)) for i in range(3))
-    return Rt, tuple(-sum(Rt[i][k] * p[k] for k in range(3)) for i in range(3))
+    return Rt, tuple(_neg(_dot3(Rt[i], p)) for i in range(3))
 
 
 @jax.custom_jvp
@@ -94,11 +112,10 @@ def _closed_form(robot: Robot, R, p, signs):
     tol = 1e3 * eps
     d1, d4, d5, d6 = robot.d[0], robot.d[3], robot.d[4], robot.d[5]
     a2, a3 = robot.a[1], robot.a[2]
-    alpha = robot.alpha
     sig_s, sig_w, sig_e = signs
     # θ1: the wrist centre p05 = p − d6·z6 lies at distance d4 from the shoulder's plane
     p05x, p05y = p[0] - d6 * R[0][2], p[1] - d6 * R[1][2]
-    r = jnp.hypot(p05x, p05y)
+    r = _norm2(p05x, p05y)
     r_safe = jnp.where(r > 0, r, 1.0)
     c_psi, s_psi = p05x / r_safe, p05y / r_safe
     c_phi_raw = d4 / r_safe
@@ -116,10 +133,10 @@ def _closed_form(robot: Robot, R, p, signs):
     # |sin θ5| = hypot(x6, y6), accurate near the wrist singularity where acos(c5) is not. Its
     # direction is uncertain by ~eps/|sin θ5|, but an error δ in θ6 moves the tool by only
     # ~|sin θ5|·δ (θ4 absorbs the rest), so it is used down to |sin θ5| ~ 100·eps.
-    A1 = _soa_dh(c1, s1, d1, 0.0, alpha[0])
+    A1 = _soa_dh(c1, s1, d1, 0.0, 0)
     y6_raw = -R[0][1] * s1 + R[1][1] * c1
     x6_raw = R[0][0] * s1 - R[1][0] * c1
-    h6 = jnp.hypot(x6_raw, y6_raw)
+    h6 = _norm2(x6_raw, y6_raw)
     s5 = sig_w * h6
     singular6 = h6 <= 1e2 * eps
     h6 = jnp.where(singular6, 1.0, h6)
@@ -127,7 +144,7 @@ def _closed_form(robot: Robot, R, p, signs):
     c6 = jnp.where(singular6, c6, sig_w * x6_raw / h6)
     s6 = jnp.where(singular6, s6, sig_w * y6_raw / h6)
     # the planar 2R problem (joints 2, 3) for frame 1 → frame 4
-    A56 = _soa_mul(_soa_dh(c5, s5, d5, 0.0, alpha[4]), _soa_dh(c6, s6, d6, 0.0, alpha[5]))
+    A56 = _soa_mul(_soa_dh(c5, s5, d5, 0.0, 4), _soa_dh(c6, s6, d6, 0.0, 5))
     T14 = _soa_mul(_soa_mul(_soa_inv(A1), (R, p)), _soa_inv(A56))
     px, py = T14[1][0], T14[1][1]
     L2 = px * px + py * py
@@ -138,22 +155,43 @@ def _closed_form(robot: Robot, R, p, signs):
     # T14's origin in frame 1 is a2·e(θ2) + a3·e(θ2 + θ3): θ2 = atan2(py, px) − atan2(v, u)
     u, v = a2 + a3 * c3, a3 * s3
     X2, Y2 = px * u + py * v, py * u - px * v
-    h2 = jnp.hypot(X2, Y2)
+    h2 = _norm2(X2, Y2)
     h2 = jnp.where(h2 > 0, h2, 1.0)
     c2, s2 = X2 / h2, Y2 / h2
     # frame 4's x-axis in frame 3: frame 1's rotated by −(θ2 + θ3) about z (α2 = α3 = 0)
     c23, s23 = c2 * c3 - s2 * s3, s2 * c3 + c2 * s3
     x4x, x4y = T14[0][0][0], T14[0][1][0]
-    theta = (
-        jnp.arctan2(s1, c1),
-        jnp.arctan2(Y2, X2),
-        jnp.arctan2(s3, c3),
-        jnp.arctan2(c23 * x4y - s23 * x4x, c23 * x4x + s23 * x4y),
-        jnp.arctan2(s5, c5),
-        jnp.arctan2(s6, c6),
-    )
+    C4, S4 = c23 * x4x + s23 * x4y, c23 * x4y - s23 * x4x
+    # (cos θ_i, sin θ_i) up to a positive factor (θ_i = atan2 of the pair), and the unit pairs
+    # (θ1, θ3, θ6 are unit by construction; θ4, θ5 only where the solution is exact)
+    directions = ((c1, s1), (X2, Y2), (c3, s3), (C4, S4), (c5, s5), (c6, s6))
+    unit = ((c1, s1), (c2, s2), (c3, s3), _unit(C4, S4), _unit(c5, s5), (c6, s6))
     ok = ok1 & ok5 & ok3 & (L2 > 0)
-    return theta, ok, (c_phi_raw, c5_raw, c3_raw)
+    return directions, unit, ok, (c_phi_raw, c5_raw, c3_raw)
+
+
+@jax.custom_jvp
+def _norm2(x, y):
+    """``sqrt(x² + y²)`` without ``hypot``'s rescaling (a division per element): the closed
+    form's pairs are lengths of an arm and unit-vector components, far from overflow. A zero
+    (not NaN) derivative at the origin (an exact shoulder or wrist singularity)."""
+    return jnp.sqrt(x * x + y * y)
+
+
+@_norm2.defjvp
+def _norm2_jvp(primals, tangents):
+    (x, y), (dx, dy) = primals, tangents
+    n = _norm2(x, y)
+    pos = n > 0
+    return n, jnp.where(pos, (x * dx + y * dy) / jnp.where(pos, n, 1.0), 0.0)
+
+
+def _unit(c, s):
+    """``(c, s) / hypot(c, s)``: the cosine and sine of ``atan2(s, c)`` ((1, 0) for (0, 0))."""
+    h = jnp.sqrt(c * c + s * s)
+    good = h > 0
+    h = jnp.where(good, h, 1.0)
+    return jnp.where(good, c / h, 1.0), jnp.where(good, s / h, 0.0)
 
 
 def _wrist_singular_theta6(robot: Robot, R, p, A1, singular6):
@@ -169,8 +207,8 @@ def _wrist_singular_theta6(robot: Robot, R, p, A1, singular6):
     (Ra, pa) = _soa_inv(A1)
     p05 = tuple(p[i] - d6 * R[i][2] for i in range(3))
     # the wrist centre in frame 1 (x1, y1 span the arm's plane), with safe values elsewhere
-    X = sum(Ra[0][k] * p05[k] for k in range(3)) + pa[0]
-    Y = sum(Ra[1][k] * p05[k] for k in range(3)) + pa[1]
+    X = _add(_dot3(Ra[0], p05), pa[0])
+    Y = _add(_dot3(Ra[1], p05), pa[1])
     X = jnp.where(singular6, X, 1.0)
     Y = jnp.where(singular6, Y, 0.0)
     rho2 = X * X + Y * Y
@@ -185,44 +223,72 @@ def _wrist_singular_theta6(robot: Robot, R, p, A1, singular6):
     sg = _sqrt_1m(cg)
     ux, uy = cg * ex - sg * ey, cg * ey + sg * ex  # z4 in frame 1: the radial unit turned by γ
     R1 = A1[0]
-    z4 = tuple(R1[i][0] * ux + R1[i][1] * uy for i in range(3))
-    s6 = -sum(z4[i] * R[i][0] for i in range(3))
-    c6 = -sum(z4[i] * R[i][1] for i in range(3))
-    h = jnp.hypot(c6, s6)
+    z4 = tuple(_add(_mul(R1[i][0], ux), _mul(R1[i][1], uy)) for i in range(3))
+    s6 = _neg(_dot3(z4, [R[i][0] for i in range(3)]))
+    c6 = _neg(_dot3(z4, [R[i][1] for i in range(3)]))
+    h = _norm2(c6, s6)
     good = singular6 & (h > 0)
     h = jnp.where(good, h, 1.0)
     return jnp.where(good, c6 / h, 1.0), jnp.where(good, s6 / h, 0.0)
 
 
-def _ur_solutions(robot: Robot, T06: jax.Array, branch: int | None = None):
-    """DH joint angles of the flange pose ``T06 (..., 4, 4)`` (base frame): every branch,
-    ``θ (..., 8, 6)`` with the mask ``(..., 8)`` and reach arguments ``(..., 8, 3)`` (branch
-    axes broadcast only where a quantity depends on them), or one static ``branch`` (index into
-    :data:`BRANCH_LABELS`): ``θ (..., 6)``, ``(...)``, ``(..., 3)``."""
-    batch = T06.shape[:-2]
-    finite = jnp.all(jnp.isfinite(T06), axis=(-2, -1))
+def _entries(T):
+    """The rotation rows and origin of ``(..., 4, 4)`` poses as struct-of-arrays entries."""
+    return tuple(tuple(T[..., i, j] for j in range(3)) for i in range(3)), tuple(
+        T[..., i, 3] for i in range(3)
+    )
+
+
+def _ur_solutions(robot: Robot, R, p, branch: int | None, near):
+    """The closed form on the flange pose's entries ``R``, ``p`` (each of one batch shape
+    ``(...)``), laid out for XLA: the batch flattened to ``M`` lanes, minor and contiguous, the
+    branch axes ``(2, 2, 2)`` major (every branch), or ``(M,)`` (one static ``branch``).
+
+    ``near``: six angles to wrap towards, each a Python-free scalar or an ``(...)`` array.
+    Returns per joint (six-lists) the wrapped angles ``q_i`` and unit ``(cos θ_i, sin θ_i)``, the
+    mask of the existence conditions (finite pose, within the joint limits), the reach
+    arguments and ``to_out``, which turns a lane array into ``(..., 8)`` (or ``(...)``)."""
+    batch = R[0][0].shape
+    M = int(np.prod(batch, dtype=np.int64))
     if branch is None:
-        sig = jnp.asarray([1.0, -1.0], T06.dtype)
-        signs = (sig[:, None, None], sig[None, :, None], sig[None, None, :])
-        R = tuple(tuple(T06[..., i, j, None, None, None] for j in range(3)) for i in range(3))
-        p = tuple(T06[..., i, 3, None, None, None] for i in range(3))
-        finite = finite[..., None, None, None]
-        tail = (8,)
+        sig = jnp.asarray([1.0, -1.0], R[0][0].dtype)
+        signs = (sig[:, None, None, None], sig[None, :, None, None], sig[None, None, :, None])
+        lanes = (2, 2, 2, M)
+
+        def lane(x):
+            return jnp.reshape(x, (1, 1, 1, M))
+
+        def to_out(x):
+            return jnp.broadcast_to(x, lanes).reshape(8, M).T.reshape(batch + (8,))
     else:
         signs = _BRANCH_SIGNS[branch]
-        R = tuple(tuple(T06[..., i, j] for j in range(3)) for i in range(3))
-        p = tuple(T06[..., i, 3] for i in range(3))
-        tail = ()
-    angles, ok, reach = _closed_form(robot, R, p, signs)
-    shape = jnp.broadcast_shapes(*(t.shape for t in angles + reach), ok.shape, finite.shape)
-    theta = jnp.stack([jnp.broadcast_to(t, shape) for t in angles], axis=-1)
-    reach = jnp.stack([jnp.broadcast_to(t, shape) for t in reach], axis=-1)
-    ok = jnp.broadcast_to(ok & finite, shape)
-    return (
-        theta.reshape(batch + tail + (N_JOINTS,)),
-        ok.reshape(batch + tail),
-        reach.reshape(batch + tail + (3,)),
+        lanes = (M,)
+
+        def lane(x):
+            return jnp.reshape(x, (M,))
+
+        def to_out(x):
+            return jnp.broadcast_to(x, lanes).reshape(batch)
+
+    R = tuple(tuple(lane(x) for x in row) for row in R)
+    p = tuple(lane(x) for x in p)
+    finite = functools.reduce(
+        jnp.logical_and, [jnp.isfinite(x) for x in p + tuple(x for row in R for x in row)]
     )
+    directions, unit, ok, reach = _closed_form(robot, R, p, signs)
+    q, in_limits = [], True
+    for i, (c, s) in enumerate(directions):
+        near_i = near[i] if np.ndim(near[i]) == 0 else lane(near[i])
+        lo, hi = robot.q_min[i], robot.q_max[i]
+        qi = _wrap_into_limits(atan2(s, c) - robot.theta_offset[i], near_i, lo, hi)
+        qi = jnp.where(jnp.isfinite(qi), qi, 0.0)
+        in_limits = in_limits & (qi >= lo) & (qi <= hi)
+        q.append(qi)
+    cs = (
+        [jnp.broadcast_to(c, lanes) for c, _ in unit],
+        [jnp.broadcast_to(s, lanes) for _, s in unit],
+    )
+    return q, cs, ok & finite & in_limits, reach, (R, p), to_out
 
 
 def ik_analytic(
@@ -260,7 +326,9 @@ def ik_analytic(
     robot, T_target, T_world_base, near, tol = _prepare_analytic(
         robot, T_target, T_world_base, q_near, tol, "ik_analytic"
     )
-    return _ik_analytic_jit(robot, T_target, T_world_base, near, tol)
+    q, valid, not_rigid = _ik_analytic_jit(robot, T_target, T_world_base, near, tol)
+    _raise_if_not_rigid(T_target, not_rigid)
+    return q, valid
 
 
 def ik_analytic_branch(
@@ -303,16 +371,17 @@ def ik_analytic_branch(
     robot, T_target, T_world_base, near, tol = _prepare_analytic(
         robot, T_target, T_world_base, q_near, tol, "ik_analytic_branch"
     )
-    q, valid, reach = _ik_branch_jit(
+    q, valid, reach, not_rigid = _ik_branch_jit(
         robot, T_target, T_world_base, near, tol, int(branch), bool(verify)
     )
+    _raise_if_not_rigid(T_target, not_rigid)
     return (q, valid, reach) if return_reach else (q, valid)
 
 
 def _prepare_analytic(robot, T_target, T_world_base, q_near, tol, what):
     _check_robot(robot)
     _require_ur(robot, what)
-    T_target = _check_target(T_target)
+    T_target = _check_target(T_target, rigid=False)  # checked in the solve, raised after it
     dtype = T_target.dtype
     robot = robot.astype(dtype) if robot.dtype != dtype else robot
     shapes = {"T_target": T_target.shape[:-2]}
@@ -327,52 +396,66 @@ def _prepare_analytic(robot, T_target, T_world_base, q_near, tol, what):
         tol = float(jnp.finfo(dtype).eps) ** 0.5
     elif _is_concrete(tol) and not (np.ndim(tol) == 0 and float(tol) >= 0.0):
         raise ValueError(f"tol must be a non-negative scalar, got {tol!r}")
-    return robot, T_target, T_world_base, q_near, jnp.asarray(tol, dtype)
+    tol = np.asarray(tol, dtype) if _is_concrete(tol) else jnp.asarray(tol, dtype)
+    return robot, T_target, T_world_base, q_near, tol
 
 
 def _analytic_core(robot, T_target, T_world_base, q_near, tol, verify=True, branch=None):
     """``(q (..., 8, 6), valid (..., 8), reach (..., 8, 3))``, or with a static ``branch``
     ``(q (..., 6), valid (...), reach (..., 3))``. ``verify`` adds the FK round trip to the
     validity test (without it: the geometric existence conditions, finite rigid input and the
-    joint limits)."""
-    T06 = _base_target(robot, T_target, T_world_base)
+    joint limits). Struct-of-arrays throughout: the base-frame flange pose, the closed form and
+    the round trip are entries of the batch shape, stacked once at the end."""
+    # flange pose in the base frame: T_world_base⁻¹ · T_target · T_flange_tool⁻¹
+    T06 = _entries(T_target)
+    if T_world_base is not None:
+        T06 = _soa_mul(_soa_inv(_entries(T_world_base)), T06)
+    T06 = _soa_mul(T06, _soa_inv(_entries(robot.T_flange_tool)))
     good = _rigid(jax.lax.stop_gradient(T_target))
     if T_world_base is not None:
         good = good & _rigid(jax.lax.stop_gradient(T_world_base))
-    if q_near is not None:
-        batch = jnp.broadcast_shapes(T06.shape[:-2], q_near.shape[:-1])
-        T06 = jnp.broadcast_to(T06, batch + (4, 4))
-        good = good & jnp.all(jnp.isfinite(jax.lax.stop_gradient(q_near)), axis=-1)
-    theta, ok, reach = _ur_solutions(robot, T06, branch)
-    q = theta - robot.theta_offset
-    one = branch is not None
     if q_near is None:
-        near = 0.5 * (robot.q_min + robot.q_max)
+        mid = 0.5 * (robot.q_min + robot.q_max)
+        near = [mid[i] for i in range(N_JOINTS)]
+        batch = jnp.broadcast_shapes(T06[1][0].shape, good.shape)
     else:
-        near = jnp.broadcast_to(q_near if one else q_near[..., None, :], q.shape)
-    q = _wrap_into_limits(q, near, robot.q_min, robot.q_max)
-    q = jnp.where(jnp.isfinite(q), q, 0.0)
-    in_limits = jnp.all((q >= robot.q_min) & (q <= robot.q_max), axis=-1)
-    valid = ok & in_limits & (good if one else good[..., None])
-    if verify:
-        T_fk = fk(robot, q)  # flange + tool; compare in the base frame
-        T_tb = _mm(T06, robot.T_flange_tool)
-        T_tb = T_tb if one else T_tb[..., None, :, :]
-        pos_err = jnp.linalg.norm(T_fk[..., :3, 3] - T_tb[..., :3, 3], axis=-1)
+        good = good & jnp.all(jnp.isfinite(jax.lax.stop_gradient(q_near)), axis=-1)
+        batch = jnp.broadcast_shapes(T06[1][0].shape, good.shape)
+        near = [jnp.broadcast_to(q_near[..., i], batch) for i in range(N_JOINTS)]
+    T06 = jax.tree_util.tree_map(lambda x: jnp.broadcast_to(x, batch), T06)
+    q, cs, valid, reach, (R, p), to_out = _ur_solutions(robot, *T06, branch, near)
+    valid = valid & _lane_like(jnp.broadcast_to(good, batch), R[0][0])
+    if verify:  # the FK round trip (flange + tool, base frame) from the solution's cos/sin pairs
+        tool = _apply_tool(robot, _dh_frames_cs(robot, *cs, None)[-1])
+        Rt, pt = _soa_mul((R, p), _entries(robot.T_flange_tool))
+        pos2 = sum((tool[3][r] - pt[r]) ** 2 for r in range(3))
         # ‖R_fk − R_target‖_F = 2·√2·|sin(angle/2)| ≈ √2·angle for small errors
-        d2 = jnp.sum((T_fk[..., :3, :3] - T_tb[..., :3, :3]) ** 2, axis=(-2, -1))
-        valid = valid & (pos_err <= tol) & (jnp.sqrt(d2 / 2) <= tol)
-    return q, valid, reach
+        d2 = sum((tool[k][r] - Rt[r][k]) ** 2 for k in range(3) for r in range(3))
+        valid = valid & (jnp.sqrt(pos2) <= tol) & (jnp.sqrt(d2 / 2) <= tol)
+    q = jnp.stack([to_out(x) for x in q], axis=-1)
+    reach = jnp.stack([to_out(x) for x in reach], axis=-1)
+    return q, to_out(valid), reach
+
+
+def _lane_like(x, like):
+    """An ``(...)`` batch array in the lane layout of ``like`` (see :func:`_ur_solutions`)."""
+    return jnp.reshape(x, (1,) * (like.ndim - 1) + (-1,))
+
+
+def _not_rigid(T_target):
+    return _not_rigid_any(T_target, _rigid(jax.lax.stop_gradient(T_target)))
 
 
 @_jit()
 def _ik_analytic_jit(robot, T_target, T_world_base, q_near, tol):
-    return _analytic_core(robot, T_target, T_world_base, q_near, tol)[:2]
+    q, valid, _ = _analytic_core(robot, T_target, T_world_base, q_near, tol)
+    return q, valid, _not_rigid(T_target)
 
 
 @_jit(static_argnames=("branch", "verify"))
 def _ik_branch_jit(robot, T_target, T_world_base, q_near, tol, branch, verify):
-    return _analytic_core(robot, T_target, T_world_base, q_near, tol, verify, branch)
+    out = _analytic_core(robot, T_target, T_world_base, q_near, tol, verify, branch)
+    return (*out, _not_rigid(T_target))
 
 
 def branch_index(robot: Robot, q) -> jax.Array:

@@ -48,7 +48,7 @@ N_RANDOM_ITER = {False: 1_000, True: 200}  # the first of them for the iterative
 N_SEEDS = 8
 TARGETS = {  # performance targets of jaxkin (after compilation)
     "path_ms": 1.0,  # ik_path, full pose, 301 via-points
-    "analytic_ms": 0.3,  # closed form, all 8 branches, 301 poses
+    "analytic_ms": 0.25,  # closed form, all 8 branches, 301 poses
     "random_ms": 50.0,  # 10 000 random targets, closed-form seed + LM
     "compile_s": 2.0,
 }
@@ -68,6 +68,9 @@ GROUPS = {
     "iterative, 8 seeds": "the same 8 seed configurations for every target, tried until one "
     "converges",
     "float32": f"jaxkin in float32, criterion {_e(THRESHOLD_F32)} m and rad",
+    "closed form, ablation": "jaxkin's closed form with one step switched: the compiled solve "
+    "alone (no argument checks, same numbers) with the polynomial or XLA's atan2, and the "
+    "one-branch call of the placement sweep",
 }
 
 
@@ -272,6 +275,7 @@ def _jaxkin_rows(b: _Bench, robot, T_path, q_seed, T_rand, seeds8, n_iter) -> di
             compile_fn=True,
             to_q=all_solutions,
         )
+    _closed_form_ablation(b, robot, T_p, T_path, all_solutions)
     q_ref = jnp.asarray(q_seed)
     for name, T_, T_np in (("path", T_p, T_path), ("random", T_r, T_rand)):
         ref[("closest", name)] = b.add(
@@ -349,6 +353,43 @@ def _jaxkin_rows(b: _Bench, robot, T_path, q_seed, T_rand, seeds8, n_iter) -> di
         threshold=THRESHOLD_F32,
     )
     return ref
+
+
+def _closed_form_ablation(b: _Bench, robot, T_p, T_path, all_solutions) -> None:
+    """Rows that show each switchable step of the closed form on the path: the compiled
+    solve alone (no argument checks) with the polynomial ``atan2`` of :mod:`jaxkin._fastmath`
+    and with XLA's, and the one-branch call of the placement sweep (``verify=False``)."""
+    import jax
+
+    from jaxkin import _backend
+    from jaxkin import inverse as jik
+    from jaxkin.inverse import closed_form
+
+    core = closed_form._ik_analytic_jit.__wrapped__
+    tol = np.asarray(np.finfo(np.float64).eps ** 0.5)
+    for poly in (True, False):
+        with _backend.override(poly_atan2=poly):  # traced and compiled afresh here
+            f = jax.jit(core).lower(robot, T_p, None, None, tol).compile()
+        b.add(
+            "closed form, ablation",
+            "jaxkin",
+            f"ik_analytic's compiled solve, {'polynomial' if poly else 'XLA'} atan2",
+            "path",
+            T_path,
+            lambda f=f: jax.block_until_ready(f(robot, T_p, None, None, tol)[:2]),
+            seeds="—",
+            to_q=all_solutions,
+        )
+    b.add(
+        "closed form, ablation",
+        "jaxkin",
+        "ik_analytic_branch: one branch, verify=False (the placement sweep's call)",
+        "path",
+        T_path,
+        lambda: jax.block_until_ready(jik.ik_analytic_branch(robot, T_p, 0, verify=False)),
+        seeds="—",
+        to_q=lambda out: np.where(np.asarray(out[1])[..., None], np.asarray(out[0]), np.nan),
+    )
 
 
 def _q_or_nan(result) -> np.ndarray:
