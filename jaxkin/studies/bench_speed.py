@@ -12,7 +12,7 @@ work, the peer's time on the same inputs in the same run:
 * **FK dispatch** — one call of ``jax.jit(jk.fk)`` on 301 UR5e configurations, the call's
   dispatch included: the median (the target) and the minimum over ``CALLS`` calls, beside
   jaik's ``jit(vmap(fk))`` and NumPy's batched DH products; each checked against jaxkin's
-  poses (1e-9).
+  poses (1e-9); and the dispatch floor, a jitted ``x + 1`` on the same array.
 * **synchronous dispatch** — the closed-form and FK rows again, peers included, in a child
   process whose CPU client runs each call on the calling thread
   (``jax_cpu_enable_async_dispatch=False``, :func:`sync_rows`): JAX's default hands every call
@@ -192,6 +192,10 @@ def fk_rows(calls: int, log=print) -> list[dict]:
 
     peer("jaik", "generated closed form, jit(vmap)", jaik_fk)
     peer("NumPy", "batched 4×4 DH products", lambda: lambda: bench.numpy_fk(dh, q))
+    floor = jax.jit(lambda x: x + 1.0)  # no FK: what one call of any jitted function costs
+    rows.append(dict(library="JAX", how="dispatch floor: jax.jit(lambda x: x + 1)(q)",
+                     **_calls(lambda: floor(qj).block_until_ready(), calls)))  # fmt: skip
+    log(f"  fk: {rows[-1]}")
     return rows
 
 
