@@ -12,7 +12,9 @@ work, the peer's time on the same inputs in the same run:
 * **FK dispatch** — one call of ``jax.jit(jk.fk)`` on 301 UR5e configurations, the call's
   dispatch included: the median (the target) and the minimum over ``CALLS`` calls, beside
   jaik's ``jit(vmap(fk))`` and NumPy's batched DH products; each checked against jaxkin's
-  poses (1e-9); and the dispatch floor, a jitted ``x + 1`` on the same array.
+  poses (1e-9); the same FK with the arm fixed (``functools.partial(jk.fk, robot)``: its
+  arrays are constants of the program instead of arguments of every call); and the dispatch
+  floor, a jitted ``x + 1`` on the same array.
 * **synchronous dispatch** — the closed-form and FK rows again, peers included, in a child
   process whose CPU client runs each call on the calling thread
   (``jax_cpu_enable_async_dispatch=False``, :func:`sync_rows`): JAX's default hands every call
@@ -43,6 +45,7 @@ record's environment says how many). The record is ``benchmarks/bench_speed.json
 from __future__ import annotations
 
 import argparse
+import functools
 import json
 import os
 import resource
@@ -163,6 +166,7 @@ def fk_rows(calls: int, log=print) -> list[dict]:
     qj = jax.device_put(q)
     fk = jax.jit(jk.fk)
     ref = np.asarray(fk(robot, qj))
+    fixed = jax.jit(functools.partial(jk.fk, robot))  # the arm's arrays constants of the program
     rows = [
         dict(
             library="jaxkin",
@@ -190,6 +194,8 @@ def fk_rows(calls: int, log=print) -> list[dict]:
         f = jax.jit(jax.vmap(jaik.make_robot("UR5e", format="T")[0]))
         return lambda: f(qj).block_until_ready()
 
+    peer("jaxkin, arm fixed", "jax.jit(functools.partial(jk.fk, robot))(q)",
+         lambda: lambda: fixed(qj).block_until_ready())  # fmt: skip
     peer("jaik", "generated closed form, jit(vmap)", jaik_fk)
     peer("NumPy", "batched 4×4 DH products", lambda: lambda: bench.numpy_fk(dh, q))
     floor = jax.jit(lambda x: x + 1.0)  # no FK: what one call of any jitted function costs

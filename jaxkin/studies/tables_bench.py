@@ -506,7 +506,8 @@ def bench_speed(records: dict) -> str:
                       f"{t['xla_compile_s']:.0f} s of XLA compilation and "
                       f"{jax_s:.0f} s of JAX tracing and lowering)")  # fmt: skip
         rows.append([label, f"{t['seconds']:.0f}", "—"])
-    table = markdown_table(["work", "jaxkin", "peers, same inputs, same run"], rows, "lrl")
+    head = ["work", "jaxkin", "peers and variants, same inputs, same run"]
+    table = markdown_table(head, rows, "lrl")
     targets = markdown_table(
         ["target", "measured", "met"],
         [
