@@ -16,9 +16,11 @@ numbers, the other platform's speed.
 |               |                  |           | :mod:`jaxkin._fastmath` vectorises (2.6 ns).     |
 |               |                  |           | GPU/TPU: sin/cos are vectorised device           |
 |               |                  |           | intrinsics; the polynomial only adds registers.  |
-| `poly_atan2`  | True             | False     | the same for ``atan2`` (:func:`jaxkin._fastmath. |
-|               |                  |           | atan2`): a library call per element on the CPU,  |
-|               |                  |           | a device intrinsic on a GPU/TPU.                 |
+| `poly_atan2`  | True             | False     | ``atan2`` (:func:`jaxkin._fastmath.atan2`): XLA  |
+|               |                  |           | emits LLVM's vector ``atan2``; the polynomial    |
+|               |                  |           | measured 4–7 % faster in the closed form of 301  |
+|               |                  |           | poses (8 branches), 5–10 % for one branch, equal |
+|               |                  |           | at 30 000 poses. GPU/TPU: a device intrinsic.    |
 | `chunk_bytes` | 2 MiB            | None      | output bytes per chunk of a large FK/Jacobian    |
 |               |                  |           | batch (:mod:`jaxkin._soa`). CPU: about the L2    |
 |               |                  |           | cache, so each row pass stays in it. GPU/TPU     |

@@ -262,14 +262,14 @@ def atan2(y, x) -> jax.Array:
     """``atan2(y, x)`` elementwise [rad, in ``[−π, π]``] for float32 or float64 arrays of one
     shape and dtype (broadcast first).
 
-    On the CPU (``poly_atan2`` of :mod:`jaxkin._backend`), where XLA's ``atan2`` is a scalar
-    library call, a vectorisable polynomial: the quotient of the smaller by the larger of
-    ``|x|, |y|`` is reduced to ``|t| ≤ tan(π/8)`` (``π/4 + atan((n − d)/(n + d))`` above it),
-    ``atan t`` is fdlibm's degree-23 odd polynomial (float64) or Cephes' ``atanf`` (float32),
-    and the octant is restored with π/4, π/2 and π in two parts each. Within 2 ulp of
-    ``numpy.arctan2`` (asserted in ``tests/test_fastmath.py`` over every quadrant and
-    magnitude), and equal to it for ±0, ±inf and NaN. Elsewhere ``jnp.arctan2``. Derivatives:
-    ``(x·dy − y·dx) / (x² + y²)`` either way.
+    On the CPU (``poly_atan2`` of :mod:`jaxkin._backend`: a few per cent faster than XLA's
+    ``atan2`` in the closed form at a few hundred poses), a polynomial: the quotient of the
+    smaller by the larger of ``|x|, |y|`` is reduced to ``|t| ≤ tan(π/8)``
+    (``π/4 + atan((n − d)/(n + d))`` above it), ``atan t`` is fdlibm's degree-23 odd polynomial
+    (float64) or Cephes' ``atanf`` (float32), and the octant is restored with π/4, π/2 and π in
+    two parts each. Within 2 ulp of ``numpy.arctan2`` (asserted in ``tests/test_fastmath.py``
+    over every quadrant and magnitude), and equal to it for ±0, ±inf and NaN. Elsewhere
+    ``jnp.arctan2``. Derivatives: ``(x·dy − y·dx) / (x² + y²)`` either way.
     """
     if not _backend.choice("poly_atan2"):
         return jnp.arctan2(y, x)

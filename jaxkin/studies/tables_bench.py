@@ -491,18 +491,24 @@ def bench_speed(records: dict) -> str:
             f"via-points, every metric [s] (compile: first chunk {s['first_chunk_s']:.1f} s)",
             f"{s['seconds']:.1f}", "none computes it",
         ])  # fmt: skip
+    cores = rec["environment"].get("cpu_count") or 1
+
+    def cpu_bound(cpu_s):  # the wall time the CPU time needs at least, on every core
+        return f"{cpu_s:.0f} CPU-s: at least {cpu_s / cores:.0f} s on {cores} cores"
+
     if "paint" in d:
         p = d["paint"]
-        rows.append(["`jaxkin paint`, whole command, empty compilation cache [s]",
-                     f"{p['cold']['wall_s']:.1f}", "—"])  # fmt: skip
-        rows.append(["`jaxkin paint`, whole command, filled compilation cache [s]",
-                     f"{p['warm']['wall_s']:.1f}", "—"])  # fmt: skip
+        for key, cache in (("cold", "empty"), ("warm", "filled")):
+            run = p[key]
+            extra = f" ({cpu_bound(run['cpu_s'])}, children included)" if "cpu_s" in run else ""
+            rows.append([f"`jaxkin paint`, whole command, {cache} compilation cache [s]{extra}",
+                         f"{run['wall_s']:.1f}", "—"])  # fmt: skip
     if "suite" in d:
         t = d["suite"]
         label = "test suite, `python -m pytest -q` [s]"
         if "xla_compile_s" in t:
             jax_s = t["trace_s"] + t["lower_s"]
-            label += (f" ({t['cpu_s']:.0f} CPU-s; in the test processes, "
+            label += (f" ({cpu_bound(t['cpu_s'])}; in the test processes, "
                       f"{t['xla_compile_s']:.0f} s of XLA compilation and "
                       f"{jax_s:.0f} s of JAX tracing and lowering)")  # fmt: skip
         rows.append([label, f"{t['seconds']:.0f}", "—"])
