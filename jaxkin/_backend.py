@@ -16,11 +16,9 @@ numbers, the other platform's speed.
 |               |                  |           | :mod:`jaxkin._fastmath` vectorises (2.6 ns).     |
 |               |                  |           | GPU/TPU: sin/cos are vectorised device           |
 |               |                  |           | intrinsics; the polynomial only adds registers.  |
-| `poly_atan2`  | True             | False     | ``atan2`` (:func:`jaxkin._fastmath.atan2`): XLA  |
-|               |                  |           | emits LLVM's vector ``atan2``; the polynomial    |
-|               |                  |           | measured 4–7 % faster in the closed form of 301  |
-|               |                  |           | poses (8 branches), 5–10 % for one branch, equal |
-|               |                  |           | at 30 000 poses. GPU/TPU: a device intrinsic.    |
+| `poly_atan2`  | True             | False     | the same for ``atan2`` (:func:`jaxkin._fastmath. |
+|               |                  |           | atan2`): a library call per element on the CPU,  |
+|               |                  |           | a device intrinsic on a GPU/TPU.                 |
 | `chunk_bytes` | 2 MiB            | None      | output bytes per chunk of a large FK/Jacobian    |
 |               |                  |           | batch (:mod:`jaxkin._soa`). CPU: about the L2    |
 |               |                  |           | cache, so each row pass stays in it. GPU/TPU     |
@@ -154,14 +152,19 @@ _OVERRIDES: dict = {}
 def override(**choices):
     """Within the ``with`` block, :func:`choice` returns these values (keys of :data:`TABLE`)
     on every platform: for ablation rows that trace a function afresh with one choice
-    switched. Existing traces (and the jit caches of jaxkin's functions) are not affected."""
+    switched. JAX's trace and compile caches (``jax.clear_caches``) are cleared on entry and
+    on exit, because JAX reuses a function's trace whichever ``jax.jit`` wraps it: without
+    that, a function traced before the block (or inside it) would keep the other choice. A
+    program compiled inside the block keeps its choice after it."""
     bad = sorted(set(choices) - set(TABLE))
     if bad:
         raise ValueError(f"override takes names among {sorted(TABLE)}, got {bad}")
     saved = dict(_OVERRIDES)
     _OVERRIDES.update(choices)
+    jax.clear_caches()
     try:
         yield
     finally:
         _OVERRIDES.clear()
         _OVERRIDES.update(saved)
+        jax.clear_caches()

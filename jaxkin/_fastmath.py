@@ -262,8 +262,8 @@ def atan2(y, x) -> jax.Array:
     """``atan2(y, x)`` elementwise [rad, in ``[−π, π]``] for float32 or float64 arrays of one
     shape and dtype (broadcast first).
 
-    On the CPU (``poly_atan2`` of :mod:`jaxkin._backend`: a few per cent faster than XLA's
-    ``atan2`` in the closed form at a few hundred poses), a polynomial: the quotient of the
+    On the CPU (``poly_atan2`` of :mod:`jaxkin._backend`), where XLA's ``atan2`` is a scalar
+    library call per element, a vectorisable polynomial: the quotient of the
     smaller by the larger of ``|x|, |y|`` is reduced to ``|t| ≤ tan(π/8)``
     (``π/4 + atan((n − d)/(n + d))`` above it), ``atan t`` is fdlibm's degree-23 odd polynomial
     (float64) or Cephes' ``atanf`` (float32), and the octant is restored with π/4, π/2 and π in

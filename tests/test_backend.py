@@ -37,10 +37,15 @@ def test_the_cpu_takes_the_cpu_column_and_the_rest_the_accelerator_column(monkey
 
 
 def test_override_switches_a_choice_inside_and_restores_it():
+    def hlo():  # a new jax.jit of the same function each time: JAX may reuse the trace
+        return jax.jit(_fastmath.atan2).lower(Q[:, 0], Q[:, 1]).as_text()
+
+    assert "stablehlo.atan2" not in hlo()  # traced before the block, with the polynomial
     with _backend.override(poly_atan2=False):
         assert _backend.choice("poly_atan2") is False
-        assert "stablehlo.atan2" in jax.jit(_fastmath.atan2).lower(Q[:, 0], Q[:, 1]).as_text()
+        assert "stablehlo.atan2" in hlo()  # traced afresh inside it, not the cached trace
     assert _backend.choice("poly_atan2") is True
+    assert "stablehlo.atan2" not in hlo()  # and afresh after it
     with pytest.raises(ValueError, match="override takes names among"):
         with _backend.override(poly_atan=False):
             pass
