@@ -71,9 +71,9 @@ is applied only by the CPU pinning of ``jaxkin bench`` (:func:`jaxkin.studies.be
 ``jaxkin bench --gpu`` runs in its own process without it. jaxkin sets no ``jax_platforms``.
 
 Nothing here sets a flag: the table is read, never written (the one memo is which compile
-options the installed XLA accepts). :func:`override` changes a choice for the traces made
-inside it (a benchmark's ablation rows); a trace keeps the choices it was made with, so only
-functions traced afresh inside it see the change.
+options the installed XLA accepts). :func:`override` changes a choice inside a ``with`` block
+(a benchmark's ablation rows) and clears JAX's trace and compile caches on entry and exit, so
+what is traced inside it sees the change and nothing traced outside does.
 """
 
 from __future__ import annotations

@@ -20,7 +20,6 @@ process write, at its end, the seconds JAX spent tracing, lowering and compiling
 (JAX's own duration events) into ``<folder>/<pid>.json``: what the suite's time is made of.
 """
 
-import json
 import os
 import shutil
 import tempfile
@@ -38,6 +37,8 @@ if os.environ.get("JAXKIN_TEST_XLA_OPT") != "default":  # each option unless XLA
 
 import jax  # noqa: E402
 import pytest  # noqa: E402
+
+from jaxkin.studies._common import write_json  # noqa: E402
 
 jax.config.update("jax_enable_x64", True)
 
@@ -78,8 +79,7 @@ if os.environ.get(_COMPILE_ENV):
 
 def pytest_unconfigure(config):
     if os.environ.get(_COMPILE_ENV):
-        path = Path(os.environ[_COMPILE_ENV]) / f"{os.getpid()}.json"
-        path.write_text(json.dumps(_compile_seconds))
+        write_json(Path(os.environ[_COMPILE_ENV]) / f"{os.getpid()}.json", _compile_seconds)
     for path in _created:
         shutil.rmtree(path, ignore_errors=True)
 

@@ -457,23 +457,21 @@ def bench_speed(records: dict) -> str:
     rec = records["bench_speed"]
     d = rec["data"]
     rows = []
-    if "closed_form" in d:
-        cf = d["closed_form"]
-        ms = _speed_peer_cells(cf, "median_us", 1e-3, lambda x: f"{x:.3f}")
-        rows.append(["closed form, 301 poses × 8 branches, one call [ms], median (min)",
-                     ms[0].split(": ", 1)[1], "; ".join(ms[1:]) or "—"])  # fmt: skip
-    if "fk" in d:
-        us = _speed_peer_cells(d["fk"], "median_us", 1.0, lambda x: f"{x:.1f}")
-        rows.append(["FK, one call on 301 configurations, dispatch included [µs], median (min)",
-                     us[0].split(": ", 1)[1], "; ".join(us[1:]) or "—"])  # fmt: skip
-    for key, label, scale, fmt in (
-        ("closed_form", "closed form, one call [ms], median (min)", 1e-3, "{:.3f}"),
-        ("fk", "FK, one call on 301 configurations [µs], median (min)", 1.0, "{:.1f}"),
-    ):
-        if key in d.get("sync", {}):
-            cells = _speed_peer_cells(d["sync"][key], "median_us", scale, fmt.format)
-            rows.append([f"{label}, synchronous CPU dispatch", cells[0].split(": ", 1)[1],
-                         "; ".join(cells[1:]) or "—"])  # fmt: skip
+    single = (  # (where, key, label, scale, format) of the single-call rows
+        (d, "closed_form", "closed form, 301 poses × 8 branches, one call [ms], median (min)",
+         1e-3, "{:.3f}"),
+        (d, "fk", "FK, one call on 301 configurations, dispatch included [µs], median (min)",
+         1.0, "{:.1f}"),
+        (d.get("sync", {}), "closed_form",
+         "closed form, one call [ms], median (min), synchronous CPU dispatch", 1e-3, "{:.3f}"),
+        (d.get("sync", {}), "fk",
+         "FK, one call on 301 configurations [µs], median (min), synchronous CPU dispatch",
+         1.0, "{:.1f}"),
+    )  # fmt: skip
+    for where, key, label, scale, fmt in single:
+        if key in where:
+            cells = _speed_peer_cells(where[key], "median_us", scale, fmt.format)
+            rows.append([label, cells[0].split(": ", 1)[1], "; ".join(cells[1:]) or "—"])
     if "dynamics" in d:
         fast, ref = d["dynamics"]
         rows.append([
